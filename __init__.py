@@ -1,0 +1,3 @@
+"""kinexplore: exploring unknown planar linkages with two robot arms."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,35 @@
+"""The ``kinexplore`` console script."""
+
+from __future__ import annotations
+
+import sys
+
+from . import cmd_identify, cmd_reproduce
+from .cli_common import CliError, Parser
+
+
+def build_parser() -> Parser:
+    parser = Parser(
+        prog="kinexplore",
+        description="Explore unknown planar linkages with two robot arms "
+        "(Kumar, Yun, Bajcsy 1989): identification, reproduction of the paper's tables.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    sub.required = True
+    cmd_reproduce.add_parser(sub)
+    cmd_identify.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CliError as err:
+        sys.stderr.write(f"kinexplore {args.command}: error: {err}\n")
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Scripted agents: the paper's procedures and stronger scripted explorers."""
