@@ -42,6 +42,7 @@ def add_parser(sub) -> None:
     p.add_argument("--noise", help="known noise std: one number (m and rad) or POS,ANGLE")
     p.add_argument("--validate", metavar="HELDOUT.csv",
                    help="held-out poses: report the model's prediction error on them")
+    p.add_argument("--max-iter", type=int, default=200, help="iteration limit (default 200)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random restarts")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=run)
@@ -113,6 +114,8 @@ def parse_init(text: str | None, structure: str):
 
 
 def run(args) -> int:
+    if args.max_iter < 1:
+        raise CliError(f"--max-iter must be at least 1, got {args.max_iter}")
     z = read_poses(args.data)
     heldout = read_poses(args.validate) if args.validate else None
     noise = parse_noise(args.noise)
@@ -126,13 +129,13 @@ def run(args) -> int:
                 if args.method == "I":
                     candidates = ("", "R", "P")
                 selection = select_structure(
-                    z, noise=noise, method=args.method, seed=args.seed,
+                    z, noise=noise, method=args.method, seed=args.seed, max_iter=args.max_iter,
                     **({"candidates": candidates} if candidates else {}),
                 )
                 result = selection.best
             else:
                 result = identify(z, args.structure, method=args.method, x0=init, noise=noise,
-                                  seed=args.seed, warn=True)
+                                  seed=args.seed, max_iter=args.max_iter, warn=True)
         except IdentificationError as err:
             raise CliError(str(err)) from err
     if not result.converged:

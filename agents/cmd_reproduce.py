@@ -38,7 +38,6 @@ def _table2_rows(result) -> list[dict]:
 
 
 def build_report() -> dict:
-    printed1 = paper.printed_poses(paper.TABLE1)
     printed2 = paper.printed_poses(paper.TABLE2_DATA)
     checks2 = paper.check_rows("RR", paper.TABLE2_TRUTH, printed2)
     bad_rows = [c.n for c in checks2 if not c.consistent]

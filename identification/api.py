@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -10,6 +12,7 @@ from .method1 import ELIMINABLE, fit_method1
 from .method2 import fit_method2
 from .noise import NoiseModel
 from .result import IdentificationResult
+from .uncertainty import IdentifiabilityWarning
 from .validation import check_initial, check_samples
 
 METHODS = ("I", "II")
@@ -73,12 +76,6 @@ def identify(
             if candidate.converged and (not best.converged or candidate.cost < best.cost):
                 best = candidate
     if warn and best.unexcited:
-        # Re-derive the uncertainty with the warning enabled, once, for the returned estimate.
-        from .uncertainty import covariance_from_information  # noqa: F401  (documented path)
-        import warnings
-
-        from .uncertainty import IdentifiabilityWarning
-
         warnings.warn(
             f"the data do not determine {', '.join(best.unexcited)} "
             f"(condition number {best.condition_number:.3g}); their std is reported as inf",

@@ -169,4 +169,5 @@ def solve_block_least_squares(
         if damped and 0 <= decrease <= ftol * cost:
             converged, message = True, "relative cost decrease below tolerance"
             break
+    iterations = len(history) - 1  # accepted steps
     return BlockSolution(x, q, cost, iterations, converged, message, history)

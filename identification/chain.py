@@ -296,7 +296,8 @@ def chain_model(structure: str) -> ChainModel:
     """The :class:`ChainModel` of a structure name (``""``/``"rigid"``, ``"R"``, ``"RP"``, ...)."""
     key = parse_structure(structure)
     symbols = tuple(
-        Symbol(name, name.startswith("theta"), int(name.lstrip("theta").lstrip("a")), role, value)
+        Symbol(name, name.startswith("theta"),
+               int(name.removeprefix("theta").removeprefix("a")), role, value)
         for name, role, value in _TABLE[key]
     )
     return ChainModel(key, symbols)

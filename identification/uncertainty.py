@@ -13,7 +13,7 @@ from .chain import chain_model
 from .noise import NoiseModel
 from .se2 import FloatArray
 
-RCOND = 1e-10
+RCOND = 1e-7
 """Eigenvalues of the scaled information matrix below RCOND * largest count as unexcited."""
 
 
@@ -83,7 +83,7 @@ def cramer_rao_bound(
     noise = NoiseModel.parse(noise)
     if noise is None:
         raise ValueError("the Cramer-Rao bound needs a noise model")
-    q = np.asarray(q_true, dtype=float).reshape(-1, model.p)
+    q = np.asarray(q_true, dtype=float)
     a, b = model.jacobians(x_true, q)
     w = noise.weights()
     info = reduced_information(a * w[None, :, None], b * w[None, :, None])

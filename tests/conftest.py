@@ -1,0 +1,28 @@
+import numpy as np
+import pytest
+
+from kinexplore.identification import chain_model
+
+
+def sample_chain(structure, x, n, rng, noise=1e-3, angle_range=1.2, slide_range=0.2):
+    """Noisy relative poses of a chain moved through random joint values."""
+    model = chain_model(structure)
+    q = np.zeros((n, model.p))
+    for j in range(model.p):
+        span = angle_range if model.angle_joints[j] else slide_range
+        q[:, j] = rng.uniform(-span, span, n)
+    z = model.predict(x, q) + rng.normal(0.0, noise, (n, 3)) if noise else model.predict(x, q)
+    return z, q
+
+
+def random_params(structure, rng):
+    """Constants of a random chain of a size two arms can hold (canonical form)."""
+    model = chain_model(structure)
+    x = np.where(model.angle_params, rng.uniform(-np.pi, np.pi, model.n_params),
+                 rng.uniform(0.1, 0.4, model.n_params))
+    return model.canonical(x)[0]
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
