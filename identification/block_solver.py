@@ -62,10 +62,12 @@ def normal_blocks(r: FloatArray, a: FloatArray, b: FloatArray):
     k = a.shape[-1]
     flat_a = a.reshape(a.shape[0] * a.shape[1], k)
     u = flat_a.T @ flat_a
-    w = np.einsum("lmk,lmp->lkp", a, b)
-    v = np.einsum("lmp,lmr->lpr", b, b)
+    # Sums over the m (<= 3) equations of a sample, broadcast over samples: much faster than
+    # einsum or batched matmul for blocks this small.
+    w = sum(a[:, m, :, None] * b[:, m, None, :] for m in range(a.shape[1]))
+    v = sum(b[:, m, :, None] * b[:, m, None, :] for m in range(b.shape[1]))
     ga = flat_a.T @ r.reshape(-1)
-    gb = np.einsum("lmp,lm->lp", b, r)
+    gb = sum(b[:, m, :] * r[:, m, None] for m in range(b.shape[1]))
     return u, w, v, ga, gb
 
 
@@ -75,8 +77,20 @@ def reduced_information(a: FloatArray, b: FloatArray) -> FloatArray:
     u, w, v, _, _ = normal_blocks(zeros, a, b)
     if b.shape[-1] == 0:
         return u
-    w_vinv = np.einsum("lkp,lpr->lkr", w, batched_inverse(v))
-    return u - np.einsum("lkr,ljr->kj", w_vinv, w)
+    w_vinv = _small_matmul(w, batched_inverse(v))
+    return u - np.tensordot(w_vinv, w, axes=([0, 2], [0, 2]))
+
+
+def _small_matmul(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Batched (l, n, p) @ (l, p, r) for tiny p, by broadcasting."""
+    return sum(a[:, :, j, None] * b[:, None, j, :] for j in range(a.shape[2])) if a.shape[2] \
+        else np.zeros(a.shape[:2] + b.shape[2:])
+
+
+def _small_matvec(a: FloatArray, v: FloatArray) -> FloatArray:
+    """Batched (l, p, p) @ (l, p) for tiny p."""
+    return sum(a[:, :, j] * v[:, j, None] for j in range(a.shape[2])) if a.shape[2] \
+        else np.zeros(v.shape)
 
 
 def _damping_diag(diag: FloatArray, floor: float) -> FloatArray:
@@ -131,11 +145,11 @@ def solve_block_least_squares(
             u_d = u + np.diag(du)
             v_d = v + dv[:, :, None] * np.eye(p) if p else v
             v_inv = batched_inverse(v_d)
-            w_vinv = np.einsum("lkp,lpr->lkr", w, v_inv)
-            s = u_d - np.einsum("lkr,ljr->kj", w_vinv, w)
-            rhs = ga - np.einsum("lkr,lr->k", w_vinv, gb)
+            w_vinv = _small_matmul(w, v_inv)
+            s = u_d - np.tensordot(w_vinv, w, axes=([0, 2], [0, 2]))
+            rhs = ga - np.tensordot(w_vinv, gb, axes=([0, 2], [0, 1]))
             dx = np.linalg.lstsq(s, rhs, rcond=None)[0] if s.size else rhs
-            dq = np.einsum("lpr,lr->lp", v_inv, gb - np.einsum("lkp,k->lp", w, dx))
+            dq = _small_matvec(v_inv, gb - np.einsum("lkp,k->lp", w, dx))
             x_new, q_new = x + dx, q + dq
             r_new, a_new, b_new = residual_fn(x_new, q_new)
             cost_new = 0.5 * float(np.sum(r_new * r_new))

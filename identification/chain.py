@@ -170,21 +170,26 @@ class ChainModel:
 
     def jacobians(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """dz/dx of shape (l, 3, n_params) and dz/dq of shape (l, 3, p)."""
+        _, a, b = self.evaluate(x, q)
+        return a, b
+
+    def evaluate(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """z(x, q) (l, 3) with dz/dx (l, 3, n_params) and dz/dq (l, 3, p), in one pass."""
         x, q = self._prepare(x, q)
-        lengths, _, cos, sin = self._geometry(x, q)
+        lengths, cumulative, cos, sin = self._geometry(x, q)
         n_links = self.p + 1
+        along_x, along_y = lengths * cos, lengths * sin
+        z = np.stack([along_x.sum(axis=1), along_y.sum(axis=1), cumulative[:, -1]], axis=1)
         full = np.zeros((q.shape[0], 3, len(self.symbols)))
         # d position / d a_i = direction of link i
         full[:, 0, 1::2] = cos
         full[:, 1, 1::2] = sin
         # d position / d theta_j = sum over links i >= j of a_i * perpendicular(link i)
-        perp_x = np.cumsum((-lengths * sin)[:, ::-1], axis=1)[:, ::-1]
-        perp_y = np.cumsum((lengths * cos)[:, ::-1], axis=1)[:, ::-1]
-        full[:, 0, 0 : 2 * n_links : 2] = perp_x
-        full[:, 1, 0 : 2 * n_links : 2] = perp_y
+        full[:, 0, 0 : 2 * n_links : 2] = -np.cumsum(along_y[:, ::-1], axis=1)[:, ::-1]
+        full[:, 1, 0 : 2 * n_links : 2] = np.cumsum(along_x[:, ::-1], axis=1)[:, ::-1]
         full[:, 2, 0::2] = 1.0
         const_cols, var_cols = _cached_columns(self)
-        return full[:, :, const_cols], full[:, :, var_cols]
+        return z, full[:, :, const_cols], full[:, :, var_cols]
 
     # -- conventions --------------------------------------------------------------------------
 

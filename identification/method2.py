@@ -68,8 +68,10 @@ def fit_method2(
     w = residual_weights(noise, angle_scale)
 
     def residual_fn(x, q):
-        a, b = model.jacobians(x, q)
-        return (pose_residuals(model, x, q, z) * w, a * w[None, :, None], b * w[None, :, None])
+        predicted, a, b = model.evaluate(x, q)
+        r = z - predicted
+        r[:, 2] = wrap_angle(r[:, 2])
+        return r * w, a * w[None, :, None], b * w[None, :, None]
 
     sol = solve_block_least_squares(residual_fn, x_start, q_start, damped=algorithm == "lm",
                                     max_iter=max_iter)
