@@ -1,0 +1,156 @@
+"""The identification back end inside an environment: samples, periodic refits, the belief.
+
+Each step adds one relative pose z = T1^-1 T2 computed from the *measured* joint positions with
+the public robot model.  Every ``every`` steps the back end refits: structure selection over the
+candidates (:func:`kinexplore.identification.select_structure`), each candidate warm-started from
+its previous estimate so that a refit costs a few milliseconds.  The belief it exposes -- structure
+probabilities, the best structure's estimate, standard deviations and residual -- is what the
+observation carries; its error against the hidden truth is what the reward measures.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..identification import IdentificationError, chain_model, identify, select_structure
+from ..identification.se2 import FloatArray
+from .linkage import Linkage
+
+PARAM_SLOTS: tuple[str, ...] = ("a0", "a1", "a2", "theta0", "theta1", "theta2", "theta3")
+"""Every constant any structure can have; the observation's estimate has one slot each."""
+
+ANGLE_LEVER = 0.25
+"""Lever (m/rad) that converts an angle error into a length error when scoring an estimate."""
+
+ERROR_CAP = 0.25
+"""Score (m) of a wrong structure or of no estimate at all; parameter errors saturate here."""
+
+MIN_SAMPLES = 12
+"""Fewest samples the back end fits."""
+
+
+def estimate_error(linkage: Linkage, structure: str, x: FloatArray | None) -> float:
+    """Error (m) of an estimate: the largest parameter error, angles times ``ANGLE_LEVER``.
+
+    Symmetry-aware (:meth:`ChainModel.parameter_errors`); ``ERROR_CAP`` if the structure is not
+    the true one or there is no estimate.
+    """
+    if x is None or structure != linkage.structure:
+        return ERROR_CAP
+    model = chain_model(structure)
+    err = model.parameter_errors(x, linkage.x, angle_scale=ANGLE_LEVER)
+    scaled = np.where(model.angle_params, err * ANGLE_LEVER, err)
+    return float(min(ERROR_CAP, np.max(scaled)))
+
+
+@dataclass
+class Belief:
+    """The back end's current state of knowledge (all in SI units)."""
+
+    probabilities: dict[str, float]
+    structure: str | None = None
+    estimate: dict[str, float] = field(default_factory=dict)
+    std: dict[str, float] = field(default_factory=dict)
+    residual: float = 0.0
+    n_samples: int = 0
+
+    def slots(self) -> tuple[FloatArray, FloatArray]:
+        """Estimate and std in :data:`PARAM_SLOTS` order (0 where the structure has none)."""
+        est = np.array([self.estimate.get(n, 0.0) for n in PARAM_SLOTS])
+        std = np.array([self.std.get(n, 0.0) for n in PARAM_SLOTS])
+        return est, std
+
+
+class Backend:
+    """Accumulates relative poses and refits the belief every ``every`` steps.
+
+    Parameters
+    ----------
+    candidates : structures to select among.
+    every : refit cadence in steps (0 disables the back end: the belief stays uninformed).
+    max_samples : the fit sees at most this many samples, evenly thinned from all collected.
+    min_motion : a new sample is kept only if it differs from the last kept one by this much
+        (m, or rad times ``ANGLE_LEVER``): a still chain adds no information, only cost.
+    """
+
+    def __init__(
+        self,
+        candidates: tuple[str, ...],
+        every: int = 100,
+        max_samples: int = 150,
+        min_motion: float = 5e-4,
+    ) -> None:
+        self.candidates = tuple(candidates)
+        self.every = int(every)
+        self.max_samples = int(max_samples)
+        self.min_motion = float(min_motion)
+        self.reset()
+
+    def reset(self, prior: Belief | None = None) -> None:
+        self.samples: list[FloatArray] = []
+        self.steps = 0
+        self._warm: dict[str, FloatArray] = {}
+        uniform = 1.0 / len(self.candidates)
+        self.belief = prior or Belief({s: uniform for s in self.candidates})
+        if prior is not None and prior.structure is not None:
+            model = chain_model(prior.structure)
+            self._warm[prior.structure] = np.array([prior.estimate[n]
+                                                    for n in model.param_names])
+
+    def add(self, z: FloatArray) -> bool:
+        """Record one relative pose; refit when the cadence says so.  True if refitted."""
+        self.steps += 1
+        if not self.samples or self._moved(z, self.samples[-1]):
+            self.samples.append(np.asarray(z, dtype=float).copy())
+        if self.every > 0 and self.steps % self.every == 0:
+            return self.refit()
+        return False
+
+    def _moved(self, z: FloatArray, last: FloatArray) -> bool:
+        d = np.hypot(z[0] - last[0], z[1] - last[1])
+        dphi = abs((z[2] - last[2] + np.pi) % (2 * np.pi) - np.pi)
+        return max(d, ANGLE_LEVER * dphi) > self.min_motion
+
+    def _fit(self, z, structure, **options):
+        x0 = self._warm.get(structure)
+        if x0 is not None:
+            options.update(x0=x0, n_starts=1)
+        return identify(z, structure, warn=False, **options)
+
+    def refit(self) -> bool:
+        """Refit the belief from the samples so far; False if there are too few."""
+        if len(self.samples) < MIN_SAMPLES:
+            return False
+        z = np.array(self.samples)
+        if len(z) > self.max_samples:
+            z = z[np.linspace(0, len(z) - 1, self.max_samples).round().astype(int)]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                with np.errstate(all="ignore"):
+                    sel = select_structure(z, self.candidates, fit=self._fit, max_iter=30)
+        except (IdentificationError, np.linalg.LinAlgError, ValueError):
+            return False
+        for s, result in sel.results.items():
+            if np.all(np.isfinite(result.x)):
+                self._warm[s] = np.asarray(result.x, dtype=float)
+        best = sel.best
+        probs = {s: float(sel.probabilities.get(s, 0.0)) for s in self.candidates}
+        self.belief = Belief(
+            probabilities=probs,
+            structure=sel.structure,
+            estimate=dict(zip(best.param_names, map(float, best.x), strict=True)),
+            std=dict(zip(best.param_names, map(float, best.std), strict=True)),
+            residual=float(best.residual_rms),
+            n_samples=len(z),
+        )
+        return True
+
+    def estimate_array(self) -> FloatArray | None:
+        b = self.belief
+        if b.structure is None:
+            return None
+        return np.array([b.estimate[n] for n in chain_model(b.structure).param_names])

@@ -1,0 +1,51 @@
+"""The public robot: two planar 2-link arms, their kinematics and their physical properties.
+
+The kinematic model (:class:`~kinexplore.identification.kinematics.DualArmRobot`) is public
+information an agent may read (``env.unwrapped.robot``).  :class:`ArmPhysics` adds what only the
+simulator needs: link masses, actuator gains and limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..identification.kinematics import DualArmRobot, PlanarArm
+
+ARM_SPACING = 1.2
+"""Distance (m) between the two arm bases, which both face +y."""
+
+
+def default_robot() -> DualArmRobot:
+    """Two arms with links of 0.45 m and 0.40 m, bases 1.2 m apart, both facing +y."""
+    half = ARM_SPACING / 2
+    return DualArmRobot(
+        arms=(
+            PlanarArm((-half, 0.0, np.pi / 2), (0.45, 0.40)),
+            PlanarArm((half, 0.0, np.pi / 2), (0.45, 0.40)),
+        )
+    )
+
+
+@dataclass(frozen=True)
+class ArmPhysics:
+    """Physical and servo properties shared by every arm joint.
+
+    Attributes
+    ----------
+    link_mass : mass of each arm link (kg), a uniform rod.
+    stiffness : PD position gain (N m / rad) of a primary (position-controlled) joint.
+    damping : PD velocity gain (N m s / rad).
+    torque_limit : actuator torque saturation (N m).
+    max_speed : joint speed (rad/s) commanded by a move of +-1.
+    max_lag : the position reference never leads the joint by more than this (rad); beyond it
+        the servo pushes at a constant error instead of winding up.
+    """
+
+    link_mass: float = 1.0
+    stiffness: float = 60.0
+    damping: float = 3.0
+    torque_limit: float = 10.0
+    max_speed: float = 0.5
+    max_lag: float = 0.25

@@ -1,0 +1,40 @@
+"""Sensor noise and disturbance settings; every random draw comes from the env's generator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of the joint sensors.
+
+    position : joint encoder noise (rad).  velocity : rate noise (rad/s).  effort : torque
+    sensor noise (N m).
+    """
+
+    position: float = 1e-4
+    velocity: float = 1e-3
+    effort: float = 0.02
+
+    def measure(self, rng: np.random.Generator, pos, vel, effort):
+        n = len(pos)
+        return (pos + rng.normal(0.0, self.position, n), vel + rng.normal(0.0, self.velocity, n),
+                effort + rng.normal(0.0, self.effort, n))
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Random pushes on the object, redrawn each step: force (N) and torque (N m) std.
+
+    Applied as one impulse per step (force times the control period) on each object link.
+    """
+
+    force: float = 0.3
+    torque: float = 0.02
+
+    def draw(self, rng: np.random.Generator, n_bodies: int, period: float) -> np.ndarray:
+        scale = np.array([self.force, self.force, self.torque]) * period
+        return rng.normal(0.0, 1.0, (n_bodies, 3)) * scale

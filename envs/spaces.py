@@ -1,0 +1,103 @@
+"""Action and observation spaces of the linkage environments, and their conversions."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .belief import PARAM_SLOTS, Belief
+
+N_JOINTS = 4
+"""Actuated joints: two per arm."""
+
+MAX_JOINT_SPEED = 10.0
+"""Bound (rad/s) of the observed joint velocities (faster readings are clipped)."""
+
+MAX_LENGTH = 2.0
+"""Bound (m) of an estimated length in the observation."""
+
+MAX_STD = 10.0
+"""Bound of an observed standard deviation (m or rad); unidentifiable constants read as this."""
+
+MAX_RESIDUAL = 1.0
+"""Bound (m) of the observed fit residual."""
+
+PI32 = np.float32(np.pi)
+
+
+def action_space() -> spaces.Dict:
+    return spaces.Dict({
+        "pas": spaces.MultiBinary(N_JOINTS),
+        "move": spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32),
+    })
+
+
+def observation_space(n_candidates: int, max_effort: float) -> spaces.Dict:
+    lengths = [n.startswith("a") for n in PARAM_SLOTS]
+    est_low = np.array([0.0 if is_len else -PI32 for is_len in lengths], np.float32)
+    est_high = np.array([MAX_LENGTH if is_len else PI32 for is_len in lengths], np.float32)
+    box = spaces.Box
+    return spaces.Dict({
+        "joint_pos": box(-PI32, PI32, (N_JOINTS,), np.float32),
+        "joint_vel": box(-MAX_JOINT_SPEED, MAX_JOINT_SPEED, (N_JOINTS,), np.float32),
+        "joint_effort": box(-max_effort, max_effort, (N_JOINTS,), np.float32),
+        "pas": spaces.MultiBinary(N_JOINTS),
+        "structure_probs": box(0.0, 1.0, (n_candidates,), np.float32),
+        "estimate": box(est_low, est_high, (len(PARAM_SLOTS),), np.float32),
+        "std": box(0.0, MAX_STD, (len(PARAM_SLOTS),), np.float32),
+        "residual": box(0.0, MAX_RESIDUAL, (1,), np.float32),
+    })
+
+
+def parse_action(action: Any) -> tuple[np.ndarray, np.ndarray]:
+    """PAS flags (bool, 4) and moves clipped to [-1, 1] (4); ValueError on NaN/inf or bad shape."""
+    try:
+        pas, move = action["pas"], action["move"]
+    except (TypeError, KeyError, IndexError) as err:
+        raise ValueError(f"action must be a dict with 'pas' and 'move', got {action!r}") from err
+    pas = np.asarray(pas, dtype=float).reshape(-1)
+    move = np.asarray(move, dtype=float).reshape(-1)
+    if pas.size != N_JOINTS or move.size != N_JOINTS:
+        raise ValueError(f"'pas' and 'move' need {N_JOINTS} values each")
+    if not (np.all(np.isfinite(pas)) and np.all(np.isfinite(move))):
+        raise ValueError(f"action contains NaN or inf: {action!r}")
+    return pas > 0.5, np.clip(move, -1.0, 1.0)
+
+
+BOX_KEYS = ("joint_pos", "joint_vel", "joint_effort", "structure_probs", "estimate", "std",
+            "residual")
+
+
+class ObservationBuilder:
+    """Assembles observations inside ``space`` with one clip over all boxes (fast, never NaN)."""
+
+    def __init__(self, space: spaces.Dict, candidates: tuple[str, ...]) -> None:
+        self.space = space
+        self.candidates = candidates
+        self.low = np.concatenate([space[k].low for k in BOX_KEYS]).astype(np.float32)
+        self.high = np.concatenate([space[k].high for k in BOX_KEYS]).astype(np.float32)
+        sizes = [space[k].shape[0] for k in BOX_KEYS]
+        self.splits = np.cumsum(sizes)[:-1]
+        self._belief_id = None
+        self._belief_part = None
+
+    def _belief_values(self, belief: Belief) -> np.ndarray:
+        if self._belief_id is not belief:  # the belief changes only at a refit
+            est, std = belief.slots()
+            std = np.where(np.isfinite(std), std, MAX_STD)
+            probs = [belief.probabilities.get(s, 0.0) for s in self.candidates]
+            self._belief_part = np.concatenate([probs, est, std, [belief.residual]])
+            self._belief_id = belief
+        return self._belief_part
+
+    def __call__(self, joint_pos, joint_vel, joint_effort, pas, belief: Belief) -> dict:
+        wrapped = (np.asarray(joint_pos) + np.pi) % (2 * np.pi) - np.pi
+        flat = np.concatenate([wrapped, joint_vel, joint_effort, self._belief_values(belief)])
+        flat = np.nan_to_num(flat, nan=0.0).astype(np.float32)
+        np.clip(flat, self.low, self.high, out=flat)
+        parts = np.split(flat, self.splits)
+        obs = dict(zip(BOX_KEYS, parts, strict=True))
+        obs["pas"] = np.asarray(pas, dtype=np.int8)
+        return {k: obs[k] for k in self.space.spaces}

@@ -1,0 +1,30 @@
+"""Wrappers giving stable-baselines3 spaces it supports (SB3 has no Dict actions)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class BoxActionWrapper(gym.ActionWrapper):
+    """Action ``Box(-1, 1, (8,))``: the first four values > 0 select PAS joints, the last four
+    are the moves."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.action_space = spaces.Box(-1.0, 1.0, (8,), np.float32)
+
+    def action(self, action):
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.size != 8:
+            raise ValueError(f"expected 8 action values, got {a.size}")
+        return {"pas": (a[:4] > 0).astype(np.int8), "move": a[4:].astype(np.float32)}
+
+
+def make_sb3_env(env_id: str = "kinexplore/Linkage-v0", flatten: bool = True, **kwargs) -> gym.Env:
+    """``gym.make(env_id)`` with a Box action and (by default) a flat Box observation."""
+    env = BoxActionWrapper(gym.make(env_id, **kwargs))
+    if flatten:
+        env = gym.wrappers.FlattenObservation(env)
+    return env
