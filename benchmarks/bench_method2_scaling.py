@@ -6,7 +6,9 @@ Run: python benchmarks/bench_method2_scaling.py [--max-scipy 50000]
 * scipy: least_squares(method="trf", jac_sparsity=..., x_scale="jac") on the same residuals,
   same starting point (the same blind guess), unknowns x and every sample's joints;
 * the whole `kinexplore identify DATA.csv --structure RR --json` command (process start,
-  import, CSV reading, fit) on 50,000 samples against scipy's solve alone.
+  import, CSV reading, fit, output) on 50,000 samples, against the same whole job done with
+  scipy (this file run as `--scipy-job DATA.csv`: process start, imports, CSV reading, blind
+  guess, sparsity pattern, TRF solve) and against scipy's solve alone.
 """
 
 from __future__ import annotations
@@ -65,20 +67,33 @@ def scipy_trf(z):
     return sol, elapsed, peak
 
 
-def whole_command(z) -> float:
+def timed(argv: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def whole_jobs(z, repeats: int = 3) -> tuple[float, float]:
+    """Best-of-``repeats`` wall time of our command and of the scipy job, same CSV."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rr.csv"
         np.savetxt(path, z, delimiter=",", header="x,y,phi", comments="")
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "kinexplore.agents.cli", "identify", str(path),
-                        "--structure", "RR", "--json"], check=True, capture_output=True)
-        return time.perf_counter() - t0
+        ours_cmd = [sys.executable, "-m", "kinexplore.agents.cli", "identify", str(path),
+                    "--structure", "RR", "--json"]
+        scipy_cmd = [sys.executable, __file__, "--scipy-job", str(path)]
+        return (min(timed(ours_cmd) for _ in range(repeats)),
+                min(timed(scipy_cmd) for _ in range(repeats)))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-scipy", type=int, default=50_000)
+    parser.add_argument("--scipy-job", metavar="CSV", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.scipy_job:
+        sol, _, _ = scipy_trf(np.loadtxt(args.scipy_job, delimiter=",", skiprows=1))
+        print(sol.x[:5])
+        return
     rng = np.random.default_rng(0)
     model = chain_model("RR")
     rows = []
@@ -112,17 +127,25 @@ def main() -> None:
         lines.append(text)
         print(text, flush=True)
     z, _ = glasses_samples(50_000, rng)
-    t_cmd = min(whole_command(z) for _ in range(3))
-    _, t_sp, _ = scipy_trf(z)
+    t_cmd, t_job = whole_jobs(z)
+    t_sp = min(scipy_trf(z)[1] for _ in range(3))
+    t_fit = min(ours(z)[1] for _ in range(3))
     lines.append("")
-    lines.append(f"whole `kinexplore identify` command, 50,000 RR samples: {t_cmd:.2f} s (best of 3)"
-                 f"; scipy TRF solve alone: {t_sp:.2f} s; speed-up {t_sp / t_cmd:.1f}x")
+    lines.append("50,000 RR samples, best of 3 each:")
+    lines.append(f"  whole `kinexplore identify` command {t_cmd:.2f} s vs the whole scipy job "
+                 f"{t_job:.2f} s: {t_job / t_cmd:.1f}x")
+    lines.append(f"  our solve {t_fit:.3f} s vs scipy's TRF solve {t_sp:.3f} s: "
+                 f"{t_sp / t_fit:.1f}x")
+    lines.append(f"  whole command vs scipy's solve alone: {t_sp / t_cmd:.1f}x")
     per_sample = [r["us_per_iteration_per_sample"] for r in rows if r["l"] >= 10_000]
     lines.append(f"time per iteration per sample for l >= 10^4: {min(per_sample):.2f} .. "
                  f"{max(per_sample):.2f} us (linear in l when this stays flat)")
     save("method2_scaling", {"machine": machine(), "rows": rows,
-                             "command_50k_s": t_cmd, "scipy_50k_s": t_sp,
-                             "command_speedup": t_sp / t_cmd}, "\n".join(lines))
+                             "command_50k_s": t_cmd, "scipy_job_50k_s": t_job,
+                             "scipy_solve_50k_s": t_sp, "our_solve_50k_s": t_fit,
+                             "command_vs_scipy_job": t_job / t_cmd,
+                             "solve_vs_solve": t_sp / t_fit,
+                             "command_vs_scipy_solve": t_sp / t_cmd}, "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,9 @@ The unknowns are a vector ``x`` (k constants, shared by every sample) and one sm
 ``x`` and a p-column block per sample, so the normal equations are solved by eliminating every
 ``q_i`` (the Schur complement, as in bundle adjustment).  One iteration costs O(l k^2 p) time and
 O(l k p) memory; nothing of size l x l or (l p) x (l p) is ever formed.
+
+Arrays are stored samples-last ("planes"): residuals (m, l), dr/dx (k, m, l), dr/dq (p, m, l),
+joint variables (p, l), so that all per-sample arithmetic runs over contiguous rows.
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ import numpy as np
 
 from .se2 import FloatArray
 
-# residual_fn(x, q) -> (r (l, m), A = dr_model/dx (l, m, k), B = dr_model/dq (l, m, p)), where
-# r = measurement - model, already whitened, so that a step solves (J^T J) d = J^T r.
+# residual_fn(x, q_planes) -> (r (m, l), A (k, m, l), B (p, m, l)): r = measurement - model,
+# already whitened, A and B the model's derivatives, so that a step solves (J^T J) d = J^T r.
 ResidualFn = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray, FloatArray]]
 
 _TINY = 1e-12  # relative ridge keeping per-sample blocks invertible (dimensionless)
@@ -26,7 +29,7 @@ _TINY = 1e-12  # relative ridge keeping per-sample blocks invertible (dimensionl
 @dataclass
 class BlockSolution:
     x: FloatArray
-    q: FloatArray
+    q: FloatArray  # (l, p)
     cost: float
     iterations: int
     converged: bool
@@ -35,66 +38,59 @@ class BlockSolution:
 
 
 def batched_inverse(v: FloatArray) -> FloatArray:
-    """Inverse of a stack of small symmetric positive (semi)definite matrices, shape (l, p, p)."""
-    p = v.shape[-1]
+    """Inverse of small symmetric positive (semi)definite matrices stored (p, p, l)."""
+    p = v.shape[0]
     if p == 0:
         return v.copy()
-    ridge = _TINY * (np.trace(v, axis1=1, axis2=2) + _TINY)
+    ridge = _TINY * (np.einsum("iil->l", v) + _TINY)
     if p == 1:
-        return 1.0 / (v + ridge[:, None, None])
+        return 1.0 / (v + ridge)
     if p == 2:
-        a = v[:, 0, 0] + ridge
-        d = v[:, 1, 1] + ridge
-        b = v[:, 0, 1]
-        c = v[:, 1, 0]
+        a = v[0, 0] + ridge
+        d = v[1, 1] + ridge
+        b, c = v[0, 1], v[1, 0]
         det = a * d - b * c
-        inv = np.empty_like(v)
-        inv[:, 0, 0] = d / det
-        inv[:, 1, 1] = a / det
-        inv[:, 0, 1] = -b / det
-        inv[:, 1, 0] = -c / det
-        return inv
-    return np.linalg.inv(v + ridge[:, None, None] * np.eye(p))
+        return np.stack([np.stack([d, -b]), np.stack([-c, a])]) / det
+    inv = np.linalg.inv(np.moveaxis(v, -1, 0) + ridge[:, None, None] * np.eye(p))
+    return np.moveaxis(inv, 0, -1)
 
 
 def normal_blocks(r: FloatArray, a: FloatArray, b: FloatArray):
-    """The blocks of J^T J and J^T r: U (k,k), W (l,k,p), V (l,p,p), ga (k,), gb (l,p)."""
-    k = a.shape[-1]
-    flat_a = a.reshape(a.shape[0] * a.shape[1], k)
-    u = flat_a.T @ flat_a
-    # Sums over the m (<= 3) equations of a sample, broadcast over samples: much faster than
-    # einsum or batched matmul for blocks this small.
-    w = sum(a[:, m, :, None] * b[:, m, None, :] for m in range(a.shape[1]))
-    v = sum(b[:, m, :, None] * b[:, m, None, :] for m in range(b.shape[1]))
-    ga = flat_a.T @ r.reshape(-1)
-    gb = sum(b[:, m, :] * r[:, m, None] for m in range(b.shape[1]))
+    """Blocks of J^T J and J^T r: U (k,k), W (k,p,l), V (p,p,l), ga (k,), gb (p,l)."""
+    k, m, n = a.shape
+    p = b.shape[0]
+    flat_a = a.reshape(k, m * n)
+    u = flat_a @ flat_a.T
+    ga = flat_a @ r.reshape(m * n)
+    w = np.einsum("kml,jml->kjl", a, b, optimize=False) if p else np.zeros((k, 0, n))
+    v = np.einsum("iml,jml->ijl", b, b, optimize=False)
+    gb = np.einsum("jml,ml->jl", b, r, optimize=False)
     return u, w, v, ga, gb
 
 
+def _schur(w: FloatArray, v_inv: FloatArray) -> FloatArray:
+    """W V^-1 for every sample, (k, p, l)."""
+    return np.einsum("kil,ijl->kjl", w, v_inv, optimize=False)
+
+
+def _contract(left: FloatArray, right: FloatArray) -> FloatArray:
+    """sum over samples and joint axes of left (k, p, l) and right (k', p, l) or (p, l)."""
+    k, p, n = left.shape
+    flat = left.reshape(k, p * n)
+    if right.ndim == 3:
+        return flat @ right.reshape(right.shape[0], p * n).T
+    return flat @ right.reshape(p * n)
+
+
 def reduced_information(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Schur complement U - sum_i W_i V_i^-1 W_i^T: the information about x alone."""
-    zeros = np.zeros(a.shape[:2])
-    u, w, v, _, _ = normal_blocks(zeros, a, b)
-    if b.shape[-1] == 0:
+    """Schur complement U - sum_i W_i V_i^-1 W_i^T: the information about x alone.
+
+    ``a`` is dz/dx (k, m, l) and ``b`` dz/dq (p, m, l), both whitened.
+    """
+    u, w, v, _, _ = normal_blocks(np.zeros(a.shape[1:]), a, b)
+    if b.shape[0] == 0:
         return u
-    w_vinv = _small_matmul(w, batched_inverse(v))
-    return u - np.tensordot(w_vinv, w, axes=([0, 2], [0, 2]))
-
-
-def _small_matmul(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Batched (l, n, p) @ (l, p, r) for tiny p, by broadcasting."""
-    return sum(a[:, :, j, None] * b[:, None, j, :] for j in range(a.shape[2])) if a.shape[2] \
-        else np.zeros(a.shape[:2] + b.shape[2:])
-
-
-def _small_matvec(a: FloatArray, v: FloatArray) -> FloatArray:
-    """Batched (l, p, p) @ (l, p) for tiny p."""
-    return sum(a[:, :, j] * v[:, j, None] for j in range(a.shape[2])) if a.shape[2] \
-        else np.zeros(v.shape)
-
-
-def _damping_diag(diag: FloatArray, floor: float) -> FloatArray:
-    return np.maximum(diag, floor)
+    return u - _contract(_schur(w, batched_inverse(v)), w)
 
 
 def solve_block_least_squares(
@@ -110,23 +106,22 @@ def solve_block_least_squares(
 ) -> BlockSolution:
     """Minimize 0.5 * sum |r(x, q)|^2 by Levenberg-Marquardt (``damped``) or plain Gauss-Newton.
 
-    Gauss-Newton takes every full step (the paper's iteration, eq. 10); Levenberg-Marquardt uses
-    Marquardt's diagonal scaling with Nielsen's damping update and only accepts steps that lower
-    the cost.
+    ``q0`` is (l, p).  Gauss-Newton takes every full step (the paper's iteration, eq. 10);
+    Levenberg-Marquardt uses Marquardt's diagonal scaling with Nielsen's damping update and
+    only accepts steps that lower the cost.
     """
     x = np.array(x0, dtype=float)
-    q = np.array(q0, dtype=float)
+    q = np.ascontiguousarray(np.asarray(q0, dtype=float).T)  # (p, l)
     r, a, b = residual_fn(x, q)
     cost = 0.5 * float(np.sum(r * r))
     history = [{"iteration": 0, "cost": cost, "damping": 0.0, "step": 0.0, "x": x.tolist()}]
-    lam = 0.0
+    lam = initial_damping if damped else 0.0
     nu = 2.0
     message = "iteration limit reached"
     converged = False
-    iterations = 0
-    p = q.shape[1]
-    for iteration in range(1, max_iter + 1):
-        iterations = iteration
+    p = q.shape[0]
+    eye_p = np.eye(p)[:, :, None]
+    for _ in range(max_iter):
         if not np.isfinite(cost):
             message = "cost became non-finite"
             break
@@ -135,21 +130,18 @@ def solve_block_least_squares(
             break
         u, w, v, ga, gb = normal_blocks(r, a, b)
         diag_u = np.diag(u).copy()
-        diag_v = np.diagonal(v, axis1=1, axis2=2).copy()
+        diag_v = np.einsum("iil->il", v).copy()
         floor = _TINY * max(float(diag_u.max(initial=0.0)), float(diag_v.max(initial=0.0)), 1.0)
-        if damped and iteration == 1:
-            lam = initial_damping
         while True:
-            du = lam * _damping_diag(diag_u, floor) if damped else np.zeros_like(diag_u)
-            dv = lam * _damping_diag(diag_v, floor) if damped else np.zeros_like(diag_v)
-            u_d = u + np.diag(du)
-            v_d = v + dv[:, :, None] * np.eye(p) if p else v
-            v_inv = batched_inverse(v_d)
-            w_vinv = _small_matmul(w, v_inv)
-            s = u_d - np.tensordot(w_vinv, w, axes=([0, 2], [0, 2]))
-            rhs = ga - np.tensordot(w_vinv, gb, axes=([0, 2], [0, 1]))
+            du = lam * np.maximum(diag_u, floor)
+            dv = lam * np.maximum(diag_v, floor)
+            v_inv = batched_inverse(v + eye_p * dv[None, :, :] if damped else v)
+            w_vinv = _schur(w, v_inv)
+            s = u + np.diag(du) - _contract(w_vinv, w)
+            rhs = ga - _contract(w_vinv, gb)
             dx = np.linalg.lstsq(s, rhs, rcond=None)[0] if s.size else rhs
-            dq = _small_matvec(v_inv, gb - np.einsum("lkp,k->lp", w, dx))
+            resid_q = gb - np.einsum("k,kjl->jl", dx, w, optimize=False)
+            dq = np.einsum("ijl,jl->il", v_inv, resid_q, optimize=False)
             x_new, q_new = x + dx, q + dq
             r_new, a_new, b_new = residual_fn(x_new, q_new)
             cost_new = 0.5 * float(np.sum(r_new * r_new))
@@ -173,7 +165,7 @@ def solve_block_least_squares(
         x_scale = 1.0 + float(np.max(np.abs(x), initial=0.0))
         decrease = cost - cost_new
         x, q, r, a, b, cost = x_new, q_new, r_new, a_new, b_new, cost_new
-        history.append({"iteration": iteration, "cost": cost, "damping": lam, "step": step,
+        history.append({"iteration": len(history), "cost": cost, "damping": lam, "step": step,
                         "x": x.tolist()})
         if step <= xtol * x_scale and np.max(np.abs(dq), initial=0.0) <= xtol * (
             1.0 + float(np.max(np.abs(q), initial=0.0))
@@ -183,5 +175,4 @@ def solve_block_least_squares(
         if damped and 0 <= decrease <= ftol * cost:
             converged, message = True, "relative cost decrease below tolerance"
             break
-    iterations = len(history) - 1  # accepted steps
-    return BlockSolution(x, q, cost, iterations, converged, message, history)
+    return BlockSolution(x, q.T.copy(), cost, len(history) - 1, converged, message, history)

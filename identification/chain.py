@@ -120,21 +120,6 @@ class ChainModel:
 
     # -- evaluation ---------------------------------------------------------------------------
 
-    def _columns(self) -> tuple[list[int], list[int]]:
-        by_name = {s.name: k for k, s in enumerate(self.symbols)}
-        return [by_name[n] for n in self.param_names], [by_name[n] for n in self.joint_names]
-
-    def _symbol_values(self, x: FloatArray, q: FloatArray) -> FloatArray:
-        """Values of every symbol per sample, shape (l, n_symbols)."""
-        const_cols, var_cols = _cached_columns(self)
-        values = np.empty((q.shape[0], len(self.symbols)))
-        for k, s in enumerate(self.symbols):
-            if s.role == FIXED:
-                values[:, k] = s.fixed_value
-        values[:, const_cols] = x
-        values[:, var_cols] = q
-        return values
-
     def _prepare(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.size != self.n_params:
@@ -150,46 +135,75 @@ class ChainModel:
                 raise ValueError(f"joint variables must have shape (l, {self.p}), got {q.shape}")
         return x, q
 
-    def _geometry(self, x: FloatArray, q: FloatArray):
-        v = self._symbol_values(x, q)
-        angles = v[:, 0::2]  # theta0 .. theta_{p+1}
-        lengths = v[:, 1::2]  # a0 .. a_p
-        cumulative = np.cumsum(angles, axis=1)  # Theta_i, orientation of link i
-        link_dir = cumulative[:, : self.p + 1]
-        cos, sin = np.cos(link_dir), np.sin(link_dir)
-        return lengths, cumulative, cos, sin
+    def _geometry(self, x: FloatArray, q_planes: FloatArray):
+        """Per-symbol rows over samples: lengths (p+1, l), cumulative angles (p+2, l), cos, sin."""
+        n = q_planes.shape[1]
+        values = np.empty((len(self.symbols), n))
+        for role, column, slot, fixed_value in _cached_roles(self):
+            if role == FIXED:
+                values[column] = fixed_value
+            elif role == CONST:
+                values[column] = x[slot]
+            else:
+                values[column] = q_planes[slot]
+        lengths = values[1::2]
+        cumulative = values[0::2].copy()  # becomes Theta_i, the orientation of link i
+        for i in range(1, cumulative.shape[0]):  # a handful of rows: a loop beats cumsum
+            cumulative[i] += cumulative[i - 1]
+        link_dir = cumulative[: self.p + 1]
+        return lengths, cumulative, np.cos(link_dir), np.sin(link_dir)
+
+    def evaluate_planes(
+        self, x: FloatArray, q_planes: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Samples-last evaluation for the solvers: z (3, l), dz/dx (k, 3, l), dz/dq (p, 3, l).
+
+        ``q_planes`` is the joint variables transposed, shape (p, l).  Every row is contiguous
+        over the samples, which keeps the per-sample arithmetic vectorized.
+        """
+        lengths, cumulative, cos, sin = self._geometry(x, q_planes)
+        along_x, along_y = lengths * cos, lengths * sin
+        n = q_planes.shape[1]
+        z = np.empty((3, n))
+        z[0] = along_x.sum(axis=0)
+        z[1] = along_y.sum(axis=0)
+        z[2] = cumulative[-1]
+        # d position / d theta_j = sum over links i >= j of a_i * perpendicular(link i)
+        perp_x, perp_y = -along_y, along_x.copy()
+        for i in range(self.p - 1, -1, -1):  # a handful of rows: a loop beats cumsum
+            perp_x[i] += perp_x[i + 1]
+            perp_y[i] += perp_y[i + 1]
+        a = np.zeros((self.n_params, 3, n))
+        b = np.zeros((self.p, 3, n))
+        for target, column, symbol in _cached_layout(self):
+            out = a if target == CONST else b
+            if symbol.is_angle:
+                if symbol.index <= self.p:  # the last angle turns no link
+                    out[column, 0] = perp_x[symbol.index]
+                    out[column, 1] = perp_y[symbol.index]
+                out[column, 2] = 1.0
+            else:  # d position / d a_i = direction of link i
+                out[column, 0] = cos[symbol.index]
+                out[column, 1] = sin[symbol.index]
+        return z, a, b
+
+    def evaluate(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """z(x, q) (l, 3) with dz/dx (l, 3, n_params) and dz/dq (l, 3, p), in one pass."""
+        x, q = self._prepare(x, q)
+        z, a, b = self.evaluate_planes(x, np.ascontiguousarray(q.T))
+        return z.T.copy(), a.transpose(2, 1, 0).copy(), b.transpose(2, 1, 0).copy()
 
     def predict(self, x: ArrayLike, q: ArrayLike) -> FloatArray:
         """Relative poses z for constants x and joint variables q (shape (l, p)): (l, 3)."""
         x, q = self._prepare(x, q)
-        lengths, cumulative, cos, sin = self._geometry(x, q)
-        return np.stack(
-            [np.sum(lengths * cos, axis=1), np.sum(lengths * sin, axis=1), cumulative[:, -1]],
-            axis=1,
-        )
+        lengths, cumulative, cos, sin = self._geometry(x, np.ascontiguousarray(q.T))
+        return np.stack([np.sum(lengths * cos, axis=0), np.sum(lengths * sin, axis=0),
+                         cumulative[-1]], axis=1)
 
     def jacobians(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """dz/dx of shape (l, 3, n_params) and dz/dq of shape (l, 3, p)."""
         _, a, b = self.evaluate(x, q)
         return a, b
-
-    def evaluate(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """z(x, q) (l, 3) with dz/dx (l, 3, n_params) and dz/dq (l, 3, p), in one pass."""
-        x, q = self._prepare(x, q)
-        lengths, cumulative, cos, sin = self._geometry(x, q)
-        n_links = self.p + 1
-        along_x, along_y = lengths * cos, lengths * sin
-        z = np.stack([along_x.sum(axis=1), along_y.sum(axis=1), cumulative[:, -1]], axis=1)
-        full = np.zeros((q.shape[0], 3, len(self.symbols)))
-        # d position / d a_i = direction of link i
-        full[:, 0, 1::2] = cos
-        full[:, 1, 1::2] = sin
-        # d position / d theta_j = sum over links i >= j of a_i * perpendicular(link i)
-        full[:, 0, 0 : 2 * n_links : 2] = -np.cumsum(along_y[:, ::-1], axis=1)[:, ::-1]
-        full[:, 1, 0 : 2 * n_links : 2] = np.cumsum(along_x[:, ::-1], axis=1)[:, ::-1]
-        full[:, 2, 0::2] = 1.0
-        const_cols, var_cols = _cached_columns(self)
-        return z, full[:, :, const_cols], full[:, :, var_cols]
 
     # -- conventions --------------------------------------------------------------------------
 
@@ -273,9 +287,27 @@ class ChainModel:
         return best
 
 
+def symbol_slot(model: ChainModel, symbol: Symbol) -> int:
+    """Index of a constant in x, or of a joint variable in q."""
+    names = model.param_names if symbol.role == CONST else model.joint_names
+    return names.index(symbol.name)
+
+
 @cache
-def _cached_columns(model: ChainModel) -> tuple[list[int], list[int]]:
-    return model._columns()
+def _cached_roles(model: ChainModel) -> tuple[tuple[str, int, int, float], ...]:
+    """(role, row among the symbols, slot in x or q, fixed value) for every symbol."""
+    return tuple((s.role, k, symbol_slot(model, s) if s.role != FIXED else -1, s.fixed_value)
+                 for k, s in enumerate(model.symbols))
+
+
+@cache
+def _cached_layout(model: ChainModel) -> tuple[tuple[str, int, Symbol], ...]:
+    """(CONST or VAR, column in dz/dx or dz/dq, symbol) for every non-fixed symbol."""
+    by_name = {s.name: s for s in model.symbols}
+    return tuple(
+        [(CONST, k, by_name[n]) for k, n in enumerate(model.param_names)]
+        + [(VAR, k, by_name[n]) for k, n in enumerate(model.joint_names)]
+    )
 
 
 _TABLE: dict[str, tuple[tuple[str, str, float], ...]] = {

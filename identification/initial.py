@@ -19,7 +19,6 @@ equations), so they need no prior and no random restarts on well-excited data:
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .chain import ChainModel
 from .se2 import FloatArray, wrap_angle
@@ -97,6 +96,8 @@ def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
 
 
 def _pr_guess(pos: np.ndarray, e: np.ndarray) -> list[float]:
+    from scipy.optimize import minimize_scalar  # imported here: scipy.optimize loads slowly
+
     def fit(nu: float):
         n = np.exp(1j * nu)
         en = e * np.conj(n)

@@ -102,9 +102,10 @@ def fit_method1(
     if x_start is None:
         x_start = blind_guess(model, z)
 
-    def residual_fn(x, q):
+    def residual_fn(x, _):
         r, jac = eliminated_residuals(model, x, z, angle_scale)
-        return r, jac, np.zeros(jac.shape[:2] + (0,))
+        planes = np.ascontiguousarray(jac.transpose(2, 1, 0))
+        return np.ascontiguousarray(r.T), planes, np.zeros((0,) + planes.shape[1:])
 
     sol = solve_block_least_squares(residual_fn, x_start, np.zeros((z.shape[0], 0)),
                                     max_iter=max_iter)

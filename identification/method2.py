@@ -67,11 +67,16 @@ def fit_method2(
                else np.asarray(q0, dtype=float).reshape(z.shape[0], model.p))
     w = residual_weights(noise, angle_scale)
 
-    def residual_fn(x, q):
-        predicted, a, b = model.evaluate(x, q)
-        r = z - predicted
-        r[:, 2] = wrap_angle(r[:, 2])
-        return r * w, a * w[None, :, None], b * w[None, :, None]
+    z_planes = np.ascontiguousarray(z.T)
+    unit_weights = bool(np.all(w == 1.0))
+
+    def residual_fn(x, q_planes):
+        predicted, a, b = model.evaluate_planes(x, q_planes)
+        r = z_planes - predicted
+        r[2] = wrap_angle(r[2])
+        if unit_weights:
+            return r, a, b
+        return r * w[:, None], a * w[None, :, None], b * w[None, :, None]
 
     sol = solve_block_least_squares(residual_fn, x_start, q_start, damped=algorithm == "lm",
                                     max_iter=max_iter)
@@ -91,11 +96,14 @@ def fit_joints(
     z = check_samples(z)
     x = np.asarray(x, dtype=float)
     w = np.asarray(weights, dtype=float)
-    empty = np.zeros((z.shape[0], 3, 0))
+    z_planes = np.ascontiguousarray(z.T)
+    empty = np.zeros((0, 3, z.shape[0]))
 
-    def residual_fn(_, q):
-        _, b = model.jacobians(x, q)
-        return pose_residuals(model, x, q, z) * w, empty, b * w[None, :, None]
+    def residual_fn(_, q_planes):
+        predicted, _, b = model.evaluate_planes(x, q_planes)
+        r = z_planes - predicted
+        r[2] = wrap_angle(r[2])
+        return r * w[:, None], empty, b * w[None, :, None]
 
     q0 = initial_joints(model, x, z)
     if model.p == 0:
@@ -108,7 +116,7 @@ def finish_result(model, z, sol, noise, angle_scale, dof, method, warn) -> Ident
     x, q = model.canonical(sol.x, sol.q)
     w = residual_weights(noise, angle_scale)
     raw = pose_residuals(model, x, q, z)
-    a, b = model.jacobians(x, q)
+    _, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
     info = reduced_information(a * w[None, :, None], b * w[None, :, None])
     whitened = raw * w
     ssr = float(np.sum(whitened**2))

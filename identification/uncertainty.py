@@ -83,8 +83,8 @@ def cramer_rao_bound(
     noise = NoiseModel.parse(noise)
     if noise is None:
         raise ValueError("the Cramer-Rao bound needs a noise model")
-    q = np.asarray(q_true, dtype=float)
-    a, b = model.jacobians(x_true, q)
+    x, q = model._prepare(x_true, q_true)
+    _, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
     w = noise.weights()
     info = reduced_information(a * w[None, :, None], b * w[None, :, None])
     return covariance_from_information(info, model.param_names, 1.0)

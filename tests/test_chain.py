@@ -36,7 +36,7 @@ def test_constant_count_and_full_rank(structure, rng):
     assert model.n_params == EXPECTED_CONSTANTS[structure]
     x = model.canonical(rng.uniform(0.1, 0.4, model.n_params))[0]
     q = rng.uniform(-1, 1, (50, model.p))
-    a, b = model.jacobians(x, q)
+    _, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
     info = reduced_information(a, b)
     assert np.linalg.matrix_rank(info) == model.n_params
 
