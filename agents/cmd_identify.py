@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -62,7 +63,22 @@ def read_poses(path: str) -> np.ndarray:
     header = tuple(c.strip().lower() for c in lines[0].split(","))
     if header != HEADER:
         raise CliError(f"{path}: header must be x,y,phi, got {lines[0]!r}")
-    rows = []
+    body = [line for line in lines[1:] if line.strip()]
+    if not body:
+        raise CliError(f"{path} has no samples")
+    try:
+        data = np.loadtxt(body, delimiter=",", ndmin=2, dtype=float)
+    except ValueError:
+        data = None
+    if data is None or data.shape[1] != 3:
+        _report_bad_row(path, lines)
+    if not np.all(np.isfinite(data)):
+        _report_bad_row(path, lines)
+    return data
+
+
+def _report_bad_row(path: str, lines: list[str]) -> NoReturn:
+    """Find the first malformed row and raise a one-line error naming it."""
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -75,10 +91,7 @@ def read_poses(path: str) -> np.ndarray:
             raise CliError(f"{path}:{number}: not a number ({err})") from err
         if not all(np.isfinite(values)):
             raise CliError(f"{path}:{number}: NaN or inf in {line.strip()!r}")
-        rows.append(values)
-    if not rows:
-        raise CliError(f"{path} has no samples")
-    return np.array(rows, dtype=float)
+    raise CliError(f"{path}: cannot be read as numbers")  # pragma: no cover
 
 
 def parse_noise(text: str | None):

@@ -97,7 +97,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     model = chain_model("RR")
     rows = []
-    lines = ["Method II (RR, sigma = 1 mm / 1 mrad): ours vs scipy least_squares TRF + jac_sparsity",
+    lines = ["Method II (RR, sigma = 1 mm / 1 mrad): ours vs scipy least_squares TRF "
+             "+ jac_sparsity",
              f"{'l':>8} {'ours s':>9} {'iters':>6} {'ms/iter':>8} {'us/iter/sample':>15} "
              f"{'peak MB':>8} | {'scipy s':>9} {'nfev':>5} {'peak MB':>8} {'speed-up':>8} "
              f"{'max |dx| ours-scipy':>19}"]
