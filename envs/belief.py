@@ -74,6 +74,9 @@ class Backend:
     max_samples : the fit sees at most this many samples, evenly thinned from all collected.
     min_motion : a new sample is kept only if it differs from the last kept one by this much
         (m, or rad times ``ANGLE_LEVER``): a still chain adds no information, only cost.
+    noise : (position m, angle rad) std of a relative-pose sample, or None to estimate it from
+        the residuals.  Knowing it makes structure selection far more reliable: with the noise
+        estimated, a chain with a spare joint absorbs part of the noise and wins on BIC.
     """
 
     def __init__(
@@ -82,7 +85,9 @@ class Backend:
         every: int = 100,
         max_samples: int = 150,
         min_motion: float = 5e-4,
+        noise: tuple[float, float] | None = None,
     ) -> None:
+        self.noise = noise
         self.candidates = tuple(candidates)
         self.every = int(every)
         self.max_samples = int(max_samples)
@@ -131,7 +136,8 @@ class Backend:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 with np.errstate(all="ignore"):
-                    sel = select_structure(z, self.candidates, fit=self._fit, max_iter=30)
+                    sel = select_structure(z, self.candidates, fit=self._fit, max_iter=30,
+                                           noise=self.noise)
         except (IdentificationError, np.linalg.LinAlgError, ValueError):
             return False
         for s, result in sel.results.items():

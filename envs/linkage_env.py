@@ -171,7 +171,8 @@ class LinkageEnv(gym.Env):
         self.weights = dict(accuracy=accuracy_weight, force=force_weight, time=time_cost,
                             damage=damage_penalty)
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance
-        self.backend = Backend(self.candidates, every=estimator_every, max_samples=max_samples)
+        self.backend = Backend(self.candidates, every=estimator_every, max_samples=max_samples,
+                               noise=pose_noise(self.robot, self.noise.position))
         self.render_mode = render_mode
         self.action_space = action_space()
         self.observation_space = observation_space(len(self.candidates),
@@ -351,3 +352,16 @@ class _fast_relative_pose:  # noqa: N801  (used like a function)
         c, s = cos(phi1), sin(phi1)
         dphi = (phi2 - phi1 + math.pi) % (2 * math.pi) - math.pi
         return np.array([c * dx + s * dy, -s * dx + c * dy, dphi])
+
+
+def pose_noise(robot: DualArmRobot, joint_std: float) -> tuple[float, float]:
+    """Approximate std (m, rad) of z = T1^-1 T2 from independent joint-encoder noise (rad).
+
+    Each joint error moves the relative pose by at most its lever arm (the arm's reach for
+    the shoulder, the last link for the elbow); the angle is a sum of the four joint angles.
+    """
+    lengths = robot.link_lengths
+    levers2 = float(np.sum(np.sum(lengths, axis=1) ** 2 + lengths[:, -1] ** 2))
+    floor = 1e-7
+    return (max(floor, joint_std * math.sqrt(levers2 / 2.0)),
+            max(floor, joint_std * math.sqrt(float(lengths.size))))
