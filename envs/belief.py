@@ -31,6 +31,9 @@ ERROR_CAP = 0.25
 MIN_SAMPLES = 12
 """Fewest samples the back end fits."""
 
+FIT_ITERATIONS = 8
+"""Solver iterations per candidate and refit (warm starts carry the work across refits)."""
+
 
 def estimate_error(linkage: Linkage, structure: str, x: FloatArray | None) -> float:
     """Error (m) of an estimate: the largest parameter error, angles times ``ANGLE_LEVER``.
@@ -83,7 +86,7 @@ class Backend:
         self,
         candidates: tuple[str, ...],
         every: int = 100,
-        max_samples: int = 150,
+        max_samples: int = 40,
         min_motion: float = 5e-4,
         noise: tuple[float, float] | None = None,
     ) -> None:
@@ -122,8 +125,9 @@ class Backend:
     def _fit(self, z, structure, **options):
         x0 = self._warm.get(structure)
         if x0 is not None:
-            options.update(x0=x0, n_starts=1)
-        return identify(z, structure, warn=False, **options)
+            options["x0"] = x0
+        # One start: a refit that does not converge now gets another chance at the next one.
+        return identify(z, structure, warn=False, n_starts=1, **options)
 
     def refit(self) -> bool:
         """Refit the belief from the samples so far; False if there are too few."""
@@ -136,8 +140,8 @@ class Backend:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 with np.errstate(all="ignore"):
-                    sel = select_structure(z, self.candidates, fit=self._fit, max_iter=30,
-                                           noise=self.noise)
+                    sel = select_structure(z, self.candidates, fit=self._fit,
+                                           max_iter=FIT_ITERATIONS, noise=self.noise)
         except (IdentificationError, np.linalg.LinAlgError, ValueError):
             return False
         for s, result in sel.results.items():

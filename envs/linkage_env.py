@@ -128,7 +128,7 @@ class LinkageEnv(gym.Env):
         structures: tuple[str, ...] = DEFAULT_CANDIDATES,
         candidates: tuple[str, ...] | None = None,
         estimator_every: int = 250,
-        max_samples: int = 60,
+        max_samples: int = 40,
         noise: SensorNoise | None = None,
         disturbance: Disturbance | None = None,
         damage_force: float = 150.0,
