@@ -61,7 +61,7 @@ def normal_blocks(r: FloatArray, a: FloatArray, b: FloatArray):
     p = b.shape[0]
     flat_a = a.reshape(k, m * n)
     u = flat_a @ flat_a.T
-    ga = flat_a @ r.reshape(m * n)
+    ga = np.einsum("kml,ml->k", a, r, optimize=False)  # BLAS gemv is slow at this shape
     w = np.einsum("kml,jml->kjl", a, b, optimize=False) if p else np.zeros((k, 0, n))
     v = np.einsum("iml,jml->ijl", b, b, optimize=False)
     gb = np.einsum("jml,ml->jl", b, r, optimize=False)
@@ -79,7 +79,7 @@ def _contract(left: FloatArray, right: FloatArray) -> FloatArray:
     flat = left.reshape(k, p * n)
     if right.ndim == 3:
         return flat @ right.reshape(right.shape[0], p * n).T
-    return flat @ right.reshape(p * n)
+    return np.einsum("kjl,jl->k", left, right, optimize=False)
 
 
 def reduced_information(a: FloatArray, b: FloatArray) -> FloatArray:

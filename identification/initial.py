@@ -46,6 +46,14 @@ def _line_fit(points: FloatArray) -> tuple[float, float]:
     return offset, float(np.arctan2(normal[1], normal[0]))
 
 
+def _least_squares(m: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Tall linear least squares through the normal equations (many rows, a few columns)."""
+    scale = np.sqrt(np.einsum("ij,ij->j", m, m)) + 1e-300  # columns to unit norm
+    ms = m / scale
+    sol = np.linalg.lstsq(ms.T @ ms, ms.T @ rhs, rcond=None)[0]
+    return sol / scale
+
+
 def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
     """A data-driven first guess of the constants (canonical form)."""
     pos = z[:, 0] + 1j * z[:, 1]
@@ -68,7 +76,7 @@ def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
         q = pos * np.conj(e)
         m = np.stack([2 * pos.real, 2 * pos.imag, 2 * q.real, 2 * q.imag,
                       -2 * np.cos(phi), -2 * np.sin(phi), np.ones_like(phi)], axis=1)
-        sol, *_ = np.linalg.lstsq(m, np.abs(pos) ** 2, rcond=None)
+        sol = _least_squares(m, np.abs(pos) ** 2)
         c = sol[0] + 1j * sol[1]
         u = sol[2] + 1j * sol[3]
         a1 = float(np.sqrt(max(sol[6] + abs(c) ** 2 + abs(u) ** 2, 0.0)))

@@ -19,8 +19,8 @@ from numpy.typing import ArrayLike
 
 from .block_solver import BlockSolution, solve_block_least_squares
 from .chain import ChainModel, chain_model, display_name
-from .initial import blind_guess, initial_joints
-from .method2 import DEFAULT_ANGLE_SCALE, finish_result
+from .initial import blind_guess
+from .method2 import DEFAULT_ANGLE_SCALE, finish_result, fit_joints, residual_weights
 from .noise import NoiseModel
 from .result import IdentificationResult
 from .se2 import FloatArray, wrap_angle
@@ -109,7 +109,9 @@ def fit_method1(
 
     sol = solve_block_least_squares(residual_fn, x_start, np.zeros((z.shape[0], 0)),
                                     max_iter=max_iter)
-    q = initial_joints(model, sol.x, z)
+    # Best joint values per sample, so that residuals and costs compare across methods.
+    q = fit_joints(structure, sol.x, z, weights=residual_weights(NoiseModel.parse(noise),
+                                                                 angle_scale))
     full = BlockSolution(sol.x, q, sol.cost, sol.iterations, sol.converged, sol.message,
                          sol.history)
     return finish_result(model, z, full, NoiseModel.parse(noise), angle_scale, dof, "I-batch",

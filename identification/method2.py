@@ -132,7 +132,7 @@ def finish_result(model, z, sol, noise, angle_scale, dof, method, warn) -> Ident
         joints=q,
         iterations=sol.iterations,
         converged=sol.converged,
-        cost=sol.cost,
+        cost=0.5 * ssr,  # of the pose residuals, whatever the method minimized
         residual_rms=float(np.sqrt(np.mean((raw * scale_m) ** 2))),
         residual_rms_position=float(np.sqrt(np.mean(raw[:, :2] ** 2))),
         residual_rms_angle=float(np.sqrt(np.mean(raw[:, 2] ** 2))),
