@@ -104,7 +104,8 @@ class LinkageEnv(gym.Env):
     - `structures`: structures the random generator draws from (default rigid, R, P, RR, RP, PR;
       add `"PP"` on request).
     - `candidates`: structures the back end selects among (default: `structures`).
-    - `estimator_every`: back end refit cadence in steps (0 disables it); `max_samples`.
+    - `estimator_every`: back end refit cadence in steps (default 250 = 10 s; 0 disables it);
+      `max_samples`: the fit sees at most this many samples, evenly thinned (default 40).
     - `noise`: a `SensorNoise`; `disturbance`: a `Disturbance`.
     - `damage_force` (N), `damage_torque` (N m): safety thresholds.
     - `vision_noise`: `None` (blind, default) or (m, rad) std of a coarse initial guess of the
