@@ -44,8 +44,8 @@ class ArmPhysics:
     """
 
     link_mass: float = 1.0
-    stiffness: float = 60.0
-    damping: float = 3.0
+    stiffness: float = 300.0
+    damping: float = 10.0
     torque_limit: float = 10.0
     max_speed: float = 0.5
     max_lag: float = 0.25
