@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from . import cmd_identify, cmd_reproduce
+from . import cmd_evaluate, cmd_identify, cmd_reproduce
 from .cli_common import CliError, Parser
 
 
@@ -16,6 +16,7 @@ def build_parser() -> Parser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
+    cmd_evaluate.add_parser(sub)
     cmd_reproduce.add_parser(sub)
     cmd_identify.add_parser(sub)
     return parser

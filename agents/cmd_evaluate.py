@@ -1,0 +1,155 @@
+"""``kinexplore evaluate``: every agent on every environment, seeded; table, CSV, JSON, plots."""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .cli_common import CliError, dump_json
+
+DEFAULT_EPISODES = 2
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="score agents on seeded episodes (the main job)",
+        description="Score scripted agents (by name) and trained policies (a model.zip path) on "
+        "the same seeded episodes of every environment: mobility and structure found, "
+        "parameter errors, steps to reach 1 mm / 0.5 deg, peak interaction force, damage.",
+    )
+    p.add_argument("--agent", action="append", metavar="NAME|PATH",
+                   help="a scripted agent name or a trained model .zip (repeatable; default: "
+                   "every scripted agent)")
+    p.add_argument("--env", action="append", metavar="ID",
+                   help="environment id (repeatable; default: every registered kinexplore id)")
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
+                   help=f"episodes per agent and environment (default {DEFAULT_EPISODES})")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    p.add_argument("--out", metavar="DIR", help="write episodes.csv, results.json and plots here")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=run)
+
+
+def resolve_agents(names: list[str] | None) -> dict[str, object]:
+    from ..baselines.agents import SCRIPTED_AGENTS
+
+    if not names:
+        return dict(SCRIPTED_AGENTS)
+    out = {}
+    for name in names:
+        if name in SCRIPTED_AGENTS:
+            out[name] = SCRIPTED_AGENTS[name]
+        elif name.endswith(".zip") or Path(name).suffix == ".zip":
+            if not Path(name).is_file():
+                raise CliError(f"no such model file: {name}")
+            from .policies import learned_agent_factory
+
+            out[Path(name).stem if Path(name).stem != "model" else str(Path(name).parent.name)
+                or "model"] = learned_agent_factory(name)
+        else:
+            raise CliError(f"unknown agent {name!r}; expected one of "
+                           f"{', '.join(SCRIPTED_AGENTS)} or a path to a model .zip")
+    return out
+
+
+def resolve_envs(ids: list[str] | None) -> list[str]:
+    from ..envs.registration import ENV_IDS
+
+    if not ids:
+        return list(ENV_IDS)
+    for env_id in ids:
+        if env_id not in ENV_IDS:
+            raise CliError(f"unknown environment {env_id!r}; expected one of {', '.join(ENV_IDS)}")
+    return list(ids)
+
+
+def run(args) -> int:
+    if args.episodes < 1:
+        raise CliError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.seed < 0:
+        raise CliError(f"--seed must be non-negative, got {args.seed}")
+    agents = resolve_agents(args.agent)
+    env_ids = resolve_envs(args.env)
+    out_dir = Path(args.out) if args.out else None
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise CliError(f"--out {out_dir} exists and is not a folder")
+    from .harness import evaluate, format_table
+
+    episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
+                                 progress=not args.no_progress and not args.json)
+    payload = {"episodes": [e.public() for e in episodes], "summary": summary}
+    if out_dir is not None:
+        write_outputs(out_dir, episodes, payload)
+    if args.json:
+        print(dump_json(payload))
+    else:
+        print(format_table(summary))
+        if out_dir is not None:
+            print(f"\nwrote {out_dir}/episodes.csv, results.json, errors.png, forces.png",
+                  file=sys.stderr)
+    return 0
+
+
+CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure", "true_mobility",
+              "found_mobility", "worst_length_error", "worst_angle_error", "steps",
+              "steps_to_tolerance", "peak_force", "peak_torque", "damaged", "physics_failure",
+              "wall_time")
+
+
+def write_outputs(out_dir: Path, episodes, payload: dict) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / "episodes.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(CSV_FIELDS + ("param_errors",))
+        for e in episodes:
+            d = e.public()
+            writer.writerow([d[k] for k in CSV_FIELDS] + [
+                ";".join(f"{k}={v:.6g}" for k, v in d["param_errors"].items())])
+    (out_dir / "results.json").write_text(dump_json(payload) + "\n")
+    plot(out_dir, episodes)
+
+
+def plot(out_dir: Path, episodes) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted({e.env for e in episodes})
+    agents = sorted({e.agent for e in episodes})
+    colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 4), squeeze=False)
+    for ax, env in zip(axes[0], envs, strict=True):
+        for e in (e for e in episodes if e.env == env):
+            steps = [t for t, length, _ in e.trace]
+            # error in mm, angles converted with 1 mm per 0.5 deg; a wrong structure plots as
+            # the cap so that it is visible
+            err = [250.0 if length is None else max(length * 1e3, np.degrees(angle) * 2.0)
+                   for _, length, angle in e.trace]
+            ax.semilogy(steps, err, color=colours[e.agent], alpha=0.7,
+                        label=e.agent if e.seed == min(x.seed for x in episodes) else None)
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_title(env.split("/")[-1])
+        ax.set_xlabel("step")
+        ax.set_ylabel("worst error (mm; 0.5 deg = 1 mm; wrong structure = 250)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "errors.png", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.5), squeeze=False)
+    for ax, env in zip(axes[0], envs, strict=True):
+        for e in (e for e in episodes if e.env == env):
+            ax.plot(e.force_trace, color=colours[e.agent], alpha=0.6, lw=0.8,
+                    label=e.agent if e.seed == min(x.seed for x in episodes) else None)
+        ax.set_title(env.split("/")[-1])
+        ax.set_xlabel("step")
+        ax.set_ylabel("interaction force (N)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "forces.png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,98 @@
+"""The scripted agents: the paper's procedures, a stronger information-seeking explorer, and
+random exploration as the floor."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..identification.kinematics import DualArmRobot
+from .base import ScriptedAgent, make_action
+from .mobility import MobilitySearch
+from .motion import PAS_CHOICES, pas_mask
+from .trajectories import PaperTrajectory
+
+
+class MobilitySearchAgent(ScriptedAgent):
+    """Section 3.2's mobility search; afterwards it holds the chain with the PAS it found.
+
+    Its constants come from the samples of the search alone (small motions): the floor for
+    what the mobility search knows by itself.
+    """
+
+    name = "mobility-search"
+
+    def __init__(self, robot: DualArmRobot, *, seed: int | None = None, **search) -> None:
+        self._search_options = search
+        super().__init__(robot, seed=seed)
+
+    def reset(self) -> None:
+        super().reset()
+        self.search = MobilitySearch(**self._search_options)
+        self.explorer = None
+
+    def act(self, obs: dict) -> dict[str, np.ndarray]:
+        if not self.search.done:
+            action = self.search.act(obs)
+            if action is not None:
+                return action
+        if self.mobility is None:
+            self.mobility = self.search.result
+            self.explorer = self.make_explorer(self.mobility)
+        return self.explorer(obs)
+
+    def make_explorer(self, mobility: int):
+        pas = pas_mask(PAS_CHOICES[mobility][0])
+        return lambda obs: make_action(pas, np.zeros(4))
+
+
+class PaperCircleAgent(MobilitySearchAgent):
+    """Mobility search, then Example 1's exploration: arm 1 circles, arm 2 complies."""
+
+    name = "paper-circle"
+    kind = "circle"
+
+    def make_explorer(self, mobility: int):
+        return PaperTrajectory(self.robot, mobility, kind=self.kind).act
+
+
+class PaperLineAgent(PaperCircleAgent):
+    """Mobility search, then Example 2's exploration: arm 1 on a line, arm 2's shoulder held."""
+
+    name = "paper-line"
+    kind = "line"
+
+
+class PaperPipelineAgent(PaperCircleAgent):
+    """The paper's full pipeline: mobility search, then the trajectory of the matching example
+    (Example 1's circle for one joint or none, Example 2's line for two), then identification
+    (Method I where the joint variables can be eliminated, Method II otherwise, with structure
+    selection for the joint types)."""
+
+    name = "paper-pipeline"
+
+    def make_explorer(self, mobility: int):
+        kind = "line" if mobility >= 3 else "circle"
+        return PaperTrajectory(self.robot, mobility, kind=kind).act
+
+
+class InformationSeekingAgent(MobilitySearchAgent):
+    """Mobility search, then greedy D-optimal moves under the current estimate (within the
+    force limit)."""
+
+    name = "info-seeking"
+
+    def make_explorer(self, mobility: int):
+        from .info_seeking import InformationSeeker
+
+        return InformationSeeker(self.robot, mobility, self.estimator, self.rng).act
+
+
+def _registry():
+    from .random_agent import RandomAgent
+
+    return {cls.name: cls for cls in (PaperPipelineAgent, PaperCircleAgent, PaperLineAgent,
+                                      InformationSeekingAgent, MobilitySearchAgent, RandomAgent)}
+
+
+SCRIPTED_AGENTS = _registry()
+"""Every scripted agent by name."""

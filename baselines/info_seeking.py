@@ -1,0 +1,121 @@
+"""An information-seeking explorer: each move maximizes the information gained about the
+current estimate (the paper's open problem, sections 3.3.1 and 5).
+
+With the mobility m known, the PAS holds m joints, so the chain is exactly determined by them.
+To first order a PAS move dq_pas moves the secondary arm joints dq_sas and the object's joints
+dq_obj so that the closure z(arm) = z(x, q_obj) keeps holding:
+
+    [dz/dq_sas   -dz/dq_obj] [dq_sas; dq_obj] = -dz/dq_pas dq_pas      (3 equations, 3 unknowns)
+
+which predicts where a candidate move takes the object's joints under the current estimate x.
+Among candidate moves the agent picks the one whose next sample raises log det of the reduced
+information matrix the most (D-optimal design), skipping moves that approach an arm
+singularity, and it reverses when a primary joint strains (an unknown joint limit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..identification import chain_model
+from ..identification.block_solver import reduced_information
+from ..identification.kinematics import DualArmRobot
+from ..identification.method2 import fit_joints
+from .estimator import Estimator
+from .motion import CONTROL_PERIOD, MAX_SPEED, PAS_CHOICES, Backoff, pas_mask
+from .trajectories import PaperTrajectory
+
+HORIZON = 10
+"""Steps a chosen move is kept before the next choice."""
+
+N_CANDIDATES = 16
+"""Candidate move directions evaluated per choice."""
+
+MIN_MANIPULABILITY = 0.05
+"""Smallest |det| (m^2) of an arm's position Jacobian a move may lead to (singularity guard)."""
+
+
+def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """dz/dq_arm (3, 4) of the relative pose, by central differences on the public model."""
+    jac = np.empty((3, 4))
+    for k in range(4):
+        dq = np.zeros(4)
+        dq[k] = eps
+        d = robot.relative_pose(q + dq) - robot.relative_pose(q - dq)
+        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        jac[:, k] = d / (2 * eps)
+    return jac
+
+
+class InformationSeeker:
+    """A sub-policy for a known mobility: D-optimal greedy moves under the current estimate."""
+
+    def __init__(self, robot: DualArmRobot, mobility: int, estimator: Estimator,
+                 rng: np.random.Generator) -> None:
+        self.robot = robot
+        self.mobility = mobility
+        self.estimator = estimator
+        self.rng = rng
+        self.joints = PAS_CHOICES[mobility][0]
+        self.pas = pas_mask(self.joints)
+        self.warmup = PaperTrajectory(robot, mobility, kind="circle")
+        self.backoff = Backoff()
+        self.move = np.zeros(4)
+        self.left = 0
+
+    def act(self, obs: dict) -> dict[str, np.ndarray]:
+        est = self.estimator.current(self.mobility)
+        if est is None:  # nothing to be informative about yet: the paper's circle
+            return self.warmup.act(obs)
+        sign = self.backoff.update(obs, self.pas)
+        if self.left <= 0:
+            self.move = self._choose(np.asarray(obs["joint_pos"], dtype=float), est)
+            self.left = HORIZON
+        self.left -= 1
+        return {"pas": self.pas.copy(), "move": (sign * self.move).astype(np.float32)}
+
+    def _candidates(self) -> np.ndarray:
+        k = len(self.joints)
+        dirs = self.rng.normal(size=(N_CANDIDATES, k))
+        dirs /= np.max(np.abs(dirs), axis=1, keepdims=True)  # full speed on one joint
+        moves = np.zeros((N_CANDIDATES, 4))
+        moves[:, list(self.joints)] = dirs
+        return moves
+
+    def _choose(self, q: np.ndarray, est) -> np.ndarray:
+        structure = est.structure
+        model = chain_model(structure)
+        x = np.array([est.params[n] for n in model.param_names])
+        z_now = self.robot.relative_pose(q)[None]
+        q_obj = fit_joints(structure, x, z_now)[0]
+        info = self.estimator.information(structure, x)
+        if info is None:
+            return self._candidates()[0]
+        ridge = 1e-9 * np.trace(info) * np.eye(len(x))
+        base = np.linalg.slogdet(info + ridge)[1]
+        jz = _closure_jacobian(self.robot, q)
+        _, _, b = model.evaluate(x, q_obj[None])
+        b = b[0]  # (3, p)
+        primary = self.pas.astype(bool)
+        lhs = np.hstack([jz[:, ~primary], -b])
+        span = HORIZON * CONTROL_PERIOD * MAX_SPEED  # rad of PAS travel for a full-speed move
+        best, best_gain = None, -np.inf
+        for move in self._candidates():
+            dq_pas = move[primary] * span
+            try:
+                sol = np.linalg.solve(lhs, -jz[:, primary] @ dq_pas)
+            except np.linalg.LinAlgError:
+                continue
+            q_next = q.copy()
+            q_next[primary] += dq_pas
+            q_next[~primary] += sol[: np.count_nonzero(~primary)]
+            if min(abs(np.linalg.det(arm.jacobian(qa)[:2, :]))
+                   for arm, qa in zip(self.robot.arms, (q_next[:2], q_next[2:]),
+                                      strict=True)) < MIN_MANIPULABILITY:
+                continue
+            obj_next = q_obj + sol[np.count_nonzero(~primary):]
+            _, a_new, b_new = model.evaluate_planes(x, obj_next[:, None])
+            gain = np.linalg.slogdet(info + ridge + reduced_information(a_new, b_new))[1] - base
+            if gain > best_gain:
+                best, best_gain = move, gain
+        return best if best is not None else np.zeros(4)

@@ -1,0 +1,75 @@
+"""Motion primitives for scripted agents: PAS choices, Cartesian tracking, force back-off.
+
+Agents command normalized joint velocities (a move of 1 is the arm's top joint speed).  The
+arm's top speed is a property of the public robot (``max_speed``, rad/s); the Cartesian paths
+of the paper's examples are tracked in closed loop with the public forward kinematics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..identification.kinematics import DualArmRobot
+from ..identification.se2 import FloatArray
+
+MAX_SPEED = 0.5
+"""Joint speed (rad/s) of a move of 1: the default arms' actuator limit."""
+
+CONTROL_PERIOD = 0.04
+"""Seconds per environment step (the default environments' control period)."""
+
+PAS_CHOICES: dict[int, tuple[tuple[int, ...], ...]] = {
+    # joints: 0 = arm 1 q1, 1 = arm 1 q2, 2 = arm 2 q1, 3 = arm 2 q2
+    1: ((0,), (2,), (1,)),
+    2: ((0, 1), (2, 3), (0, 2)),
+    3: ((0, 1, 2), (0, 2, 3), (0, 1, 3)),
+    4: ((0, 1, 2, 3),),
+}
+"""Primary actuator sets tried for each mobility, preferred first: for m = 2 arm 1 leads and
+arm 2 complies (Example 1); for m = 3 arm 1 leads and arm 2's proximal joint is held
+(Example 2)."""
+
+BACKOFF_EFFORT = 6.0
+"""|effort| (N m) of a primary joint above which a scripted move reverses: the chain has hit
+a joint limit or is being over-constrained (a fraction of the default 10 N m actuator limit)."""
+
+
+def pas_mask(joints: tuple[int, ...]) -> np.ndarray:
+    mask = np.zeros(4, dtype=np.int8)
+    mask[list(joints)] = 1
+    return mask
+
+
+class CartesianTracker:
+    """Drives arm 1's end effector along a planar path with arm 1's two joints (closed loop)."""
+
+    def __init__(self, robot: DualArmRobot, gain: float = 4.0) -> None:
+        self.arm = robot.arms[0]
+        self.gain = gain  # 1/s: position error corrected per second
+
+    def move(self, q_arm1: FloatArray, target_xy: FloatArray, velocity_xy: FloatArray):
+        """Normalized joint moves (2,) for arm 1 to follow target with feed-forward velocity."""
+        tip = self.arm.forward(q_arm1)[:2]
+        jac = self.arm.jacobian(q_arm1)[:2, :]
+        want = np.asarray(velocity_xy) + self.gain * (np.asarray(target_xy) - tip)
+        qdot = np.linalg.lstsq(jac, want, rcond=1e-3)[0]
+        return qdot / MAX_SPEED
+
+
+class Backoff:
+    """Reverses a scripted motion when a primary joint strains against the chain."""
+
+    def __init__(self, threshold: float = BACKOFF_EFFORT, cooldown: int = 15) -> None:
+        self.threshold = threshold
+        self.cooldown = cooldown
+        self.sign = 1.0
+        self._wait = 0
+
+    def update(self, obs: dict, pas: np.ndarray) -> float:
+        """+1 or -1: the direction to run the motion in."""
+        if self._wait > 0:
+            self._wait -= 1
+        elif np.any(np.abs(np.asarray(obs["joint_effort"]))[pas.astype(bool)] > self.threshold):
+            self.sign = -self.sign
+            self._wait = self.cooldown
+        return self.sign
