@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from . import cmd_evaluate, cmd_identify, cmd_reproduce
+from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_train
 from .cli_common import CliError, Parser
 
 
@@ -19,6 +19,7 @@ def build_parser() -> Parser:
     cmd_evaluate.add_parser(sub)
     cmd_reproduce.add_parser(sub)
     cmd_identify.add_parser(sub)
+    cmd_train.add_parser(sub)
     return parser
 
 

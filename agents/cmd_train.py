@@ -1,0 +1,64 @@
+"""``kinexplore train``: stable-baselines3 training of an exploration policy."""
+
+from __future__ import annotations
+
+import sys
+
+from .cli_common import dump_json
+from .train_config import ALGOS, VEC_ENVS, load_config
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train an exploration policy with stable-baselines3 (needs the train extra)",
+        description="Train PPO or SAC on a kinexplore environment. Writes DIR/model.zip, "
+        "DIR/config.json (the exact configuration), tensorboard logs in DIR/tensorboard, "
+        "checkpoints in DIR/checkpoints and the periodic harness evaluations in "
+        "DIR/evaluations.jsonl. Options given here override the --config file.",
+    )
+    p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
+    p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")
+    p.add_argument("--timesteps", type=int, metavar="N", help="total environment steps")
+    p.add_argument("--seed", type=int, metavar="S", help="seed of the model and environments")
+    p.add_argument("--n-envs", type=int, metavar="K", help="parallel environments")
+    p.add_argument("--vec-env", choices=VEC_ENVS, help="DummyVecEnv or SubprocVecEnv")
+    p.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    p.add_argument("--config", metavar="FILE", help="JSON training recipe")
+    p.add_argument("--resume", metavar="PATH", help="continue from a checkpoint .zip up to "
+                   "--timesteps in total")
+    p.add_argument("--json", action="store_true", help="print the run's summary as JSON")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..envs.registration import ENV_IDS
+    from .cli_common import CliError
+    from .optional import require_sb3
+
+    config = load_config(args.config, {
+        "algo": args.algo, "env": args.env, "timesteps": args.timesteps, "seed": args.seed,
+        "n_envs": args.n_envs, "vec_env": args.vec_env})
+    if config.env not in ENV_IDS:
+        raise CliError(f"unknown environment {config.env!r}; expected one of "
+                       f"{', '.join(ENV_IDS)}")
+    require_sb3()
+    from .train import read_evaluations, train
+
+    path = train(config, args.out, resume=args.resume,
+                 progress=not args.no_progress and not args.json)
+    evaluations = read_evaluations(args.out)
+    summary = {"model": str(path), "config": str(path.with_name("config.json")),
+               "timesteps": config.timesteps, "last_evaluation": evaluations[-1]
+               if evaluations else None}
+    if args.json:
+        print(dump_json(summary))
+    else:
+        last = summary["last_evaluation"]
+        if last:
+            print(f"last evaluation at {last['timesteps']} steps: median final error "
+                  f"{last['median_final_error_mm']:.4g} mm, structure right "
+                  f"{last['structure_right']:.0%}, damaged {last['damaged']:.0%}")
+        print(f"wrote {path} and {summary['config']}", file=sys.stderr)
+    return 0

@@ -1,0 +1,71 @@
+"""Periodic evaluation during training through the one harness, on fixed seeds."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from .harness import evaluate
+from .observation import ObservationScaler
+from .policies import make_policy_agent
+from .scores import episode_scores
+
+
+class HarnessEvalCallback(BaseCallback):
+    """Every ``every`` environment steps, score the current policy with
+    :func:`~kinexplore.agents.harness.evaluate` on seeds ``seed .. seed+episodes-1``; log the
+    scores under ``eval/`` and append them to ``log_path`` (JSON lines)."""
+
+    def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
+                 seed: int, identification: str, env_kwargs: dict | None = None,
+                 log_path: Path | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.env_id, self.scaler = env_id, scaler
+        self.every, self.episodes, self.seed = int(every), int(episodes), int(seed)
+        self.identification = identification
+        self.env_kwargs = dict(env_kwargs or {})
+        self.log_path = log_path
+        self._next = 0
+
+    def _on_training_start(self) -> None:
+        self._next = (self.num_timesteps // self.every + 1) * self.every
+        if self.num_timesteps == 0:
+            self.run()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next += self.every
+            self.run()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps > 0 and self.num_timesteps % self.every:
+            self.run()
+
+    def run(self) -> dict:
+        """Evaluate now; return and record the scores."""
+        if self.episodes == 0:
+            return {}
+        t0 = time.perf_counter()
+        model = self.model
+
+        def factory(robot, seed=None):
+            return make_policy_agent(model, self.scaler, robot, self.identification)
+
+        episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,
+                               progress=False, env_kwargs=self.env_kwargs)
+        scores = episode_scores(episodes)
+        for key, value in scores.items():
+            self.logger.record(f"eval/{key}", value)
+        record = {"timesteps": int(self.num_timesteps), "seconds": time.perf_counter() - t0,
+                  "seeds": [self.seed, self.seed + self.episodes - 1], **scores}
+        if self.log_path is not None:
+            with open(self.log_path, "a") as f:
+                f.write(json.dumps(record) + "\n")
+        if self.verbose:
+            print(f"eval at {self.num_timesteps}: median final error "
+                  f"{scores['median_final_error_mm']:.4g} mm, damaged {scores['damaged']:.0%}")
+        return record

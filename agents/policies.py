@@ -1,0 +1,132 @@
+"""Trained stable-baselines3 policies as agents of the evaluation harness.
+
+A :class:`PolicyAgent` takes the environment's raw Dict observation, flattens and scales it as
+the training environment did (:mod:`.observation`), asks the policy for its Box(8) action and
+maps it back to the Dict action as :class:`~kinexplore.envs.wrappers.BoxActionWrapper` does.
+With ``identification="own"`` (the default) it also keeps the scripted agents' own estimator
+(structure selection over every candidate, fed from the observed joints), so a learned and a
+scripted agent differ only in how they explore; with ``"belief"`` it has no ``report()`` and the
+harness scores the environment's published belief.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..baselines.base import AgentReport
+from ..baselines.estimator import AgentEstimate, Estimator
+from ..envs.wrappers import BoxActionWrapper
+from ..identification.kinematics import DualArmRobot
+from .observation import ObservationScaler, rebuild_dict_space
+from .optional import require_sb3
+from .train_config import read_saved_config
+
+ALGO_CLASSES = ("PPO", "SAC")
+
+
+def box_to_dict(action: np.ndarray) -> dict[str, np.ndarray]:
+    """The Dict action of a Box(8) action, by the training wrapper's own rule."""
+    return BoxActionWrapper.action(None, action)  # the method does not use the wrapper
+
+
+class PolicyAgent:
+    """A policy (anything with SB3's ``predict``) driving the Dict-action environment; it has
+    no ``report()``, so the harness scores the environment's published belief."""
+
+    def __init__(self, policy: Any, scaler: ObservationScaler) -> None:
+        self.policy = policy
+        self.scaler = scaler
+
+    def reset(self) -> None:
+        """Nothing to forget: the policies are feed-forward."""
+
+    def predict(self, observation: dict, state=None, episode_start=None,
+                deterministic: bool = True):
+        if episode_start is not None and bool(np.any(episode_start)):
+            self.reset()
+        self.observe(observation)
+        action, state = self.policy.predict(self.scaler(observation), state=state,
+                                            deterministic=deterministic)
+        return box_to_dict(np.asarray(action).reshape(-1)), state
+
+    def observe(self, observation: dict) -> None:
+        """Hook for subclasses that record what they see."""
+
+
+class IdentifyingPolicyAgent(PolicyAgent):
+    """A policy plus the scripted agents' own estimator (structure selection over every
+    candidate): scored on its own answer, like the scripted agents."""
+
+    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot) -> None:
+        super().__init__(policy, scaler)
+        self.estimator = Estimator(robot)
+
+    def reset(self) -> None:
+        self.estimator.reset()
+
+    def observe(self, observation: dict) -> None:
+        self.estimator.observe(observation)
+
+    def report(self) -> AgentReport:
+        est = self.estimator.current(None, force=True)
+        if est is None:
+            return AgentReport(None, None)
+        return AgentReport(len(est.structure) + 1, est.structure, est.params, est.std)
+
+    def current_estimate(self) -> AgentEstimate | None:
+        return self.estimator.current(None)
+
+
+def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
+                      identification: str) -> PolicyAgent:
+    """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's)."""
+    if identification == "own":
+        return IdentifyingPolicyAgent(policy, scaler, robot)
+    return PolicyAgent(policy, scaler)
+
+
+def load_model(path: str | Path, algo: str | None = None):
+    """Load a saved SB3 model (PPO or SAC; ``algo`` from its config, else tried in turn)."""
+    sb3 = require_sb3()
+    names = [algo.upper()] if algo else list(ALGO_CLASSES)
+    errors = []
+    for name in names:
+        try:
+            return getattr(sb3, name).load(str(path), device="cpu")
+        except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
+            errors.append(f"{name}: {err}")
+    raise ValueError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
+
+
+def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent]:
+    """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
+
+    The model is loaded once, at the first call; the observation layout and the identification
+    mode come from the ``config.json`` saved beside the model.
+    """
+    require_sb3()
+    config = read_saved_config(path)
+    if config is None or "observation" not in config:
+        raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
+                         "models must come from `kinexplore train`")
+    scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+    cache: dict[str, Any] = {}
+
+    def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent:
+        if "model" not in cache:
+            model = load_model(path, config.get("algo"))
+            if model.observation_space.shape != scaler.space.shape:
+                raise ValueError(f"{path}: the model expects observations of shape "
+                                 f"{model.observation_space.shape}, the config describes "
+                                 f"{scaler.space.shape}")
+            cache["model"] = model
+        if seed is not None:
+            cache["model"].set_random_seed(int(seed))
+        return make_policy_agent(cache["model"], scaler, robot,
+                                 config.get("identification", "own"))
+
+    return factory

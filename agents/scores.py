@@ -1,0 +1,36 @@
+"""One number per episode for learning curves and comparisons: the final worst error."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .harness import Episode
+
+WRONG_STRUCTURE_MM = 250.0
+"""Score (mm) of an episode whose final structure is wrong or missing (the harness plot's cap)."""
+
+MM_PER_DEGREE = 2.0
+"""Angles count at the harness tolerance ratio: 0.5 deg weighs as much as 1 mm."""
+
+
+def final_error_mm(episode: Episode) -> float:
+    """The worst final error in mm, angles converted at 0.5 deg = 1 mm; a wrong structure is
+    ``WRONG_STRUCTURE_MM``."""
+    if episode.worst_length_error is None:
+        return WRONG_STRUCTURE_MM
+    return float(max(episode.worst_length_error * 1e3,
+                     np.degrees(episode.worst_angle_error or 0.0) * MM_PER_DEGREE))
+
+
+def episode_scores(episodes: list[Episode]) -> dict[str, float]:
+    """Median and mean final error, structure and damage rates of a set of episodes."""
+    errors = np.array([final_error_mm(e) for e in episodes])
+    n = max(1, len(episodes))
+    return {
+        "median_final_error_mm": float(np.median(errors)) if len(errors) else float("nan"),
+        "mean_final_error_mm": float(np.mean(errors)) if len(errors) else float("nan"),
+        "structure_right": sum(e.found_structure == e.true_structure for e in episodes) / n,
+        "damaged": sum(e.damaged for e in episodes) / n,
+        "peak_force_n": max((e.peak_force for e in episodes), default=0.0),
+        "mean_steps": float(np.mean([e.steps for e in episodes])) if episodes else 0.0,
+    }

@@ -1,0 +1,98 @@
+"""Training configuration: defaults, a JSON recipe file, command-line overrides; saved beside
+the model exactly as used."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .cli_common import CliError
+
+ALGOS = ("ppo", "sac")
+VEC_ENVS = ("dummy", "subproc")
+IDENTIFICATION = ("own", "belief")
+
+DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
+    "ppo": {"learning_rate": 3e-4, "n_steps": 512, "batch_size": 256, "n_epochs": 10,
+            "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+    "sac": {"learning_rate": 3e-4, "buffer_size": 200_000, "learning_starts": 1000,
+            "batch_size": 256, "gamma": 0.99, "tau": 0.005, "train_freq": 1,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+}
+
+
+@dataclass
+class TrainConfig:
+    """Everything a training run depends on (``hyperparameters`` go to the SB3 constructor)."""
+
+    algo: str = "ppo"
+    env: str = "kinexplore/Scissors-v0"
+    timesteps: int = 100_000
+    seed: int = 0
+    n_envs: int = 4
+    vec_env: str = "dummy"
+    env_kwargs: dict[str, Any] = field(default_factory=lambda: {"estimator_every": 25})
+    log_error_weight: float = 1.0
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    checkpoint_every: int = 50_000
+    eval_every: int = 25_000
+    eval_episodes: int = 5
+    eval_seed: int = 1000
+    eval_env_kwargs: dict[str, Any] = field(default_factory=dict)
+    identification: str = "own"
+    torch_threads: int = 1
+
+    def validate(self) -> TrainConfig:
+        if self.algo not in ALGOS:
+            raise CliError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
+        if self.vec_env not in VEC_ENVS:
+            raise CliError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
+        if self.identification not in IDENTIFICATION:
+            raise CliError(f"identification must be one of {', '.join(IDENTIFICATION)}")
+        for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
+            raise CliError("seeds and eval_episodes must be non-negative")
+        return self
+
+    def algo_kwargs(self) -> dict[str, Any]:
+        """The SB3 constructor's keyword arguments: the algorithm's defaults, then the file's."""
+        return {**DEFAULT_HYPERPARAMETERS[self.algo], **self.hyperparameters}
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["hyperparameters"] = self.algo_kwargs()  # the exact values, defaults included
+        return d
+
+
+def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConfig:
+    """Defaults, then the JSON file's keys, then the non-None ``overrides``."""
+    values: dict[str, Any] = {}
+    if path is not None:
+        try:
+            values = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise CliError(f"cannot read config {path}: {err}") from err
+        if not isinstance(values, dict):
+            raise CliError(f"config {path} must hold a JSON object")
+        values = {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
+    known = {f.name for f in fields(TrainConfig)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise CliError(f"unknown config keys: {', '.join(unknown)}")
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return TrainConfig(**values).validate()
+
+
+def read_saved_config(model_path: str | Path) -> dict[str, Any] | None:
+    """The ``config.json`` saved beside a model (or beside its checkpoints folder)."""
+    model_path = Path(model_path)
+    for folder in (model_path.parent, model_path.parent.parent):
+        candidate = folder / "config.json"
+        if candidate.is_file():
+            return json.loads(candidate.read_text())
+    return None

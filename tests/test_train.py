@@ -1,0 +1,132 @@
+"""Learned agents: a short training run trains, saves, loads and is scored by the harness."""
+
+from __future__ import annotations
+
+import builtins
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from kinexplore.agents import cli  # noqa: E402
+from kinexplore.agents.harness import evaluate  # noqa: E402
+from kinexplore.agents.observation import ObservationScaler  # noqa: E402
+from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E402
+from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
+from kinexplore.agents.train_config import load_config  # noqa: E402
+from kinexplore.agents.train_env import make_training_env  # noqa: E402
+
+SCISSORS = "kinexplore/Scissors-v0"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """2048 PPO steps on two environments through the command line (about 15 s)."""
+    out = tmp_path_factory.mktemp("run")
+    config = out / "tiny.json"
+    config.write_text(json.dumps({"eval_every": 1024, "eval_episodes": 1,
+                                  "checkpoint_every": 1024,
+                                  "hyperparameters": {"n_steps": 256, "batch_size": 128,
+                                                      "n_epochs": 2}}))
+    code = cli.main(["train", "--algo", "ppo", "--env", SCISSORS, "--timesteps", "2048",
+                     "--seed", "3", "--n-envs", "2", "--out", str(out), "--config",
+                     str(config), "--no-progress"])
+    assert code == 0
+    return out
+
+
+def test_training_writes_model_config_logs_checkpoints(trained):
+    assert (trained / "model.zip").is_file()
+    saved = json.loads((trained / "config.json").read_text())
+    assert saved["algo"] == "ppo" and saved["timesteps"] == 2048 and saved["n_envs"] == 2
+    assert saved["hyperparameters"]["n_steps"] == 256  # the file's value
+    assert saved["hyperparameters"]["gamma"] == 0.99  # the default, recorded too
+    assert any((trained / "tensorboard").rglob("events.out.tfevents.*"))
+    assert sorted(p.name for p in (trained / "checkpoints").glob("*.zip"))
+    evals = [json.loads(line) for line in (trained / "evaluations.jsonl").read_text().splitlines()]
+    assert [e["timesteps"] for e in evals] == [0, 1024, 2048]
+    assert all(np.isfinite(e["median_final_error_mm"]) for e in evals)
+
+
+def test_loaded_model_is_scored_by_the_harness(trained):
+    factory = learned_agent_factory(trained / "model.zip")
+    episodes, summary = evaluate({"ppo": factory}, [SCISSORS], episodes=1, seed=7,
+                                 progress=False)
+    (ep,) = episodes
+    assert ep.agent == "ppo" and ep.seed == 7 and ep.steps > 0
+    assert ep.found_structure is not None  # its own estimator answered
+    assert summary["rows"][0]["episodes"] == 1
+
+
+def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
+    code = cli.main(["evaluate", "--agent", str(trained / "model.zip"), "--env", SCISSORS,
+                     "--episodes", "1", "--json"])
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["episodes"][0]["agent"] == trained.name
+
+
+def test_resume_continues_from_a_checkpoint(trained, tmp_path):
+    (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
+    code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
+                     "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
+                     "--config", str(trained / "tiny.json")])
+    assert code == 0
+    from stable_baselines3 import PPO
+
+    assert PPO.load(str(tmp_path / "model.zip")).num_timesteps >= 1536
+
+
+def test_sb3_check_env_on_the_training_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    env = make_training_env(SCISSORS, {"estimator_every": 25}, log_error_weight=1.0)
+    check_env(env, warn=True)
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and np.all(np.abs(obs) <= 1.0)
+    _, reward, _, _, info = env.step(env.action_space.sample())
+    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+
+
+def test_the_agent_sees_what_the_training_env_sees():
+    """Flatten + scale of the raw Dict observation equals the wrapped env's observation."""
+    env = make_training_env(SCISSORS)
+    scaler = ObservationScaler(env.unwrapped.observation_space)
+    env.reset(seed=1)
+    for _ in range(30):
+        obs, *_ = env.step(env.action_space.sample())
+        raw = env.unwrapped._last_obs
+        np.testing.assert_array_equal(scaler(raw), obs)
+
+
+def test_box_action_maps_like_the_wrapper():
+    action = box_to_dict(np.array([0.5, -0.1, 0.0, 1.0, 0.2, -0.3, 1.0, -1.0]))
+    assert action["pas"].tolist() == [1, 0, 0, 1]
+    np.testing.assert_allclose(action["move"], [0.2, -0.3, 1.0, -1.0])
+
+
+def test_missing_train_extra_names_it(monkeypatch, capsys, tmp_path):
+    real_import = builtins.__import__
+
+    def no_sb3(name, *args, **kwargs):
+        if name.split(".")[0] in ("stable_baselines3", "torch"):
+            raise ImportError(f"No module named {name!r}", name=name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_sb3)
+    with pytest.raises(MissingTrainExtra, match=r'pip install "kinexplore\[train\]"'):
+        require_sb3()
+    assert cli.main(["train", "--timesteps", "10", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert 'kinexplore[train]' in err and len(err.strip().splitlines()) == 1
+
+
+def test_bad_config_is_a_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"learning_rate": 1.0}))
+    assert cli.main(["train", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "unknown config keys: learning_rate" in capsys.readouterr().err
+    with pytest.raises(Exception, match="algo must be one of"):
+        load_config(None, {"algo": "dqn"})
