@@ -102,11 +102,13 @@ def load_model(path: str | Path, algo: str | None = None):
     raise ValueError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
-def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent]:
+def learned_agent_factory(path: str | Path,
+                          identification: str | None = None) -> Callable[..., PolicyAgent]:
     """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
 
-    The model is loaded once, at the first call; the observation layout and the identification
-    mode come from the ``config.json`` saved beside the model.
+    The model is loaded once, at the first call; the observation layout and (unless
+    ``identification`` overrides it) the identification mode come from the ``config.json``
+    saved beside the model.
     """
     require_sb3()
     config = read_saved_config(path)
@@ -114,6 +116,7 @@ def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent]:
         raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
                          "models must come from `kinexplore train`")
     scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+    mode = identification or config.get("identification", "own")
     cache: dict[str, Any] = {}
 
     def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent:
@@ -126,7 +129,6 @@ def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent]:
             cache["model"] = model
         if seed is not None:
             cache["model"].set_random_seed(int(seed))
-        return make_policy_agent(cache["model"], scaler, robot,
-                                 config.get("identification", "own"))
+        return make_policy_agent(cache["model"], scaler, robot, mode)
 
     return factory

@@ -1,0 +1,76 @@
+"""PPO training frames per second on kinexplore/Linkage-v0 against Pendulum-v1, in one run.
+
+The same PPO settings (the Scissors recipe's hyperparameters, MlpPolicy, DummyVecEnv, one torch
+thread) learn for the same number of steps on each environment; fps is steps over the wall
+time of ``model.learn``.  Linkage-v0 is measured with the environment's default back end
+cadence (a refit every 250 steps) and with the recipe's (every 25).  Goal: Linkage-v0 at least
+0.8x Pendulum-v1.  Usage::
+
+    python benchmarks/bench_train_fps.py --steps 16384 \
+        --out benchmarks/results/train_fps.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+
+from kinexplore.agents.train_config import load_config
+from kinexplore.agents.train_env import make_training_env
+
+RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "scissors_ppo.json"
+
+
+def ppo_fps(make, steps: int, config, seed: int) -> float:
+    venv = make_vec_env(make, n_envs=config.n_envs, seed=seed)
+    try:
+        model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+                    **config.algo_kwargs())
+        start = time.perf_counter()
+        model.learn(total_timesteps=steps)
+        return model.num_timesteps / (time.perf_counter() - start)
+    finally:
+        venv.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=16384)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    config = load_config(RECIPE, {})
+    runs = {
+        "Pendulum-v1": functools.partial(gym.make, "Pendulum-v1"),
+        "kinexplore/Linkage-v0 (refit every 250)": functools.partial(
+            make_training_env, "kinexplore/Linkage-v0", {}),
+        "kinexplore/Linkage-v0 (refit every 25, log-error reward: the recipe)": functools.partial(
+            make_training_env, "kinexplore/Linkage-v0", {"estimator_every": 25}, 1.0),
+    }
+    fps = {name: ppo_fps(make, args.steps, config, args.seed) for name, make in runs.items()}
+    base = fps["Pendulum-v1"]
+    lines = [f"{'environment':<70} {'PPO fps':>8} {'vs Pendulum':>11}"]
+    lines += [f"{name:<70} {v:8.0f} {v / base:10.2f}x" for name, v in fps.items()]
+    lines.append(f"({args.steps} steps each; n_envs={config.n_envs}, n_steps="
+                 f"{config.algo_kwargs()['n_steps']}, batch {config.algo_kwargs()['batch_size']}, "
+                 f"{config.algo_kwargs()['n_epochs']} epochs, DummyVecEnv, 1 torch thread)")
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        payload = {"steps": args.steps, "n_envs": config.n_envs, "fps": fps,
+                   "ratio_to_pendulum": {k: v / base for k, v in fps.items()},
+                   "torch": torch.__version__, "table": lines}
+        args.out.write_text(json.dumps(payload, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
