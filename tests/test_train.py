@@ -130,3 +130,17 @@ def test_bad_config_is_a_one_line_error(tmp_path, capsys):
     assert "unknown config keys: learning_rate" in capsys.readouterr().err
     with pytest.raises(Exception, match="algo must be one of"):
         load_config(None, {"algo": "dqn"})
+
+
+def test_sac_trains_saves_and_loads(tmp_path):
+    config = tmp_path / "sac.json"
+    config.write_text(json.dumps({"eval_episodes": 0, "hyperparameters": {
+        "learning_starts": 100, "batch_size": 64, "buffer_size": 1000}}))
+    assert cli.main(["train", "--algo", "sac", "--timesteps", "300", "--n-envs", "1", "--out",
+                     str(tmp_path), "--config", str(config), "--no-progress"]) == 0
+    saved = json.loads((tmp_path / "config.json").read_text())
+    saved.pop("algo")  # the loader then tries PPO, then SAC
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    factory = learned_agent_factory(tmp_path / "model.zip", "belief")
+    episodes, _ = evaluate({"sac": factory}, [SCISSORS], episodes=1, seed=0, progress=False)
+    assert episodes[0].steps > 0
