@@ -47,6 +47,7 @@ class Episode:
     damaged: bool
     physics_failure: str
     wall_time: float
+    exploration_start: int | None = None
     trace: list[tuple[int, float | None, float | None]] = field(default_factory=list)
     force_trace: list[float] = field(default_factory=list)
 
@@ -153,6 +154,7 @@ def _play(env, agent, agent_name, env_id, seed, max_steps) -> Episode:
         steps_to_tolerance=first_ok, peak_force=float(peak_force),
         peak_torque=float(peak_torque), damaged=damaged, physics_failure=failure,
         wall_time=time.perf_counter() - t0, trace=trace, force_trace=force_trace,
+        exploration_start=getattr(agent, "exploration_start", None),
     )
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
-from .motion import PAS_CHOICES, pas_mask
+from .motion import pas_mask
 from .trajectories import PaperTrajectory
 
 
@@ -29,6 +29,7 @@ class MobilitySearchAgent(ScriptedAgent):
         super().reset()
         self.search = MobilitySearch(**self._search_options)
         self.explorer = None
+        self.exploration_start: int | None = None  # step at which the search ended
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
         if not self.search.done:
@@ -37,11 +38,12 @@ class MobilitySearchAgent(ScriptedAgent):
                 return action
         if self.mobility is None:
             self.mobility = self.search.result
-            self.explorer = self.make_explorer(self.mobility)
+            self.exploration_start = self.steps
+            self.explorer = self.make_explorer(self.mobility, self.search.pas)
         return self.explorer(obs)
 
-    def make_explorer(self, mobility: int):
-        pas = pas_mask(PAS_CHOICES[mobility][0])
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+        pas = pas_mask(joints)
         return lambda obs: make_action(pas, np.zeros(4))
 
 
@@ -51,8 +53,8 @@ class PaperCircleAgent(MobilitySearchAgent):
     name = "paper-circle"
     kind = "circle"
 
-    def make_explorer(self, mobility: int):
-        return PaperTrajectory(self.robot, mobility, kind=self.kind).act
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+        return PaperTrajectory(self.robot, mobility, joints, kind=self.kind).act
 
 
 class PaperLineAgent(PaperCircleAgent):
@@ -70,9 +72,9 @@ class PaperPipelineAgent(PaperCircleAgent):
 
     name = "paper-pipeline"
 
-    def make_explorer(self, mobility: int):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         kind = "line" if mobility >= 3 else "circle"
-        return PaperTrajectory(self.robot, mobility, kind=kind).act
+        return PaperTrajectory(self.robot, mobility, joints, kind=kind).act
 
 
 class InformationSeekingAgent(MobilitySearchAgent):
@@ -81,10 +83,10 @@ class InformationSeekingAgent(MobilitySearchAgent):
 
     name = "info-seeking"
 
-    def make_explorer(self, mobility: int):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         from .info_seeking import InformationSeeker
 
-        return InformationSeeker(self.robot, mobility, self.estimator, self.rng).act
+        return InformationSeeker(self.robot, mobility, joints, self.estimator, self.rng).act
 
 
 def _registry():

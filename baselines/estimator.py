@@ -97,11 +97,16 @@ class Estimator:
         return self.latest
 
     def _fit_one(self, z, structure, **options):
+        """The better of a fit from the last estimate (warm) and one from the blind guess: a
+        warm start from an early, poorly excited fit can sit in a local minimum."""
+        method = "I" if len(structure) <= 1 else "II"
+        best = identify(z, structure, method=method, warn=False, **options)
         x0 = self._warm.get(structure)
         if x0 is not None:
-            options.update(x0=x0)
-        method = "I" if len(structure) <= 1 else "II"
-        return identify(z, structure, method=method, warn=False, **options)
+            warm = identify(z, structure, method=method, warn=False, x0=x0, **options)
+            if warm.cost < best.cost:
+                best = warm
+        return best
 
     def _fit(self, mobility: int | None) -> AgentEstimate | None:
         z = self.data()

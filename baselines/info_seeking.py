@@ -22,7 +22,7 @@ from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
 from ..identification.method2 import fit_joints
 from .estimator import Estimator
-from .motion import CONTROL_PERIOD, MAX_SPEED, PAS_CHOICES, Backoff, pas_mask
+from .motion import CONTROL_PERIOD, MAX_SPEED, Backoff, pas_mask
 from .trajectories import PaperTrajectory
 
 HORIZON = 10
@@ -33,6 +33,13 @@ N_CANDIDATES = 16
 
 MIN_MANIPULABILITY = 0.05
 """Smallest |det| (m^2) of an arm's position Jacobian a move may lead to (singularity guard)."""
+
+MAX_OBJECT_STEP = 0.12
+"""Largest predicted change of an object joint over one horizon (rad, or m for a slide): the
+object's limits are unknown, and meeting one slowly keeps the impact gentle."""
+
+MAX_MOVE = 0.6
+"""Largest normalized joint speed of a chosen move."""
 
 
 def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
@@ -50,39 +57,59 @@ def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> 
 class InformationSeeker:
     """A sub-policy for a known mobility: D-optimal greedy moves under the current estimate."""
 
-    def __init__(self, robot: DualArmRobot, mobility: int, estimator: Estimator,
-                 rng: np.random.Generator) -> None:
+    def __init__(self, robot: DualArmRobot, mobility: int, joints: tuple[int, ...],
+                 estimator: Estimator, rng: np.random.Generator) -> None:
         self.robot = robot
         self.mobility = mobility
         self.estimator = estimator
         self.rng = rng
-        self.joints = PAS_CHOICES[mobility][0]
+        self.joints = tuple(joints)
         self.pas = pas_mask(self.joints)
-        self.warmup = PaperTrajectory(robot, mobility, kind="circle")
+        self.warmup = PaperTrajectory(robot, mobility, self.joints, kind="circle")
         self.backoff = Backoff()
         self.move = np.zeros(4)
         self.left = 0
+        self.follow_paper = False
+        self.paper_scale = 1.0
+        # (object joints where a move strained, direction of that move in object joints)
+        self.blocked: list[tuple[np.ndarray, np.ndarray]] = []
+        self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
         est = self.estimator.current(self.mobility)
         if est is None:  # nothing to be informative about yet: the paper's circle
             return self.warmup.act(obs)
         sign = self.backoff.update(obs, self.pas)
+        if sign < 0:  # strained: remember the limit met, run back, then choose anew
+            if self._last_prediction is not None:
+                self.blocked.append(self._last_prediction)
+            self.move, self.left = -self.move, HORIZON
+            self.backoff.sign = 1.0
+            self._last_prediction = None
         if self.left <= 0:
-            self.move = self._choose(np.asarray(obs["joint_pos"], dtype=float), est)
+            paper = self.warmup.act(obs)["move"].astype(float)
+            self.move = self._choose(np.asarray(obs["joint_pos"], dtype=float), est, paper)
+            self.follow_paper = self.move is paper
             self.left = HORIZON
         self.left -= 1
-        return {"pas": self.pas.copy(), "move": (sign * self.move).astype(np.float32)}
+        if self.follow_paper:  # the paper's own path was the most informative option
+            action = self.warmup.act(obs)
+            action["move"] = (action["move"] * self.paper_scale).astype(np.float32)
+            return action
+        return {"pas": self.pas.copy(), "move": self.move.astype(np.float32)}
 
     def _candidates(self) -> np.ndarray:
         k = len(self.joints)
         dirs = self.rng.normal(size=(N_CANDIDATES, k))
-        dirs /= np.max(np.abs(dirs), axis=1, keepdims=True)  # full speed on one joint
+        dirs *= MAX_MOVE / np.max(np.abs(dirs), axis=1, keepdims=True)
         moves = np.zeros((N_CANDIDATES, 4))
         moves[:, list(self.joints)] = dirs
         return moves
 
-    def _choose(self, q: np.ndarray, est) -> np.ndarray:
+    def _choose(self, q: np.ndarray, est, paper: np.ndarray) -> np.ndarray:
+        """The candidate move with the largest predicted information gain; ``paper`` (the
+        next move of the paper's trajectory) is one of the candidates, returned as is if it
+        wins."""
         structure = est.structure
         model = chain_model(structure)
         x = np.array([est.params[n] for n in model.param_names])
@@ -100,7 +127,7 @@ class InformationSeeker:
         lhs = np.hstack([jz[:, ~primary], -b])
         span = HORIZON * CONTROL_PERIOD * MAX_SPEED  # rad of PAS travel for a full-speed move
         best, best_gain = None, -np.inf
-        for move in self._candidates():
+        for move in [paper, *self._candidates()]:
             dq_pas = move[primary] * span
             try:
                 sol = np.linalg.solve(lhs, -jz[:, primary] @ dq_pas)
@@ -113,9 +140,30 @@ class InformationSeeker:
                    for arm, qa in zip(self.robot.arms, (q_next[:2], q_next[2:]),
                                       strict=True)) < MIN_MANIPULABILITY:
                 continue
-            obj_next = q_obj + sol[np.count_nonzero(~primary):]
+            d_obj = sol[np.count_nonzero(~primary):]
+            biggest = float(np.max(np.abs(d_obj), initial=0.0))
+            scale = min(1.0, MAX_OBJECT_STEP / max(biggest, 1e-9))
+            d_obj = d_obj * scale
+            if self._runs_into_limit(q_obj, d_obj):
+                continue
+            obj_next = q_obj + d_obj
             _, a_new, b_new = model.evaluate_planes(x, obj_next[:, None])
             gain = np.linalg.slogdet(info + ridge + reduced_information(a_new, b_new))[1] - base
             if gain > best_gain:
-                best, best_gain = move, gain
-        return best if best is not None else np.zeros(4)
+                best, best_gain = (move if move is paper else move * scale), gain
+                self.paper_scale = scale
+                self._last_prediction = (obj_next, d_obj)
+        if best is None:  # every informative move is blocked or unsafe: retreat
+            self._last_prediction = None
+            return -self.move
+        return best
+
+    def _runs_into_limit(self, q_obj: np.ndarray, d_obj: np.ndarray) -> bool:
+        """Would this move push past a place where an earlier move, going the same way,
+        strained the chain?"""
+        for where, direction in self.blocked[-1:]:  # the limit met most recently
+            for j in range(len(d_obj)):
+                same_way = np.sign(direction[j]) == np.sign(d_obj[j]) != 0
+                if same_way and np.sign(d_obj[j]) * (q_obj[j] + d_obj[j] - where[j]) > -0.05:
+                    return True
+        return False

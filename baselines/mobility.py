@@ -56,11 +56,19 @@ class MobilitySearch:
     hold_steps: int = 30
     drift_threshold: float = 0.01  # rad
     probe_amplitude: float = 0.06  # rad
-    probe_speed: float = 0.5  # normalized
+    probe_speed: float = 0.25  # normalized
+    return_steps: int = 25
+    return_tolerance: float = 0.002  # rad
     travel_threshold: float = 0.4  # fraction of the commanded displacement
     choices_per_mobility: int = 3
     result: int | None = None
+    pas: tuple[int, ...] | None = None  # the primary set that held the chain at the result
     records: list[TestRecord] = field(default_factory=list)
+
+    def _least_loose(self, m: int) -> tuple[int, ...]:
+        """Of the sets of size m tried, the one that drifted least."""
+        tried = [r for r in self.records if r.mobility == m]
+        return min(tried, key=lambda r: r.drift).pas if tried else PAS_CHOICES[m][0]
 
     def __post_init__(self) -> None:
         self._plan = self._tests()
@@ -94,14 +102,14 @@ class MobilitySearch:
                 verdicts.append(record.verdict)
                 if record.verdict != "under":
                     break  # one PAS that holds the chain still is enough: m is not too small
-            if "consistent" in verdicts:
+            if "consistent" in verdicts and m <= MAX_MOBILITY:
                 self.result = m
+                self.pas = self.records[-1].pas
                 return
-            if "over" in verdicts:
-                self.result = max(m - 1, 1)
-                return
-            if m == MAX_MOBILITY + 1:
-                self.result = MAX_MOBILITY
+            if "over" in verdicts or m == MAX_MOBILITY + 1:
+                # m = 4 (every joint primary) only serves to confirm that 3 was not too small.
+                self.result = max(min(m - 1, MAX_MOBILITY), 1)
+                self.pas = self._least_loose(self.result)
                 return
 
     def _test(self, m: int, joints: tuple[int, ...], obs: dict):
@@ -141,8 +149,18 @@ class MobilitySearch:
                 if effort > BACKOFF_EFFORT:  # back off: this direction strains the chain
                     break
         travel = max(best_plus, best_minus) / self.probe_amplitude
-        # Back where the probe started, a determined chain's secondary joints are back too; a
-        # loose one's free motion has been stirred by the probe and ends elsewhere.
+        # Bring the primary joints back to where the probe started (closed loop), then compare:
+        # a determined chain's secondary joints are back too; a loose one's free motion has been
+        # stirred by the probe and ends elsewhere.
+        for _ in range(self.return_steps):
+            q = np.asarray(obs["joint_pos"], dtype=float)
+            error = np.where(primary, base - q, 0.0)
+            if np.max(np.abs(error)) < self.return_tolerance:
+                break
+            step = MAX_SPEED * CONTROL_PERIOD
+            obs = yield (pas, np.clip(error / step, -self.probe_speed, self.probe_speed))
+        for _ in range(self.settle_steps // 2):
+            obs = yield (pas, still)
         end = np.asarray(obs["joint_pos"], dtype=float)
         returned = float(np.max(np.abs(end - base)[~primary])) if np.any(~primary) else 0.0
         drift = max(drift, returned)

@@ -35,7 +35,7 @@ def study(structure: str, truth: np.ndarray, runs: int, samples: int, rng) -> di
     crlb = cramer_rao_bound(structure, truth, q, NOISE).std
     errors, iters = [], {"lm_blind": [], "lm_paper_guess": [], "gn_paper_guess": []}
     failures = {"lm_paper_guess": 0, "gn_paper_guess": 0}
-    for _ in tqdm(range(runs), desc=f"{structure} Monte Carlo", leave=False):
+    for _ in tqdm(range(runs), desc=f"{structure} Monte Carlo", leave=False, disable=None):
         z = clean + rng.normal(0.0, 1.0, clean.shape) * np.array([NOISE[0], NOISE[0], NOISE[1]])
         result = identify(z, structure, noise=NOISE)
         err = result.x - truth

@@ -1,0 +1,94 @@
+"""The paper's pipeline and the information-seeking agent on unseen Linkage-v0 seeds.
+
+Run: python benchmarks/bench_pipeline.py [--episodes 100] [--seed 1000]
+
+Scores paper-pipeline, paper-circle, paper-line, info-seeking and random on the same seeds
+(seed, seed+1, ...; the tests use seeds below 100, so these linkages are unseen) with the
+evaluation harness and reports: mobility right, structure right, median worst error of the
+constants (right structure only), damage, and the median steps to reach 1 mm / 0.5 deg over
+the same seeds, an episode that never gets there counting as the episode length.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from common import RESULTS, machine, save
+
+from kinexplore.agents.cmd_evaluate import write_outputs
+from kinexplore.agents.harness import evaluate, format_table
+from kinexplore.baselines.agents import SCRIPTED_AGENTS
+
+AGENTS = ("paper-pipeline", "paper-circle", "paper-line", "info-seeking", "random")
+
+
+def exploration_phase(episodes, limit: int, extra: dict) -> list[str]:
+    """Steps after the (shared, identical) mobility search until 1 mm / 0.5 deg, on the seeds
+    where the search's own samples were not already enough for either agent."""
+    by = {name: {e.seed: e for e in episodes if e.agent == name}
+          for name in ("info-seeking", "paper-pipeline")}
+
+    def explore(e) -> int:
+        reached = e.steps_to_tolerance if e.steps_to_tolerance is not None else limit
+        return max(reached - (e.exploration_start or 0), 0)
+
+    seeds = [s for s in by["paper-pipeline"]
+             if max(explore(by["info-seeking"][s]), explore(by["paper-pipeline"][s])) > 10]
+    lines = [f"exploration phase (after the identical mobility search) on the {len(seeds)} of "
+             f"{len(by['paper-pipeline'])} seeds where the search data alone were not enough:"]
+    for name, eps in by.items():
+        steps = [explore(eps[s]) for s in seeds]
+        med = float(np.median(steps)) if steps else None
+        extra[name]["median_exploration_steps_where_needed"] = med
+        lines.append(f"  {name:<15} median exploration steps to 1 mm / 0.5 deg: "
+                     + ("-" if med is None else f"{med:.0f}"))
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--env", default="kinexplore/Linkage-v0")
+    args = parser.parse_args()
+    agents = {name: SCRIPTED_AGENTS[name] for name in AGENTS}
+    episodes, summary = evaluate(agents, [args.env], args.episodes, args.seed,
+                                 progress=sys.stderr.isatty())
+    limit = max(e.steps for e in episodes)
+    lines = [format_table(summary), ""]
+    extra = {}
+    for name in AGENTS:
+        eps = [e for e in episodes if e.agent == name]
+        reach = [e.steps_to_tolerance if e.steps_to_tolerance is not None else limit for e in eps]
+        by_structure: dict[str, list[int]] = {}
+        for e in eps:
+            by_structure.setdefault(e.true_structure or "rigid", []).append(
+                int(e.found_structure == e.true_structure))
+        extra[name] = {
+            "p_right": float(np.mean([e.found_mobility == e.true_mobility for e in eps])),
+            "structure_right": float(np.mean([e.found_structure == e.true_structure
+                                              for e in eps])),
+            "median_steps_to_tolerance_all_seeds": float(np.median(reach)),
+            "damaged": int(sum(e.damaged for e in eps)),
+            "structure_right_by_truth": {k: f"{sum(v)}/{len(v)}" for k, v in by_structure.items()},
+        }
+        x = extra[name]
+        lines.append(f"{name:<15} p right {x['p_right']:.0%}, structure right "
+                     f"{x['structure_right']:.0%}, damaged {x['damaged']}, median steps to "
+                     f"1 mm / 0.5 deg over all seeds {x['median_steps_to_tolerance_all_seeds']:.0f}"
+                     f" (never = {limit})")
+        lines.append(f"{'':<15} structure right by truth: {x['structure_right_by_truth']}")
+    lines += ["", *exploration_phase(episodes, limit, extra)]
+    out = RESULTS / "pipeline"
+    write_outputs(out, episodes, {"episodes": [e.public() for e in episodes],
+                                  "summary": summary})
+    lines.append(f"\nepisodes, plots: {out.relative_to(Path(__file__).resolve().parent)}/")
+    save("pipeline", {"machine": machine(), "seed": args.seed, "episodes": args.episodes,
+                      "summary": summary, "agents": extra}, "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

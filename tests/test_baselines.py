@@ -1,0 +1,134 @@
+"""Scripted agents: the mobility search, the paper's pipeline, and what agents may see."""
+
+from __future__ import annotations
+
+import gc
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import kinexplore  # noqa: F401  (registers the environments)
+from kinexplore.agents.cli import main
+from kinexplore.agents.harness import POSITION_TOLERANCE, public_robot, run_episode
+from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.identification import DualArmRobot
+
+ANGLE_TOLERANCE = np.radians(0.5)
+
+
+def play(agent_name: str, env_id: str, seed: int):
+    agent = SCRIPTED_AGENTS[agent_name](public_robot(env_id), seed=seed)
+    return agent, run_episode(agent, agent_name, env_id, seed)
+
+
+@pytest.mark.parametrize(("env_id", "mobility"), [("kinexplore/Scissors-v0", 2),
+                                                  ("kinexplore/Glasses-v0", 3)])
+def test_mobility_search_on_the_presets(env_id, mobility):
+    for seed in (0, 1):
+        _, ep = play("mobility-search", env_id, seed)
+        assert ep.found_mobility == mobility == ep.true_mobility
+
+
+def test_mobility_search_on_random_linkages():
+    right = 0
+    seeds = range(200, 206)
+    for seed in seeds:
+        _, ep = play("mobility-search", "kinexplore/Linkage-v0", seed)
+        right += ep.found_mobility == ep.true_mobility
+        assert not ep.damaged
+    assert right == len(seeds)
+
+
+@pytest.mark.parametrize("env_id", ["kinexplore/Scissors-v0", "kinexplore/Glasses-v0"])
+def test_paper_pipeline_identifies_the_examples(env_id):
+    _, ep = play("paper-pipeline", env_id, 3)
+    assert ep.found_structure == ep.true_structure
+    assert ep.worst_length_error <= POSITION_TOLERANCE
+    assert ep.worst_angle_error <= ANGLE_TOLERANCE
+    assert ep.steps_to_tolerance is not None and not ep.damaged
+
+
+def test_agents_are_built_from_the_public_model_only():
+    env = gym.make("kinexplore/Scissors-v0")
+    for cls in SCRIPTED_AGENTS.values():
+        with pytest.raises(TypeError, match="public robot model"):
+            cls(env, seed=0)
+        with pytest.raises(TypeError, match="public robot model"):
+            cls(env.unwrapped, seed=0)
+    env.close()
+
+
+def _reachable(root, depth: int = 6):
+    """Every object reachable from ``root`` through references, a few levels deep."""
+    seen, frontier = {id(root): root}, [root]
+    for _ in range(depth):
+        nxt = []
+        for obj in frontier:
+            for ref in gc.get_referents(obj):
+                if isinstance(ref, type) or id(ref) in seen:
+                    continue
+                seen[id(ref)] = ref
+                nxt.append(ref)
+        frontier = nxt
+    return seen.values()
+
+
+@pytest.mark.parametrize("name", sorted(SCRIPTED_AGENTS))
+def test_no_agent_can_reach_the_hidden_truth(name):
+    """After a whole episode nothing reachable from the agent is the linkage, the world, the
+    simulator or the environment: only the public robot model and observations got in."""
+    from kinexplore.envs.linkage import Linkage
+    from kinexplore.envs.linkage_env import LinkageEnv
+    from kinexplore.envs.world import World
+
+    agent, _ = play(name, "kinexplore/Scissors-v0", 0)
+    forbidden = (Linkage, World, LinkageEnv, gym.Env, gym.Wrapper)
+    leaked = [type(o).__name__ for o in _reachable(agent) if isinstance(o, forbidden)]
+    assert not leaked
+    assert isinstance(agent.robot, DualArmRobot)
+
+
+def test_predict_accepts_a_batch_of_one_like_sb3():
+    env = gym.make("kinexplore/Glasses-v0")
+    obs, _ = env.reset(seed=0)
+    agent = SCRIPTED_AGENTS["paper-pipeline"](env.unwrapped.robot, seed=0)
+    batched = {k: np.asarray(v)[None] for k, v in obs.items()}
+    action, state = agent.predict(batched, state=None, episode_start=np.array([True]))
+    assert action["pas"].shape == (1, 4) and action["move"].shape == (1, 4)
+    assert state is None
+    single, _ = agent.predict(obs)
+    assert env.action_space.contains(single)
+    with pytest.raises(ValueError, match="one environment at a time"):
+        agent.predict({k: np.repeat(v, 2, axis=0) for k, v in batched.items()})
+    env.close()
+
+
+def test_evaluate_json_schema(capsys, tmp_path):
+    code = main(["evaluate", "--agent", "paper-pipeline", "--agent", "random", "--env",
+                 "kinexplore/Scissors-v0", "--episodes", "1", "--json", "--out",
+                 str(tmp_path / "out")])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    keys = {"env", "agent", "seed", "true_structure", "found_structure", "param_errors",
+            "steps", "steps_to_tolerance", "peak_force", "damaged"}
+    assert len(out["episodes"]) == 2
+    for e in out["episodes"]:
+        assert keys <= set(e)
+        assert e["true_structure"] == "R"
+        assert isinstance(e["param_errors"], dict)
+    assert {"rows"} <= set(out["summary"])
+    for name in ("episodes.csv", "results.json", "errors.png", "forces.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("args", [["--agent", "nope"], ["--env", "kinexplore/Nope-v0"],
+                                  ["--episodes", "0"], ["--agent", "missing/model.zip"],
+                                  ["--seed", "-1"]])
+def test_evaluate_bad_arguments(args, capsys):
+    assert main(["evaluate", *args]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0]
