@@ -1,0 +1,53 @@
+"""The project's own promises: the README's commands, the CI script, the layout."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```bash\n(.+?)\n```", text)
+
+
+def test_readme_opens_with_the_two_setup_commands():
+    main_job, tests = readme_commands()[:2]
+    assert "kinexplore evaluate" in main_job and main_job.startswith("python3 -m venv")
+    assert "pytest" in tests and "torch==2.13.0" in tests
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    tests = readme_commands()[1]
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert tests in ci.splitlines()
+    assert "status" in ci and "-eq 5" in ci
+
+
+def test_core_imports_without_torch_or_pygame():
+    code = ("import sys, kinexplore, kinexplore.identification, kinexplore.envs, "
+            "kinexplore.baselines.agents, kinexplore.agents.cli; "
+            "import gymnasium as gym; gym.make('kinexplore/Scissors-v0').reset(seed=0); "
+            "bad = [m for m in ('torch', 'pygame', 'stable_baselines3') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_identification_imports_nothing_of_ours_upstream():
+    for path in (ROOT / "identification").glob("*.py"):
+        text = path.read_text()
+        for upper in ("envs", "baselines", "agents"):
+            assert f"from ..{upper}" not in text and f"kinexplore.{upper}" not in text, path
+
+
+def test_generic_names_are_not_top_level_packages():
+    text = (ROOT / "pyproject.toml").read_text()
+    packages = re.search(r"packages = \[(.*?)\]", text, re.S).group(1)
+    names = re.findall(r'"([^"]+)"', packages)
+    assert names and all(n == "kinexplore" or n.startswith("kinexplore.") for n in names)
+    assert not (ROOT / "tests" / "__init__.py").exists()
