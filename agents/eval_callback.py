@@ -17,17 +17,20 @@ from .scores import episode_scores
 class HarnessEvalCallback(BaseCallback):
     """Every ``every`` environment steps, score the current policy with
     :func:`~kinexplore.agents.harness.evaluate` on seeds ``seed .. seed+episodes-1``; log the
-    scores under ``eval/`` and append them to ``log_path`` (JSON lines)."""
+    scores under ``eval/`` and append them to ``log_path`` (JSON lines).  With ``best_path``,
+    the model with the lowest ``selection_error_mm`` so far is saved there."""
 
     def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
                  seed: int, identification: str, env_kwargs: dict | None = None,
-                 log_path: Path | None = None, verbose: int = 0) -> None:
+                 log_path: Path | None = None, best_path: Path | None = None,
+                 verbose: int = 0) -> None:
         super().__init__(verbose)
         self.env_id, self.scaler = env_id, scaler
         self.every, self.episodes, self.seed = int(every), int(episodes), int(seed)
         self.identification = identification
         self.env_kwargs = dict(env_kwargs or {})
-        self.log_path = log_path
+        self.log_path, self.best_path = log_path, best_path
+        self.best = float("inf")
         self._next = 0
 
     def _on_training_start(self) -> None:
@@ -62,6 +65,10 @@ class HarnessEvalCallback(BaseCallback):
             self.logger.record(f"eval/{key}", value)
         record = {"timesteps": int(self.num_timesteps), "seconds": time.perf_counter() - t0,
                   "seeds": [self.seed, self.seed + self.episodes - 1], **scores}
+        if self.best_path is not None and scores["selection_error_mm"] < self.best:
+            self.best = scores["selection_error_mm"]
+            model.save(str(self.best_path))
+            record["saved_best"] = True
         if self.log_path is not None:
             with open(self.log_path, "a") as f:
                 f.write(json.dumps(record) + "\n")

@@ -33,4 +33,14 @@ def episode_scores(episodes: list[Episode]) -> dict[str, float]:
         "damaged": sum(e.damaged for e in episodes) / n,
         "peak_force_n": max((e.peak_force for e in episodes), default=0.0),
         "mean_steps": float(np.mean([e.steps for e in episodes])) if episodes else 0.0,
+        "selection_error_mm": selection_error_mm(episodes),
     }
+
+
+def selection_error_mm(episodes: list[Episode]) -> float:
+    """Mean final error with a damaged episode scored as a wrong structure: what picks the
+    best model during training (a broken object is a failed exploration)."""
+    if not episodes:
+        return float("nan")
+    return float(np.mean([WRONG_STRUCTURE_MM if e.damaged else final_error_mm(e)
+                          for e in episodes]))

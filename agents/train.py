@@ -17,6 +17,7 @@ from .train_config import TrainConfig
 from .train_env import make_training_env
 
 MODEL_NAME = "model.zip"
+BEST_MODEL_NAME = "best_model.zip"
 CONFIG_NAME = "config.json"
 EVAL_LOG = "evaluations.jsonl"
 CHECKPOINT_PREFIX = "checkpoint"
@@ -104,7 +105,8 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
                                save_replay_buffer=config.algo == "sac"),
             HarnessEvalCallback(config.env, scaler, config.eval_every, config.eval_episodes,
                                 config.eval_seed, config.identification,
-                                config.eval_env_kwargs, out / EVAL_LOG, verbose),
+                                config.eval_env_kwargs, out / EVAL_LOG, out / BEST_MODEL_NAME,
+                                verbose),
         ])
         model.learn(total_timesteps=config.timesteps - done, callback=callbacks,
                     progress_bar=progress, reset_num_timesteps=resume is None,

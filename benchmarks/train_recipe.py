@@ -136,9 +136,10 @@ def main() -> None:
     parser.add_argument("--model", type=Path, help="model to score (default RUN/model.zip)")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tag", help="suffix of the result files (for a second model)")
     args = parser.parse_args()
     config = load_config(args.config, {})
-    name = args.config.stem
+    name = args.config.stem + (f"_{args.tag}" if args.tag else "")
     model = args.model or args.run / MODEL_NAME
     if not model.is_file():
         train(config, args.run)

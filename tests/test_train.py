@@ -48,6 +48,7 @@ def test_training_writes_model_config_logs_checkpoints(trained):
     evals = [json.loads(line) for line in (trained / "evaluations.jsonl").read_text().splitlines()]
     assert [e["timesteps"] for e in evals] == [0, 1024, 2048]
     assert all(np.isfinite(e["median_final_error_mm"]) for e in evals)
+    assert (trained / "best_model.zip").is_file() and evals[0].get("saved_best")
 
 
 def test_loaded_model_is_scored_by_the_harness(trained):
