@@ -101,7 +101,7 @@ def solve_block_least_squares(
     damped: bool = True,
     max_iter: int = 100,
     xtol: float = 1e-10,
-    ftol: float = 1e-10,
+    ftol: float = 1e-8,  # relative cost decrease, scipy.optimize.least_squares' default
     initial_damping: float = 1e-3,
 ) -> BlockSolution:
     """Minimize 0.5 * sum |r(x, q)|^2 by Levenberg-Marquardt (``damped``) or plain Gauss-Newton.
