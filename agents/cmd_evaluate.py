@@ -136,7 +136,7 @@ def plot(out_dir: Path, episodes) -> None:
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_title(env.split("/")[-1])
         ax.set_xlabel("step")
-        ax.set_ylabel("worst error (mm; 0.5 deg = 1 mm; wrong structure = 250)")
+        ax.set_ylabel("worst error (mm, 0.5 deg as 1 mm)")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out_dir / "errors.png", dpi=110)
