@@ -14,8 +14,9 @@ def add_parser(sub) -> None:
         help="train an exploration policy with stable-baselines3 (needs the train extra)",
         description="Train PPO or SAC on a kinexplore environment. Writes DIR/model.zip, "
         "DIR/config.json (the exact configuration), tensorboard logs in DIR/tensorboard, "
-        "checkpoints in DIR/checkpoints and the periodic harness evaluations in "
-        "DIR/evaluations.jsonl. Options given here override the --config file.",
+        "checkpoints in DIR/checkpoints, the periodic harness evaluations in "
+        "DIR/evaluations.jsonl and the best model on them in DIR/best_model.zip. "
+        "Options given here override the --config file.",
     )
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
     p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")
