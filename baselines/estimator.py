@@ -9,19 +9,13 @@ structure selection decides the joint types.  Method I fits one-joint and rigid 
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..identification import (
-    DEFAULT_CANDIDATES,
-    IdentificationError,
-    chain_model,
-    identify,
-    select_structure,
-)
+from ..identification import DEFAULT_CANDIDATES, chain_model, identify
 from ..identification.kinematics import DualArmRobot
+from ..identification.online import PoseSamples, warm_selection
 from ..identification.se2 import FloatArray
 
 MIN_SAMPLES = 12
@@ -61,28 +55,21 @@ class Estimator:
         self.reset()
 
     def reset(self) -> None:
-        self.samples: list[FloatArray] = []
+        self.buffer = PoseSamples(MIN_MOTION)
         self.latest: AgentEstimate | None = None
         self._fitted_at = 0
         self._fitted_mobility: int | None = None
         self._warm: dict[str, FloatArray] = {}
 
-    def observe(self, obs: dict) -> None:
-        z = self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))
-        if not self.samples or self._moved(z, self.samples[-1]):
-            self.samples.append(z)
+    @property
+    def samples(self) -> list[FloatArray]:
+        return self.buffer.samples
 
-    @staticmethod
-    def _moved(z: FloatArray, last: FloatArray) -> bool:
-        d = np.hypot(z[0] - last[0], z[1] - last[1])
-        dphi = abs((z[2] - last[2] + np.pi) % (2 * np.pi) - np.pi)
-        return max(d, dphi) > MIN_MOTION
+    def observe(self, obs: dict) -> None:
+        self.buffer.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
 
     def data(self) -> FloatArray:
-        z = np.array(self.samples)
-        if len(z) > MAX_SAMPLES:
-            z = z[np.linspace(0, len(z) - 1, MAX_SAMPLES).round().astype(int)]
-        return z
+        return self.buffer.data(MAX_SAMPLES)
 
     def current(self, mobility: int | None, force: bool = False) -> AgentEstimate | None:
         """Refit if ``refit_every`` new samples arrived (or ``force``) and return the estimate."""
@@ -111,15 +98,9 @@ class Estimator:
     def _fit(self, mobility: int | None) -> AgentEstimate | None:
         z = self.data()
         candidates = candidates_for(mobility)
-        try:
-            with warnings.catch_warnings(), np.errstate(all="ignore"):
-                warnings.simplefilter("ignore")
-                sel = select_structure(z, candidates, fit=self._fit_one, max_iter=40)
-        except (IdentificationError, np.linalg.LinAlgError, ValueError):
+        sel = warm_selection(z, candidates, self._fit_one, self._warm, max_iter=40)
+        if sel is None:
             return None
-        for s, r in sel.results.items():
-            if np.all(np.isfinite(r.x)):
-                self._warm[s] = np.asarray(r.x, dtype=float)
         best = sel.best
         return AgentEstimate(best.structure, best.params, best.std_dict, sel.probabilities,
                              len(z), best.method)

@@ -10,12 +10,12 @@ observation carries; its error against the hidden truth is what the reward measu
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..identification import IdentificationError, chain_model, identify, select_structure
+from ..identification import chain_model, identify
+from ..identification.online import PoseSamples, warm_selection
 from ..identification.se2 import FloatArray
 from .linkage import Linkage
 
@@ -98,7 +98,7 @@ class Backend:
         self.reset()
 
     def reset(self, prior: Belief | None = None) -> None:
-        self.samples: list[FloatArray] = []
+        self.buffer = PoseSamples(self.min_motion, ANGLE_LEVER)
         self.steps = 0
         self._warm: dict[str, FloatArray] = {}
         uniform = 1.0 / len(self.candidates)
@@ -111,16 +111,14 @@ class Backend:
     def add(self, z: FloatArray) -> bool:
         """Record one relative pose; refit when the cadence says so.  True if refitted."""
         self.steps += 1
-        if not self.samples or self._moved(z, self.samples[-1]):
-            self.samples.append(np.asarray(z, dtype=float).copy())
+        self.buffer.add(z)
         if self.every > 0 and self.steps % self.every == 0:
             return self.refit()
         return False
 
-    def _moved(self, z: FloatArray, last: FloatArray) -> bool:
-        d = np.hypot(z[0] - last[0], z[1] - last[1])
-        dphi = abs((z[2] - last[2] + np.pi) % (2 * np.pi) - np.pi)
-        return max(d, ANGLE_LEVER * dphi) > self.min_motion
+    @property
+    def samples(self) -> list[FloatArray]:
+        return self.buffer.samples
 
     def _fit(self, z, structure, **options):
         x0 = self._warm.get(structure)
@@ -133,20 +131,11 @@ class Backend:
         """Refit the belief from the samples so far; False if there are too few."""
         if len(self.samples) < MIN_SAMPLES:
             return False
-        z = np.array(self.samples)
-        if len(z) > self.max_samples:
-            z = z[np.linspace(0, len(z) - 1, self.max_samples).round().astype(int)]
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                with np.errstate(all="ignore"):
-                    sel = select_structure(z, self.candidates, fit=self._fit,
-                                           max_iter=FIT_ITERATIONS, noise=self.noise)
-        except (IdentificationError, np.linalg.LinAlgError, ValueError):
+        z = self.buffer.data(self.max_samples)
+        sel = warm_selection(z, self.candidates, self._fit, self._warm,
+                             max_iter=FIT_ITERATIONS, noise=self.noise)
+        if sel is None:
             return False
-        for s, result in sel.results.items():
-            if np.all(np.isfinite(result.x)):
-                self._warm[s] = np.asarray(result.x, dtype=float)
         best = sel.best
         probs = {s: float(sel.probabilities.get(s, 0.0)) for s in self.candidates}
         self.belief = Belief(
