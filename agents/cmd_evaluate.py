@@ -123,24 +123,33 @@ def plot(out_dir: Path, episodes) -> None:
     envs = sorted({e.env for e in episodes})
     agents = sorted({e.agent for e in episodes})
     colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 4), squeeze=False)
-    for ax, env in zip(axes[0], envs, strict=True):
-        for e in (e for e in episodes if e.env == env):
-            steps = [t for t, length, _ in e.trace]
-            # error in mm, angles converted with 1 mm per 0.5 deg; a wrong structure plots as
-            # the cap so that it is visible
-            err = [250.0 if length is None else max(length * 1e3, np.degrees(angle) * 2.0)
-                   for _, length, angle in e.trace]
-            ax.semilogy(steps, err, color=colours[e.agent], alpha=0.7,
-                        label=e.agent if e.seed == min(x.seed for x in episodes) else None)
+    first_seed = min(e.seed for e in episodes)
+
+    def figure(name: str, height: float, ylabel: str, draw) -> None:
+        """One panel per environment; ``draw(ax, episode, style)`` plots one episode."""
+        fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), height), squeeze=False)
+        for ax, env in zip(axes[0], envs, strict=True):
+            for e in (e for e in episodes if e.env == env):
+                draw(ax, e, {"color": colours[e.agent],
+                             "label": e.agent if e.seed == first_seed else None})
+            ax.set_title(env.split("/")[-1])
+            ax.set_xlabel("step")
+            ax.set_ylabel(ylabel)
+        axes[0][0].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+
+    def errors(ax, e, style) -> None:
+        # mm, angles counted 1 mm per 0.5 deg; a wrong structure plots at 250 so it shows
+        err = [250.0 if length is None else max(length * 1e3, np.degrees(angle) * 2.0)
+               for _, length, angle in e.trace]
+        ax.semilogy([t for t, _, _ in e.trace], err, alpha=0.7, **style)
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        ax.set_title(env.split("/")[-1])
-        ax.set_xlabel("step")
-        ax.set_ylabel("worst error (mm, 0.5 deg as 1 mm)")
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "errors.png", dpi=110)
-    plt.close(fig)
+
+    figure("errors.png", 4.0, "worst error (mm, 0.5 deg as 1 mm)", errors)
+    figure("forces.png", 3.5, "interaction force (N)",
+           lambda ax, e, style: ax.plot(e.force_trace, alpha=0.6, lw=0.8, **style))
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.5), squeeze=False)
     for ax, env in zip(axes[0], envs, strict=True):
         for e in (e for e in episodes if e.env == env):
