@@ -19,18 +19,13 @@ import numpy as np
 
 from ..baselines.base import AgentReport
 from ..baselines.estimator import AgentEstimate, Estimator
-from ..envs.wrappers import BoxActionWrapper
+from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-exported
 from ..identification.kinematics import DualArmRobot
 from .observation import ObservationScaler, rebuild_dict_space
 from .optional import require_sb3
 from .train_config import read_saved_config
 
 ALGO_CLASSES = ("PPO", "SAC")
-
-
-def box_to_dict(action: np.ndarray) -> dict[str, np.ndarray]:
-    """The Dict action of a Box(8) action, by the training wrapper's own rule."""
-    return BoxActionWrapper.action(None, action)  # the method does not use the wrapper
 
 
 class PolicyAgent:

@@ -16,10 +16,16 @@ class BoxActionWrapper(gym.ActionWrapper):
         self.action_space = spaces.Box(-1.0, 1.0, (8,), np.float32)
 
     def action(self, action):
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.size != 8:
-            raise ValueError(f"expected 8 action values, got {a.size}")
-        return {"pas": (a[:4] > 0).astype(np.int8), "move": a[4:].astype(np.float32)}
+        return box_to_dict(action)
+
+
+def box_to_dict(action) -> dict[str, np.ndarray]:
+    """The environments' Dict action from a Box(8) one: values > 0 in the first four select
+    PAS joints, the last four are the moves."""
+    a = np.asarray(action, dtype=float).reshape(-1)
+    if a.size != 8:
+        raise ValueError(f"expected 8 action values, got {a.size}")
+    return {"pas": (a[:4] > 0).astype(np.int8), "move": a[4:].astype(np.float32)}
 
 
 def make_sb3_env(env_id: str = "kinexplore/Linkage-v0", flatten: bool = True, **kwargs) -> gym.Env:
