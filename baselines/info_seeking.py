@@ -41,6 +41,16 @@ object's limits are unknown, and meeting one slowly keeps the impact gentle."""
 MAX_MOVE = 0.6
 """Largest normalized joint speed of a chosen move."""
 
+RAMP = 0.35
+"""Fraction of the way from the current to the chosen move covered each step."""
+
+
+LENGTH_TOLERANCE = 1e-3  # m
+ANGLE_TOLERANCE = np.radians(0.5)  # rad
+TRUST = 10.0
+"""Designing moves for the current estimate pays once each constant's std is within this many
+tolerances (1 mm, 0.5 deg); before that the paper's model-free path is followed."""
+
 
 def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
     """dz/dq_arm (3, 4) of the relative pose, by central differences on the public model."""
@@ -65,20 +75,26 @@ class InformationSeeker:
         self.rng = rng
         self.joints = tuple(joints)
         self.pas = pas_mask(self.joints)
-        self.warmup = PaperTrajectory(robot, mobility, self.joints, kind="circle")
+        # The paper pipeline's own path for this mobility (line for two joints, else circle).
+        self.warmup = PaperTrajectory(robot, mobility, self.joints,
+                                      kind="line" if mobility >= 3 else "circle")
         self.backoff = Backoff()
         self.move = np.zeros(4)
         self.left = 0
         self.follow_paper = False
         self.paper_scale = 1.0
+        self.command = np.zeros(4)
         # (object joints where a move strained, direction of that move in object joints)
         self.blocked: list[tuple[np.ndarray, np.ndarray]] = []
         self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
         est = self.estimator.current(self.mobility)
-        if est is None:  # nothing to be informative about yet: the paper's circle
-            return self.warmup.act(obs)
+        if est is None or not self._trusted(est):
+            # No model worth designing for yet: the paper's model-free path excites first.
+            action = self.warmup.act(obs)
+            self.command = action["move"].astype(float)
+            return action
         sign = self.backoff.update(obs, self.pas)
         if sign < 0:  # strained: remember the limit met, run back, then choose anew
             if self._last_prediction is not None:
@@ -93,10 +109,20 @@ class InformationSeeker:
             self.left = HORIZON
         self.left -= 1
         if self.follow_paper:  # the paper's own path was the most informative option
-            action = self.warmup.act(obs)
-            action["move"] = (action["move"] * self.paper_scale).astype(np.float32)
-            return action
-        return {"pas": self.pas.copy(), "move": self.move.astype(np.float32)}
+            target = self.warmup.act(obs)["move"] * self.paper_scale
+        else:
+            target = self.move
+        # Ramp towards the chosen move: a sudden change of commanded speed is felt as a
+        # damping torque spike (10 N m s/rad times the jump) that the back-off reads as strain.
+        self.command = self.command + RAMP * (np.asarray(target, dtype=float) - self.command)
+        return {"pas": self.pas.copy(), "move": self.command.astype(np.float32)}
+
+    @staticmethod
+    def _trusted(est) -> bool:
+        """Is the estimate good enough to design moves for (every std within TRUST tolerances)?"""
+        ratios = [est.std[n] / (ANGLE_TOLERANCE if n.startswith("theta") else LENGTH_TOLERANCE)
+                  for n in est.std]
+        return bool(ratios) and bool(np.all(np.isfinite(ratios))) and max(ratios) < TRUST
 
     def _candidates(self) -> np.ndarray:
         k = len(self.joints)
