@@ -12,7 +12,8 @@ def build_parser() -> Parser:
     parser = Parser(
         prog="kinexplore",
         description="Explore unknown planar linkages with two robot arms "
-        "(Kumar, Yun, Bajcsy 1989): identification, reproduction of the paper's tables.",
+        "(Kumar, Yun, Bajcsy 1989): score exploration agents, identify linkages from recorded "
+        "poses, reproduce the paper's tables, train learned explorers.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
