@@ -51,3 +51,15 @@ def test_generic_names_are_not_top_level_packages():
     names = re.findall(r'"([^"]+)"', packages)
     assert names and all(n == "kinexplore" or n.startswith("kinexplore.") for n in names)
     assert not (ROOT / "tests" / "__init__.py").exists()
+
+
+def test_ruff_is_clean():
+    import shutil
+
+    import pytest
+
+    ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
+    if not Path(ruff).exists():
+        pytest.skip("ruff is not installed (the test extra brings it)")
+    proc = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout
