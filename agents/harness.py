@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from ..identification import chain_model, display_name
+from ..identification import chain_model
 from ..identification.kinematics import DualArmRobot
 
 POSITION_TOLERANCE = 1e-3  # m
@@ -206,8 +206,6 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def structure_label(s: str | None) -> str:
-    return "none" if s is None else display_name(s)
 
 
 def evaluate(agents: dict[str, object], env_ids: list[str], episodes: int, seed: int = 0,

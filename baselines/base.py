@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..identification.kinematics import DualArmRobot
-from ..identification.se2 import FloatArray
 from .estimator import AgentEstimate, Estimator
 
 N_JOINTS = 4
@@ -108,7 +107,3 @@ class ScriptedAgent:
     def current_estimate(self) -> AgentEstimate | None:
         """The estimate now, refitted at the agent's cadence (for error-against-steps traces)."""
         return self.estimator.current(self.mobility)
-
-
-def joint_positions(obs: dict) -> FloatArray:
-    return np.asarray(obs["joint_pos"], dtype=float)
