@@ -6,8 +6,6 @@ import csv
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .cli_common import CliError, dump_json
 
 DEFAULT_EPISODES = 2
@@ -120,6 +118,8 @@ def plot(out_dir: Path, episodes) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .harness import error_mm
+
     envs = sorted({e.env for e in episodes})
     agents = sorted({e.agent for e in episodes})
     colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
@@ -141,9 +141,8 @@ def plot(out_dir: Path, episodes) -> None:
         plt.close(fig)
 
     def errors(ax, e, style) -> None:
-        # mm, angles counted 1 mm per 0.5 deg; a wrong structure plots at 250 so it shows
-        err = [250.0 if length is None else max(length * 1e3, np.degrees(angle) * 2.0)
-               for _, length, angle in e.trace]
+        # a wrong structure plots at WRONG_STRUCTURE_MM so that it shows
+        err = [error_mm(length, angle) for _, length, angle in e.trace]
         ax.semilogy([t for t, _, _ in e.trace], err, alpha=0.7, **style)
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import warnings
 from pathlib import Path
 from typing import NoReturn
@@ -10,6 +11,7 @@ from typing import NoReturn
 import numpy as np
 
 from ..identification import (
+    DEFAULT_CANDIDATES,
     STRUCTURES,
     IdentifiabilityWarning,
     IdentificationError,
@@ -19,6 +21,7 @@ from ..identification import (
     identify,
     select_structure,
 )
+from ..identification.method1 import ELIMINABLE
 from ..identification.method2 import pose_residuals
 from ..identification.selection import describe
 from .cli_common import CliError, dump_json
@@ -138,12 +141,11 @@ def run(args) -> int:
         warnings.simplefilter("always", IdentifiabilityWarning)
         try:
             if args.structure == "auto":
-                candidates = None
-                if args.method == "I":
-                    candidates = ("", "R", "P")
+                # Method I exists for the structures whose joint variables can be eliminated.
+                candidates = ELIMINABLE if args.method == "I" else DEFAULT_CANDIDATES
                 selection = select_structure(
-                    z, noise=noise, method=args.method, seed=args.seed, max_iter=args.max_iter,
-                    **({"candidates": candidates} if candidates else {}),
+                    z, candidates, noise=noise, method=args.method, seed=args.seed,
+                    max_iter=args.max_iter,
                 )
                 result = selection.best
             else:
@@ -176,8 +178,6 @@ def run(args) -> int:
     else:
         print(format_result(out, selection))
     for note in notes:
-        import sys
-
         print(f"kinexplore identify: warning: {note}", file=sys.stderr)
     return 0
 

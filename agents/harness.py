@@ -73,6 +73,18 @@ def score(truth_structure: str, truth_x: np.ndarray, structure: str | None,
     return errors, (max(lengths) if lengths else 0.0), (max(angles) if angles else 0.0)
 
 
+WRONG_STRUCTURE_MM = 250.0
+"""Score (mm) of a wrong or missing structure in single-number summaries and plots."""
+
+
+def error_mm(length: float | None, angle: float | None) -> float:
+    """One number for an answer: the worst error in mm, angles counted at the tolerance ratio
+    (0.5 deg as 1 mm); ``WRONG_STRUCTURE_MM`` if the structure is wrong."""
+    if length is None:
+        return WRONG_STRUCTURE_MM
+    return float(max(length / POSITION_TOLERANCE, (angle or 0.0) / ANGLE_TOLERANCE))
+
+
 def _within(length: float | None, angle: float | None) -> bool:
     return length is not None and length <= POSITION_TOLERANCE and angle <= ANGLE_TOLERANCE
 

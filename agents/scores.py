@@ -4,22 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .harness import Episode
-
-WRONG_STRUCTURE_MM = 250.0
-"""Score (mm) of an episode whose final structure is wrong or missing (the harness plot's cap)."""
-
-MM_PER_DEGREE = 2.0
-"""Angles count at the harness tolerance ratio: 0.5 deg weighs as much as 1 mm."""
+from .harness import WRONG_STRUCTURE_MM, Episode, error_mm
 
 
 def final_error_mm(episode: Episode) -> float:
     """The worst final error in mm, angles converted at 0.5 deg = 1 mm; a wrong structure is
     ``WRONG_STRUCTURE_MM``."""
-    if episode.worst_length_error is None:
-        return WRONG_STRUCTURE_MM
-    return float(max(episode.worst_length_error * 1e3,
-                     np.degrees(episode.worst_angle_error or 0.0) * MM_PER_DEGREE))
+    return error_mm(episode.worst_length_error, episode.worst_angle_error)
 
 
 def episode_scores(episodes: list[Episode]) -> dict[str, float]:
