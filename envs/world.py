@@ -7,8 +7,9 @@ bodies (a rigid grasp has no relative motion); its middle links are bodies of th
 object (p = 0) is merged into arm 1 and welded to arm 2 by a pivot plus a gear lock.
 
 Hidden joints: a revolute joint is a pivot with a rotary limit and a viscous damper; a sliding
-joint is a groove (whose ends are the travel limits) with a gear lock that stops relative
-rotation and a viscous damper along the axis.
+joint is a pin to a far point on the slide's normal (holding the slider on its line), a slide
+joint along the axis (the travel limits), a gear lock that stops relative rotation and a
+viscous damper along the axis.
 
 Actuation is ours: :meth:`World.step` runs the substeps, computing each arm joint's PD torque in
 Python and applying it as equal and opposite body torques, so the efforts are exact and signed.
@@ -32,7 +33,11 @@ MIN_GYRATION_RADIUS = 0.05
 """Smallest radius of gyration (m) of a body about its centre of mass."""
 
 FAR_ANCHOR = 1.0
-"""Distance (m) behind a slide's base of the damper's anchor, keeping its direction defined."""
+"""Distance (m) behind a slide's base of the anchor of its damper and travel limit."""
+
+LINE_RADIUS = 1.0e4
+"""Radius (m) of the arc a sliding joint's pin holds its anchor on: 0.2 um from a straight
+line over 0.12 m of travel."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +57,7 @@ class WorldConfig:
 
     dt: float = 0.004
     substeps: int = 10
-    iterations: int = 10
+    iterations: int = 30
     error_bias: float = 1e-40
     joint_damping: float = 0.02
     slide_damping: float = 0.2
@@ -139,8 +144,8 @@ class World:
         if p >= 1:
             rods[3].append(obj_rods[p])
 
-        # Each body's local frame has its origin at the centre of mass (chipmunk's groove joint
-        # misbehaves on a body with an offset centre of gravity) and its x-axis along the link.
+        # Each body's local frame has its origin at the centre of mass and its x-axis along the
+        # link, so that anchors need no centre-of-gravity offset.
         self.bodies: list[pymunk.Body] = []
         self.local_rods: list[list[tuple[tuple[float, float], tuple[float, float]]]] = []
         body_frames = []
@@ -195,21 +200,24 @@ class World:
                 origin = frames.links[j + 1][:2]
                 anchor = _to_local(fb, origin)
                 base = _to_local(fa, point)
-                # Chipmunk's groove is unstable when it lies on the lighter body; with the
-                # rotation locked the axis is fixed in both links, so put it on the heavier one.
-                if b.moment > a.moment:  # link j-1's base point runs in a groove on link j
-                    groove = (_to_local(fb, point + (q0 - hi) * axis),
-                              _to_local(fb, point + (q0 - lo) * axis))
-                    check = ("groove", b, groove, a, base)
-                    c = pymunk.GrooveJoint(b, a, groove[0], groove[1], base)
-                else:  # link j's origin runs in a groove on link j-1
-                    groove = (_to_local(fa, point + lo * axis), _to_local(fa, point + hi * axis))
-                    check = ("groove", a, groove, b, anchor)
-                    c = pymunk.GrooveJoint(a, b, groove[0], groove[1], anchor)
-                self._add(c, self.position_constraints, check)
+                # Chipmunk's groove joint projects a 2-D impulse onto the groove normal, which
+                # stops short of zero normal velocity whenever the effective mass is anisotropic:
+                # the anchor then leaves the line by up to mm at speed.  A pin to a point far
+                # along the normal is a 1-D constraint with no such projection; it holds the
+                # anchor on an arc of radius LINE_RADIUS, within travel**2 / (8 LINE_RADIUS)
+                # of the straight line.  A slide joint along the axis sets the travel limits.
+                normal = np.array([-axis[1], axis[0]])
+                middle = point + 0.5 * (lo + hi) * axis
+                far_normal = _to_local(fa, middle + LINE_RADIUS * normal)
+                c = pymunk.PinJoint(a, b, far_normal, anchor)
+                self._add(c, self.position_constraints, ("line", a, (_to_local(fa, point),
+                          _to_local(fa, point + axis)), b, anchor))
+                far = _to_local(fa, point - FAR_ANCHOR * axis)
+                limit = pymunk.SlideJoint(a, b, far, anchor, FAR_ANCHOR + lo, FAR_ANCHOR + hi)
+                self._add(limit, self.position_constraints)
+                self.object_constraints.append(limit)
                 gear = pymunk.GearJoint(a, b, float(fb[2] - fa[2]), 1.0)
                 self._add(gear, self.angle_constraints, ("gear", a, None, b, None, gear.phase))
-                far = _to_local(fa, point - FAR_ANCHOR * axis)
                 rest = FAR_ANCHOR + q0
                 self._add(pymunk.DampedSpring(a, b, far, anchor, rest, 0.0, config.slide_damping))
                 c_a, s_a = math.cos(fa[2]), math.sin(fa[2])
@@ -239,6 +247,7 @@ class World:
         # Servo state
         self.reference = self.joint_positions()
         self.effort = np.zeros(4)
+        self._pending_push: list | None = None
         self.time = 0.0
 
     # -- construction helpers -----------------------------------------------------------------
@@ -298,14 +307,11 @@ class World:
             if kind == "pivot":
                 pa, pb = a.local_to_world(la), b.local_to_world(lb)
                 worst_pos = max(worst_pos, math.hypot(pa[0] - pb[0], pa[1] - pb[1]))
-            elif kind == "groove":
+            elif kind == "line":  # distance from the slide's straight line
                 g0, g1 = a.local_to_world(la[0]), a.local_to_world(la[1])
                 pb = b.local_to_world(lb)
-                dx, dy = g1[0] - g0[0], g1[1] - g0[1]
-                t = ((pb[0] - g0[0]) * dx + (pb[1] - g0[1]) * dy) / (dx * dx + dy * dy)
-                t = min(1.0, max(0.0, t))
-                worst_pos = max(worst_pos, math.hypot(pb[0] - g0[0] - t * dx,
-                                                      pb[1] - g0[1] - t * dy))
+                worst_pos = max(worst_pos, abs((pb[0] - g0[0]) * (g1[1] - g0[1])
+                                               - (pb[1] - g0[1]) * (g1[0] - g0[0])))
             else:  # gear lock
                 err = b.angle - a.angle - check[5]
                 worst_ang = max(worst_ang, abs(err))
@@ -314,7 +320,7 @@ class World:
     def interaction(self) -> tuple[float, float]:
         """Largest force (N) and torque (N m) carried by the object's joints and grasps.
 
-        From the constraint impulses of the last substep: the hidden joints (pivots, grooves and
+        From the constraint impulses of the last substep: the hidden joints (pivots, slider pins,
         their rotation locks and limits) and, for a rigid object, the weld to arm 2.
         """
         dt = self.config.dt
@@ -334,11 +340,18 @@ class World:
     # -- stepping -----------------------------------------------------------------------------
 
     def kick(self, impulses: FloatArray) -> None:
-        """Apply disturbance impulses (n_object_bodies, 3): (px, py) N s at each object body's
-        centre of mass and an angular impulse (N m s)."""
-        for body, (px, py, ang) in zip(self.object_bodies, impulses, strict=False):
-            body.apply_impulse_at_local_point((float(px), float(py)), (0.0, 0.0))
-            body.angular_velocity += float(ang) / body.moment
+        """Queue disturbance impulses (n_object_bodies, 3) for the next :meth:`step`: (px, py) N s
+        at each object body's centre of mass and an angular impulse (N m s).
+
+        They act as forces during the step's first substep.  Chipmunk moves the bodies before it
+        solves the constraints, so a velocity set directly would carry the bodies off their
+        joints for one substep and leave a closure error of about 0.1 mm on light links; a force
+        is resolved by the constraints first.
+        """
+        dt = self.config.dt
+        self._pending_push = [(body, (float(px) / dt, float(py) / dt), float(ang) / dt)
+                              for body, (px, py, ang)
+                              in zip(self.object_bodies, impulses, strict=False)]
 
     def step(self, pas: FloatArray, velocity: FloatArray) -> FloatArray:
         """Advance one control period; return the mean applied joint torques (4,) in N m.
@@ -361,6 +374,7 @@ class World:
             if not active[k]:
                 ref[k] = q[k]
         total = [0.0, 0.0, 0.0, 0.0]
+        push, self._pending_push = self._pending_push, None
         step = self.space.step
         for _ in range(cfg.substeps):
             a0, a1, a2, a3 = b0.angle, b1.angle, b2.angle, b3.angle
@@ -382,6 +396,11 @@ class World:
             b1.torque = tau[1]
             b2.torque = tau[2] - tau[3]
             b3.torque = tau[3]
+            if push:  # after the servo torques, which would overwrite an arm link's torque
+                for body, force, torque in push:
+                    body.force = force
+                    body.torque += torque
+                push = None
             step(dt)
         self.time += cfg.control_period
         self.reference = np.array(ref)

@@ -64,14 +64,14 @@ def test_refit_from_joint_data_recovers_params(case):
     assert max(i["closure_drift"] for i in infos) <= 1e-4
 
 
-def test_sliding_joint_drift_is_bounded():
+def test_sliding_joint_closure_stays_within_a_tenth_of_a_mm():
     rng = np.random.default_rng(2)
-    for _ in range(3):
+    for seed in range(6):
         lk = random_linkage(rng, ("P", "RP", "PR"))
         env = LinkageEnv(lk, estimator_every=0)
-        env.reset(seed=1)
+        env.reset(seed=seed)
         _, infos = _explore(env, _pas_for(lk), steps=100, amplitude=0.3)
-        assert max(i["closure_drift"] for i in infos) < 3e-3
+        assert max(i["closure_drift"] for i in infos) <= 1e-4, lk
 
 
 def _hold(env, pas, steps, move=None):
@@ -88,15 +88,17 @@ def _hold(env, pas, steps, move=None):
 
 
 def test_too_few_primary_joints_drift_under_disturbances():
-    # scissors: m = 2; one PAS joint leaves a degree of freedom to the disturbances
-    loose = LinkageEnv("scissors", estimator_every=0)
-    loose.reset(seed=3)
-    held = LinkageEnv("scissors", estimator_every=0)
-    held.reset(seed=3)
-    drift_loose, *_ = _hold(loose, [1, 0, 0, 0], 100)
-    drift_held, *_ = _hold(held, [1, 1, 0, 0], 100)
-    assert drift_loose > 0.02  # rad: visible
-    assert drift_loose > 20 * drift_held
+    # scissors: m = 2; one PAS joint leaves a degree of freedom to the random pushes, whose
+    # sum over a hold is itself random (one start in six here barely moves)
+    loose, held = [], []
+    for seed in range(6):
+        for pas, out in (([1, 0, 0, 0], loose), ([1, 1, 0, 0], held)):
+            env = LinkageEnv("scissors", estimator_every=0)
+            env.reset(seed=seed)
+            out.append(_hold(env, pas, 100)[0])
+    loose, held = np.array(loose), np.array(held)
+    assert np.sum(loose > 0.02) >= 4, loose  # rad: visible
+    assert np.median(loose) > 20 * np.median(held), (loose, held)
 
 
 def test_too_many_primary_joints_raise_efforts_and_forces():
