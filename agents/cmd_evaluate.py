@@ -95,7 +95,8 @@ def run(args) -> int:
 
 CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure", "true_mobility",
               "found_mobility", "worst_length_error", "worst_angle_error", "steps",
-              "steps_to_tolerance", "peak_force", "peak_torque", "damaged", "physics_failure",
+              "steps_to_tolerance", "peak_force", "peak_torque", "peak_drift", "damaged",
+              "physics_failure",
               "wall_time")
 
 

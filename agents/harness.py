@@ -8,6 +8,7 @@ environment's identification back end as published in the observation.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -44,6 +45,7 @@ class Episode:
     steps_to_tolerance: int | None
     peak_force: float
     peak_torque: float
+    peak_drift: float  # m: the largest closure error of the simulated chain (physics health)
     damaged: bool
     physics_failure: str
     wall_time: float
@@ -121,7 +123,7 @@ def _play(env, agent, agent_name, env_id, seed, max_steps) -> Episode:
         agent.reset()
     episode_start = True
     steps, first_ok = 0, None
-    peak_force = peak_torque = 0.0
+    peak_force = peak_torque = peak_drift = 0.0
     damaged, failure = False, ""
     trace, force_trace = [], []
     limit = max_steps or env.spec.max_episode_steps or 500
@@ -134,6 +136,8 @@ def _play(env, agent, agent_name, env_id, seed, max_steps) -> Episode:
         steps += 1
         peak_force = max(peak_force, info["interaction_force"])
         peak_torque = max(peak_torque, info["interaction_torque"])
+        if math.isfinite(info["closure_drift"]):
+            peak_drift = max(peak_drift, info["closure_drift"])
         force_trace.append(float(info["interaction_force"]))
         damaged = damaged or bool(info["damaged"])
         failure = failure or info["physics_failure"]
@@ -164,7 +168,8 @@ def _play(env, agent, agent_name, env_id, seed, max_steps) -> Episode:
         found_structure=structure, true_mobility=truth.p + 1, found_mobility=mobility,
         param_errors=errors, worst_length_error=length, worst_angle_error=angle, steps=steps,
         steps_to_tolerance=first_ok, peak_force=float(peak_force),
-        peak_torque=float(peak_torque), damaged=damaged, physics_failure=failure,
+        peak_torque=float(peak_torque), peak_drift=float(peak_drift), damaged=damaged,
+        physics_failure=failure,
         wall_time=time.perf_counter() - t0, trace=trace, force_trace=force_trace,
         exploration_start=getattr(agent, "exploration_start", None),
     )
@@ -191,6 +196,7 @@ def summarize(episodes: list[Episode]) -> dict:
             "median_steps_to_tolerance": float(np.median(reached)) if reached else None,
             "peak_force_n": max(e.peak_force for e in eps),
             "damaged": sum(e.damaged for e in eps),
+            "peak_drift_m": max(e.peak_drift for e in eps),
             "physics_failures": sum(bool(e.physics_failure) for e in eps),
             "wall_time_s": float(sum(e.wall_time for e in eps)),
         })
