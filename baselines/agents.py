@@ -8,7 +8,7 @@ import numpy as np
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
-from .motion import pas_mask
+from .motion import govern, pas_mask
 from .trajectories import PaperTrajectory
 
 
@@ -40,7 +40,7 @@ class MobilitySearchAgent(ScriptedAgent):
             self.mobility = self.search.result
             self.exploration_start = self.steps
             self.explorer = self.make_explorer(self.mobility, self.search.pas)
-        return self.explorer(obs)
+        return govern(self.explorer(obs), obs)
 
     def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         pas = pas_mask(joints)
@@ -78,8 +78,8 @@ class PaperPipelineAgent(PaperCircleAgent):
 
 
 class InformationSeekingAgent(MobilitySearchAgent):
-    """Mobility search, then greedy D-optimal moves under the current estimate (within the
-    force limit)."""
+    """Mobility search, then greedy moves that shrink the worst constant's predicted std under
+    the current estimate (within the force limit)."""
 
     name = "info-seeking"
 

@@ -8,9 +8,13 @@ dq_obj so that the closure z(arm) = z(x, q_obj) keeps holding:
     [dz/dq_sas   -dz/dq_obj] [dq_sas; dq_obj] = -dz/dq_pas dq_pas      (3 equations, 3 unknowns)
 
 which predicts where a candidate move takes the object's joints under the current estimate x.
-Among candidate moves the agent picks the one whose next sample raises log det of the reduced
-information matrix the most (D-optimal design), skipping moves that approach an arm
-singularity, and it reverses when a primary joint strains (an unknown joint limit).
+Among candidate moves the agent picks the one whose next sample most lowers the worst
+constant's predicted standard deviation in units of its tolerance (1 mm, 0.5 deg) -- the
+quantity the success test is about -- computed from the reduced information matrix; skipping
+moves that approach an arm singularity, and it reverses when a primary joint strains (an
+unknown joint limit).  (Maximizing log det of the information instead -- D-optimal design,
+the paper's suggestion -- spends moves on constants already within tolerance: it reached
+tolerance later than the paper's own path in ``benchmarks/bench_pipeline.py``.)
 """
 
 from __future__ import annotations
@@ -64,8 +68,18 @@ def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> 
     return jac
 
 
+def _criterion(info: np.ndarray, tolerance: np.ndarray) -> float:
+    """log of the worst constant's std in units of its tolerance (to be made small)."""
+    try:
+        cov = np.linalg.inv(info)
+    except np.linalg.LinAlgError:
+        return np.inf
+    return 0.5 * float(np.log(np.max(np.abs(np.diag(cov)) / tolerance**2)))
+
+
 class InformationSeeker:
-    """A sub-policy for a known mobility: D-optimal greedy moves under the current estimate."""
+    """A sub-policy for a known mobility: greedy moves that shrink the worst constant's
+    predicted std (relative to its tolerance) under the current estimate."""
 
     def __init__(self, robot: DualArmRobot, mobility: int, joints: tuple[int, ...],
                  estimator: Estimator, rng: np.random.Generator) -> None:
@@ -145,7 +159,8 @@ class InformationSeeker:
         if info is None:
             return self._candidates()[0]
         ridge = 1e-9 * np.trace(info) * np.eye(len(x))
-        base = np.linalg.slogdet(info + ridge)[1]
+        tol = np.where(model.angle_params, ANGLE_TOLERANCE, LENGTH_TOLERANCE)
+        base = _criterion(info + ridge, tol)
         jz = _closure_jacobian(self.robot, q)
         _, _, b = model.evaluate(x, q_obj[None])
         b = b[0]  # (3, p)
@@ -174,7 +189,7 @@ class InformationSeeker:
                 continue
             obj_next = q_obj + d_obj
             _, a_new, b_new = model.evaluate_planes(x, obj_next[:, None])
-            gain = np.linalg.slogdet(info + ridge + reduced_information(a_new, b_new))[1] - base
+            gain = base - _criterion(info + ridge + reduced_information(a_new, b_new), tol)
             if gain > best_gain:
                 best, best_gain = (move if move is paper else move * scale), gain
                 self.paper_scale = scale

@@ -14,7 +14,9 @@ actuator set of m joints and test it:
 
 A PAS that drifts is retried with the next choice (a poor choice may be nearly singular and
 let the chain sway although it is determined); when every choice of size m drifts, p grows by
-one.  A loose test stops as soon as the drift is plain, so the chain never wanders far.  The
+one.  A PAS that is blocked is not trusted alone either (it may be singular, or meet an object
+limit both ways): every choice of that size is tested and the majority verdict decides.
+A loose test stops as soon as the drift is plain, so the chain never wanders far.  The
 probe also returns to where it started: a determined chain's secondary joints come back with
 it, a loose chain's do not (non-repeatable displacements count as under-constrained).  The
 first m whose PAS holds and follows the probe is the mobility; if the probe says
@@ -46,6 +48,19 @@ class TestRecord:
     travel: float  # fraction of the commanded probe displacement achieved (best direction)
     peak_effort: float  # N m
     verdict: str  # "under", "over" or "consistent"
+
+
+def _level_verdict(verdicts: list[str]) -> str:
+    """What the tests of one PAS size say together.
+
+    Without an "over" the first consistent set decides.  One blocked set can be a singular
+    choice or meet an object limit both ways, so once a set says "over" every choice of the
+    size is tested and the most frequent verdict wins (ties: consistent, then over).
+    """
+    if "over" not in verdicts:
+        return "consistent" if "consistent" in verdicts else "under"
+    counts = {v: verdicts.count(v) for v in ("consistent", "over", "under")}
+    return max(counts, key=lambda v: counts[v])  # dicts keep order: ties go to the first
 
 
 @dataclass
@@ -100,13 +115,15 @@ class MobilitySearch:
                 obs = self._last_obs
                 self.records.append(record)
                 verdicts.append(record.verdict)
-                if record.verdict != "under":
-                    break  # one PAS that holds the chain still is enough: m is not too small
-            if "consistent" in verdicts and m <= MAX_MOBILITY:
+                if record.verdict == "consistent" and "over" not in verdicts:
+                    break  # one PAS that holds the chain and follows the probe is enough
+            verdict = _level_verdict(verdicts)
+            if verdict == "consistent" and m <= MAX_MOBILITY:
                 self.result = m
-                self.pas = self.records[-1].pas
+                self.pas = next(r.pas for r in reversed(self.records)
+                                if r.mobility == m and r.verdict == "consistent")
                 return
-            if "over" in verdicts or m == MAX_MOBILITY + 1:
+            if verdict == "over" or m == MAX_MOBILITY + 1:
                 # m = 4 (every joint primary) only serves to confirm that 3 was not too small.
                 self.result = max(min(m - 1, MAX_MOBILITY), 1)
                 self.pas = self._least_loose(self.result)

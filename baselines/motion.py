@@ -34,6 +34,23 @@ BACKOFF_EFFORT = 6.0
 a joint limit or is being over-constrained (a fraction of the default 10 N m actuator limit)."""
 
 
+MAX_SECONDARY_RATE = 0.8
+"""rad/s: a compliant (secondary) arm joint swinging faster than this means the chain is near
+a singular pose, where the free arm's momentum whips the object's joints into their limits."""
+
+
+def govern(action: dict[str, np.ndarray], obs: dict) -> dict[str, np.ndarray]:
+    """Brake while a secondary joint swings faster than :data:`MAX_SECONDARY_RATE`: hold every
+    joint where it is for one step (observed joint rates only).  All four servos then soak up
+    the swing; holding still over-constrains the chain, but without motion that costs nothing.
+    """
+    secondary = ~np.asarray(action["pas"], dtype=bool)
+    rates = np.abs(np.asarray(obs["joint_vel"], dtype=float))[secondary]
+    if float(rates.max(initial=0.0)) <= MAX_SECONDARY_RATE:
+        return action
+    return {"pas": np.ones_like(action["pas"]), "move": np.zeros_like(action["move"])}
+
+
 def pas_mask(joints: tuple[int, ...]) -> np.ndarray:
     mask = np.zeros(4, dtype=np.int8)
     mask[list(joints)] = 1
