@@ -25,26 +25,51 @@ from kinexplore.baselines.agents import SCRIPTED_AGENTS
 AGENTS = ("paper-pipeline", "paper-circle", "paper-line", "info-seeking", "random")
 
 
+PAPER = ("paper-pipeline", "paper-circle", "paper-line")
+
+
 def exploration_phase(episodes, limit: int, extra: dict) -> list[str]:
     """Steps after the (shared, identical) mobility search until 1 mm / 0.5 deg, on the seeds
-    where the search's own samples were not already enough for either agent."""
-    by = {name: {e.seed: e for e in episodes if e.agent == name}
-          for name in ("info-seeking", "paper-pipeline")}
+    where the search's own samples were not already enough for some agent; an episode that never
+    gets there counts as the episode length."""
+    names = ("info-seeking", *PAPER)
+    by = {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
 
     def explore(e) -> int:
         reached = e.steps_to_tolerance if e.steps_to_tolerance is not None else limit
         return max(reached - (e.exploration_start or 0), 0)
 
-    seeds = [s for s in by["paper-pipeline"]
-             if max(explore(by["info-seeking"][s]), explore(by["paper-pipeline"][s])) > 10]
+    seeds = [s for s in by["paper-pipeline"] if max(explore(by[n][s]) for n in names) > 10]
     lines = [f"exploration phase (after the identical mobility search) on the {len(seeds)} of "
              f"{len(by['paper-pipeline'])} seeds where the search data alone were not enough:"]
-    for name, eps in by.items():
-        steps = [explore(eps[s]) for s in seeds]
+    mine = [explore(by["info-seeking"][s]) for s in seeds]
+    for name in names:
+        steps = [explore(by[name][s]) for s in seeds]
         med = float(np.median(steps)) if steps else None
+        reached = sum(by[name][s].steps_to_tolerance is not None for s in seeds)
         extra[name]["median_exploration_steps_where_needed"] = med
-        lines.append(f"  {name:<15} median exploration steps to 1 mm / 0.5 deg: "
-                     + ("-" if med is None else f"{med:.0f}"))
+        extra[name]["mean_exploration_steps_where_needed"] = (float(np.mean(steps)) if steps
+                                                              else None)
+        extra[name]["reached_where_needed"] = f"{reached}/{len(seeds)}"
+        line = (f"  {name:<15} median {'-' if med is None else f'{med:.0f}'} steps, mean "
+                f"{np.mean(steps) if steps else float('nan'):.0f}, reached {reached}/{len(seeds)}")
+        if name != "info-seeking":
+            faster = sum(m < o for m, o in zip(mine, steps, strict=True))
+            slower = sum(m > o for m, o in zip(mine, steps, strict=True))
+            extra[name]["info_seeking_faster_slower"] = [faster, slower]
+            line += f"; info-seeking faster on {faster}, slower on {slower}"
+        lines.append(line)
+    return lines
+
+
+def drift_lines(episodes) -> list[str]:
+    """Physics health on every agent's runs: the peak closure drift of each episode."""
+    lines = ["closure drift (largest constraint error of each episode's chain):"]
+    for name in AGENTS:
+        peaks = np.array([e.peak_drift for e in episodes if e.agent == name]) * 1e3
+        lines.append(f"  {name:<15} median {np.median(peaks):.3f} mm, 90th percentile "
+                     f"{np.percentile(peaks, 90):.3f} mm, max {peaks.max():.3f} mm, "
+                     f"{int(np.sum(peaks > 0.1))} of {len(peaks)} episodes above 0.1 mm")
     return lines
 
 
@@ -81,7 +106,7 @@ def main() -> None:
                      f"1 mm / 0.5 deg over all seeds {x['median_steps_to_tolerance_all_seeds']:.0f}"
                      f" (never = {limit})")
         lines.append(f"{'':<15} structure right by truth: {x['structure_right_by_truth']}")
-    lines += ["", *exploration_phase(episodes, limit, extra)]
+    lines += ["", *exploration_phase(episodes, limit, extra), "", *drift_lines(episodes)]
     out = RESULTS / "pipeline"
     write_outputs(out, episodes, {"episodes": [e.public() for e in episodes],
                                   "summary": summary})

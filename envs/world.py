@@ -29,8 +29,10 @@ from ..identification.se2 import FloatArray
 from .linkage import Linkage, link_frames
 from .robot import ArmPhysics
 
-MIN_GYRATION_RADIUS = 0.05
-"""Smallest radius of gyration (m) of a body about its centre of mass."""
+MIN_GYRATION_RADIUS = 0.1
+"""Smallest radius of gyration (m) of a body about its centre of mass.  A short middle link
+between two heavy arm links slows the solver's convergence: with 0.05 m a slide pressed against
+its limit by three servos stayed 0.2 mm off its line; with 0.1 m, under 0.1 mm."""
 
 FAR_ANCHOR = 1.0
 """Distance (m) behind a slide's base of the anchor of its damper and travel limit."""
