@@ -28,6 +28,27 @@ from kinexplore.baselines.agents import SCRIPTED_AGENTS
 RESULTS = Path(__file__).resolve().parent / "results"
 BASELINES = ("random", "paper-pipeline", "info-seeking")
 
+MARGIN_RATIO = 0.7
+MARGIN_SHARE = 0.75
+"""Issue 5's "clear margin" over random, fixed before the information-reward recipe was
+scored: ppo's median final error at most ``MARGIN_RATIO`` times random's, ppo better on at
+least ``MARGIN_SHARE`` of the seeds (15 of 20), and no more damaged episodes than random."""
+
+
+def clear_margin(episodes, per_agent: dict) -> tuple[bool, str]:
+    """Does ppo beat random by the pre-stated margin?  (verdict, one line saying why)"""
+    versus = paired(episodes, "ppo", "random")
+    ratio = per_agent["ppo"]["median_final_error_mm"] / per_agent["random"]["median_final_error_mm"]
+    need = int(np.ceil(MARGIN_SHARE * versus["seeds"]))
+    checks = [ratio <= MARGIN_RATIO, versus["a_better"] >= need,
+              per_agent["ppo"]["damaged"] <= per_agent["random"]["damaged"]]
+    verdict = all(checks)
+    return verdict, (
+        f"clear margin over random {'MET' if verdict else 'NOT MET'}: median ratio "
+        f"{ratio:.2f} (need <= {MARGIN_RATIO}), better on {versus['a_better']}/"
+        f"{versus['seeds']} seeds (need >= {need}), damaged {per_agent['ppo']['damaged']:.0%} "
+        f"(random {per_agent['random']['damaged']:.0%})")
+
 
 def score_all(model: Path, env_id: str, episodes: int, seed: int):
     agents = {"ppo": learned_agent_factory(model, "own"),
@@ -148,14 +169,19 @@ def main() -> None:
                  for a in dict.fromkeys(e.agent for e in episodes)}
     comparisons = {f"ppo vs {b}": paired(episodes, "ppo", b)
                    for b in ("ppo-belief", *BASELINES)}
+    # The scripted agents against random too: how far the floor can be beaten at all.
+    comparisons.update({f"{b} vs random": paired(episodes, b, "random")
+                        for b in BASELINES if b != "random"})
+    margin, margin_line = clear_margin(episodes, per_agent)
     lines = [format_table(summary), "",
              f"{'agent':<15} {'median mm':>10} {'mean mm':>10} {'struct':>7} {'damaged':>8}"]
     lines += [f"{a:<15} {s['median_final_error_mm']:10.4f} {s['mean_final_error_mm']:10.4f} "
               f"{s['structure_right']:7.0%} {s['damaged']:8.0%}" for a, s in per_agent.items()]
-    lines += [""] + [f"{k}: ppo better on {v['a_better']}/{v['seeds']} seeds, median error "
-                     f"ratio {v['median_ratio']:.2f}, geometric mean "
+    lines += [""] + [f"{k}: {k.split(' vs ')[0]} better on {v['a_better']}/{v['seeds']} seeds, "
+                     f"median error ratio {v['median_ratio']:.2f}, geometric mean "
                      f"{v['geometric_mean_ratio']:.2f}"
                      for k, v in comparisons.items()]
+    lines += ["", margin_line]
     lines.append(f"(model {model.name} of {config.timesteps} planned steps; {args.episodes} "
                  f"seeds from {args.seed}; default env settings, as kinexplore evaluate)")
     text = "\n".join(lines)
@@ -163,7 +189,7 @@ def main() -> None:
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"recipe_{name}.txt").write_text(text + "\n")
     payload = {"config": config.to_json(), "model": model.name, "per_agent": per_agent,
-               "comparisons": comparisons, "summary": summary,
+               "comparisons": comparisons, "clear_margin": margin, "summary": summary,
                "episodes": [{**e.public(), "final_error_mm": final_error_mm(e)}
                             for e in episodes],
                "evaluations_during_training": read_evaluations(args.run)}
