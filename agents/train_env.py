@@ -1,14 +1,20 @@
-"""The training environment: the package's SB3 wrappers, scaled observations and an optional
-log-error reward term."""
+"""The training environment: the package's SB3 wrappers, scaled observations and optional
+reward terms (log error, information gain) that exist only during training."""
 
 from __future__ import annotations
 
 import math
 
 import gymnasium as gym
+import numpy as np
 
+from ..baselines.estimator import MIN_MOTION
 from ..envs.belief import ERROR_CAP
+from ..envs.linkage_env import pose_noise
 from ..envs.wrappers import make_sb3_env
+from ..identification import chain_model
+from ..identification.online import PoseSamples
+from .information import PRIOR_STD, pose_information, worst_std
 from .observation import ScaledObservation
 
 ERROR_FLOOR = 1e-6
@@ -45,10 +51,83 @@ class LogErrorReward(gym.Wrapper):
         return obs, reward + extra, terminated, truncated, info
 
 
+class InformationReward(gym.Wrapper):
+    """Adds ``weight * (log s_before - log s_after)`` for each new pose sample, s being the
+    predicted worst std of the constants (:func:`~kinexplore.agents.information.worst_std`)
+    given every sample so far.
+
+    The samples are what the learned agent's own estimator will fit: relative poses from the
+    observed joints and the public robot model, kept when they moved ``MIN_MOTION``.  The
+    information is evaluated at the environment back end's published belief (structure and
+    estimate): no truth is read.  When a refit moves that point, the information is recomputed
+    there without paying the change -- only what a new sample adds is rewarded, so the term
+    is nearly free of the estimation noise that swamps an error difference at the micrometre
+    level.  Until the back end has a belief the term is zero.  It is in
+    ``info["reward_terms"]["information"]``.
+    """
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        self.weight = float(weight)
+        self._robot = env.unwrapped.robot  # the public model, as the agents' estimator uses
+        self._noise = pose_noise(self._robot, env.unwrapped.noise.position)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._samples = PoseSamples(MIN_MOTION)
+        self._point = None  # (belief, structure, constants) the information is evaluated at
+        self._information = None
+        self._samples.add(self._pose(obs))
+        return obs, info
+
+    def _pose(self, obs: dict) -> np.ndarray:
+        return self._robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))
+
+    def _move_point(self) -> None:
+        """Re-evaluate the information at the back end's belief if a refit changed it."""
+        belief = self.env.unwrapped.backend.belief
+        if self._point is not None and self._point[0] is belief:
+            return
+        if belief.structure is None:
+            return
+        x = np.array([belief.estimate[n] for n in chain_model(belief.structure).param_names])
+        self._point = (belief, belief.structure, x)
+        z = np.array(self._samples.samples)
+        self._information = pose_information(belief.structure, x, z, self._noise)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        extra = 0.0
+        kept = self._samples.add(self._pose(obs))
+        if self._point is None or self._point[0] is not self.env.unwrapped.backend.belief:
+            self._move_point()  # a refit: the new sample is counted at the new point, unpaid
+        elif kept:
+            _, structure, x = self._point
+            before = worst_std(structure, self._information)
+            self._information = self._information + pose_information(
+                structure, x, self._samples.samples[-1], self._noise)
+            after = worst_std(structure, self._information)
+            extra = self.weight * math.log(max(before, 1e-12) / max(after, 1e-12))
+        info = dict(info)
+        info["reward_terms"] = {**info.get("reward_terms", {}), "information": extra}
+        return obs, reward + extra, terminated, truncated, info
+
+    def predicted_std(self) -> float:
+        """The current predicted worst std (m); ``PRIOR_STD`` before the back end has a
+        belief."""
+        if self._point is None:
+            return PRIOR_STD
+        return worst_std(self._point[1], self._information)
+
+
 def make_training_env(env_id: str, env_kwargs: dict | None = None,
-                      log_error_weight: float = 0.0) -> gym.Env:
-    """Box(8) actions, flat observations scaled to [-1, 1], optional log-error reward."""
+                      log_error_weight: float = 0.0,
+                      information_weight: float = 0.0) -> gym.Env:
+    """Box(8) actions, flat observations scaled to [-1, 1], optional log-error and
+    information-gain rewards (the observation is the same whatever the reward)."""
     env = make_sb3_env(env_id, flatten=False, **(env_kwargs or {}))
     if log_error_weight:
         env = LogErrorReward(env, log_error_weight)
+    if information_weight:
+        env = InformationReward(env, information_weight)
     return ScaledObservation(gym.wrappers.FlattenObservation(env))

@@ -91,6 +91,46 @@ def test_sb3_check_env_on_the_training_env():
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
 
 
+def test_wider_excursions_carry_more_information():
+    """The predicted worst std falls with the spread of the hidden joint, from the prior."""
+    from kinexplore.agents.information import PRIOR_STD, pose_information, worst_std
+    from kinexplore.envs.linkage import scissors
+    from kinexplore.identification import chain_model
+
+    truth, model = scissors(), chain_model("R")
+    noise = (1e-4, 2e-4)
+
+    def std_of(half_range):
+        q = np.linspace(0.3 - half_range, 0.3 + half_range, 200)[:, None]
+        return worst_std("R", pose_information("R", truth.x, model.predict(truth.x, q), noise))
+
+    assert std_of(1.2) < 0.5 * std_of(0.3) < std_of(0.3) < PRIOR_STD
+    assert worst_std("R", np.zeros((4, 4))) == pytest.approx(PRIOR_STD)
+
+
+def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
+    from kinexplore.agents.train_env import InformationReward
+
+    plain = make_training_env(SCISSORS, {"estimator_every": 25})
+    paid = make_training_env(SCISSORS, {"estimator_every": 25}, information_weight=5.0)
+    wrapper = paid
+    while not isinstance(wrapper, InformationReward):
+        wrapper = wrapper.env
+    action = np.array([1, 1, -1, -1, 0.0, 0.6, 0.0, 0.0], np.float32)  # arm 1 holds the chain
+    obs_a, _ = plain.reset(seed=2)
+    obs_b, _ = paid.reset(seed=2)
+    gains = []
+    for _ in range(80):
+        obs_a, *_ = plain.step(action)
+        obs_b, reward, _, _, info = paid.step(action)
+        np.testing.assert_array_equal(obs_a, obs_b)  # the reward term changes nothing seen
+        assert reward == pytest.approx(sum(info["reward_terms"].values()))
+        gains.append(info["reward_terms"]["information"])
+    assert gains[0] == 0.0  # no belief yet, nothing to evaluate the information at
+    assert all(g >= 0.0 for g in gains) and sum(gains) > 0.0
+    assert wrapper.predicted_std() < 1e-3
+
+
 def test_the_agent_sees_what_the_training_env_sees():
     """Flatten + scale of the raw Dict observation equals the wrapped env's observation."""
     env = make_training_env(SCISSORS)
