@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..baselines.estimator import MIN_MOTION
-from ..envs.belief import ERROR_CAP
+from ..envs.belief import ERROR_CAP, Backend
 from ..envs.linkage_env import pose_noise
 from ..envs.wrappers import make_sb3_env
 from ..identification import chain_model
@@ -19,6 +19,9 @@ from .observation import ScaledObservation
 
 ERROR_FLOOR = 1e-6
 """Estimate errors (m) below this count as this in the log-error term."""
+
+INFORMATION_REFIT_EVERY = 25
+"""Steps between two refits of the estimate the information reward is evaluated at."""
 
 
 class LogErrorReward(gym.Wrapper):
@@ -58,11 +61,13 @@ class InformationReward(gym.Wrapper):
 
     The samples are what the learned agent's own estimator will fit: relative poses from the
     observed joints and the public robot model, kept when they moved ``MIN_MOTION``.  The
-    information is evaluated at the environment back end's published belief (structure and
-    estimate): no truth is read.  When a refit moves that point, the information is recomputed
-    there without paying the change -- only what a new sample adds is rewarded, so the term
-    is nearly free of the estimation noise that swamps an error difference at the micrometre
-    level.  Until the back end has a belief the term is zero.  It is in
+    information is evaluated at the estimate of a back end of the wrapper's own (the
+    environment's kind, refitted every ``INFORMATION_REFIT_EVERY`` steps from the same poses):
+    no truth is read, and the environment keeps the settings it is evaluated with, so the
+    policy trains on exactly the observations it is scored on.  When a refit moves that point,
+    the information is recomputed there without paying the change -- only what a new sample
+    adds is rewarded, so the term is nearly free of the estimation noise that swamps an error
+    difference at the micrometre level.  Until there is an estimate the term is zero.  It is in
     ``info["reward_terms"]["information"]``.
     """
 
@@ -71,10 +76,13 @@ class InformationReward(gym.Wrapper):
         self.weight = float(weight)
         self._robot = env.unwrapped.robot  # the public model, as the agents' estimator uses
         self._noise = pose_noise(self._robot, env.unwrapped.noise.position)
+        self._backend = Backend(env.unwrapped.candidates, every=INFORMATION_REFIT_EVERY,
+                                noise=self._noise)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self._samples = PoseSamples(MIN_MOTION)
+        self._backend.reset()
         self._point = None  # (belief, structure, constants) the information is evaluated at
         self._information = None
         self._samples.add(self._pose(obs))
@@ -84,8 +92,8 @@ class InformationReward(gym.Wrapper):
         return self._robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))
 
     def _move_point(self) -> None:
-        """Re-evaluate the information at the back end's belief if a refit changed it."""
-        belief = self.env.unwrapped.backend.belief
+        """Re-evaluate the information at the own back end's belief if a refit changed it."""
+        belief = self._backend.belief
         if self._point is not None and self._point[0] is belief:
             return
         if belief.structure is None:
@@ -98,8 +106,10 @@ class InformationReward(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         extra = 0.0
-        kept = self._samples.add(self._pose(obs))
-        if self._point is None or self._point[0] is not self.env.unwrapped.backend.belief:
+        z = self._pose(obs)
+        kept = self._samples.add(z)
+        self._backend.add(z)
+        if self._point is None or self._point[0] is not self._backend.belief:
             self._move_point()  # a refit: the new sample is counted at the new point, unpaid
         elif kept:
             _, structure, x = self._point

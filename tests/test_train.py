@@ -111,8 +111,8 @@ def test_wider_excursions_carry_more_information():
 def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
     from kinexplore.agents.train_env import InformationReward
 
-    plain = make_training_env(SCISSORS, {"estimator_every": 25})
-    paid = make_training_env(SCISSORS, {"estimator_every": 25}, information_weight=5.0)
+    plain = make_training_env(SCISSORS)  # the settings agents are evaluated with
+    paid = make_training_env(SCISSORS, information_weight=5.0)
     wrapper = paid
     while not isinstance(wrapper, InformationReward):
         wrapper = wrapper.env
