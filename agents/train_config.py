@@ -37,6 +37,8 @@ class TrainConfig:
     env_kwargs: dict[str, Any] = field(default_factory=lambda: {"estimator_every": 25})
     log_error_weight: float = 1.0
     information_weight: float = 0.0
+    load_penalty_weight: float = 0.0
+    load_penalty_start: float = 0.5
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50_000
     eval_every: int = 25_000
@@ -56,8 +58,10 @@ class TrainConfig:
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if self.log_error_weight < 0 or self.information_weight < 0:
+        if min(self.log_error_weight, self.information_weight, self.load_penalty_weight) < 0:
             raise CliError("reward weights must be non-negative")
+        if not 0.0 <= self.load_penalty_start < 1.0:
+            raise CliError("load_penalty_start must be in [0, 1)")
         if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
             raise CliError("seeds and eval_episodes must be non-negative")
         return self

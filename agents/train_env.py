@@ -130,14 +130,49 @@ class InformationReward(gym.Wrapper):
         return worst_std(self._point[1], self._information)
 
 
+class LoadPenalty(gym.Wrapper):
+    """Adds ``-weight * ((load - start) / (1 - start))**2`` while the load (the environment's
+    max(F / damage_force, T / damage_torque)) is above ``start``.
+
+    The environment's own force term is quadratic from zero, so making it strong enough to
+    stop damage also taxes every ordinary move and teaches the policy to go limp; this term
+    is silent below ``start`` and steep before the damage threshold (load 1), where pressing
+    the object's joint into its unknown limit builds torque.  It is in
+    ``info["reward_terms"]["load"]``.
+    """
+
+    def __init__(self, env: gym.Env, weight: float, start: float) -> None:
+        super().__init__(env)
+        if not 0.0 <= start < 1.0:
+            raise ValueError(f"load_penalty_start must be in [0, 1), got {start}")
+        self.weight, self.start = float(weight), float(start)
+        base = env.unwrapped
+        self._limits = (base.damage_force, base.damage_torque)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        load = max(info["interaction_force"] / self._limits[0],
+                   info["interaction_torque"] / self._limits[1])
+        excess = max(0.0, min(load, 2.0) - self.start) / (1.0 - self.start)
+        extra = -self.weight * excess**2
+        info = dict(info)
+        info["reward_terms"] = {**info.get("reward_terms", {}), "load": extra}
+        return obs, reward + extra, terminated, truncated, info
+
+
 def make_training_env(env_id: str, env_kwargs: dict | None = None,
                       log_error_weight: float = 0.0,
-                      information_weight: float = 0.0) -> gym.Env:
-    """Box(8) actions, flat observations scaled to [-1, 1], optional log-error and
-    information-gain rewards (the observation is the same whatever the reward)."""
+                      information_weight: float = 0.0,
+                      load_penalty_weight: float = 0.0,
+                      load_penalty_start: float = 0.5) -> gym.Env:
+    """Box(8) actions, flat observations scaled to [-1, 1], optional log-error,
+    information-gain and high-load reward terms (the observation is the same whatever the
+    reward)."""
     env = make_sb3_env(env_id, flatten=False, **(env_kwargs or {}))
     if log_error_weight:
         env = LogErrorReward(env, log_error_weight)
     if information_weight:
         env = InformationReward(env, information_weight)
+    if load_penalty_weight:
+        env = LoadPenalty(env, load_penalty_weight, load_penalty_start)
     return ScaledObservation(gym.wrappers.FlattenObservation(env))
