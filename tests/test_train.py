@@ -5,6 +5,7 @@ from __future__ import annotations
 import builtins
 import json
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -129,6 +130,30 @@ def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
     assert gains[0] == 0.0  # no belief yet, nothing to evaluate the information at
     assert all(g >= 0.0 for g in gains) and sum(gains) > 0.0
     assert wrapper.predicted_std() < 1e-3
+
+
+def test_load_penalty_is_silent_below_its_start_and_steep_towards_damage():
+    from gymnasium import spaces
+
+    from kinexplore.agents.train_env import LoadPenalty
+
+    class Loaded(gym.Env):
+        observation_space = action_space = spaces.Box(-1.0, 1.0, (1,))
+        damage_force, damage_torque = 150.0, 30.0
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros(1, np.float32), {}
+
+        def step(self, action):  # the action is the torque load
+            info = {"interaction_force": 0.0, "interaction_torque": 30.0 * float(action[0]),
+                    "reward_terms": {}}
+            return np.zeros(1, np.float32), 0.0, False, False, info
+
+    env = LoadPenalty(Loaded(), weight=2.0, start=0.5)
+    env.reset()
+    penalty = [env.step(np.array([load]))[1] for load in (0.3, 0.5, 0.75, 1.0)]
+    assert penalty[:2] == [0.0, 0.0]
+    assert penalty[2] == pytest.approx(-0.5) and penalty[3] == pytest.approx(-2.0)
 
 
 def test_the_agent_sees_what_the_training_env_sees():
