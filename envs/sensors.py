@@ -29,7 +29,8 @@ class SensorNoise:
 class Disturbance:
     """Random pushes on the object, redrawn each step: force (N) and torque (N m) std.
 
-    Applied as one impulse per step (force times the control period) on each object link.
+    Each step delivers one impulse (force times the control period) to each object link, as a
+    force during the step's first substep so that the joints carry it from the start.
     """
 
     force: float = 0.3
