@@ -4,6 +4,10 @@ Importing the package registers the environments ``kinexplore/Scissors-v0``,
 ``kinexplore/Glasses-v0`` and ``kinexplore/Linkage-v0`` with Gymnasium.
 """
 
-from . import envs  # noqa: F401  (registers the environments)
+# pytest, run from a checkout, imports this file on its own (the checkout's root is this
+# package): without a parent package there is nothing to register, and the tests import the
+# installed kinexplore.
+if __package__:
+    from . import envs  # noqa: F401  (registers the environments)
 
 __version__ = "0.1.0"

@@ -63,3 +63,14 @@ def test_ruff_is_clean():
         pytest.skip("ruff is not installed (the test extra brings it)")
     proc = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout
+
+
+def test_root_init_imports_without_a_parent_package():
+    # pytest imports the checkout's root __init__.py on its own when the checkout's folder is
+    # not a valid module name (say kinexplore-main); that must not fail
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("__init__", ROOT / "__init__.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.__version__
