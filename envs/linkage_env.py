@@ -117,7 +117,10 @@ class LinkageEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version.  Before the first release its physics changed once: sliding joints
+      became a pin on the slide's normal plus a travel limit (the groove joint drifted by mm),
+      pushes act as forces, 30 solver iterations, 0.1 m least radius of gyration.  Scores
+      recorded before that change are marked as such in the README.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
