@@ -21,8 +21,11 @@ from ..identification.kinematics import DualArmRobot
 
 POSITION_TOLERANCE = 1e-3  # m
 ANGLE_TOLERANCE = np.radians(0.5)  # rad
-TRACE_EVERY = 10
-"""Steps between two samples of an agent's error trace."""
+TRACE_EVERY = 1
+"""Steps between two samples of an agent's error trace.  Every step: steps to tolerance are then
+counted to the step, and every agent's estimate is asked for as often (a scripted agent refits
+when asked; with a 10-step trace, one that also asked itself every step refitted on another
+schedule than one that did not, which moved its steps to tolerance by up to 25)."""
 
 AgentFactory = Callable[[DualArmRobot, int], object]
 
