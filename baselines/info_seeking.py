@@ -54,8 +54,7 @@ ANGLE_TOLERANCE = np.radians(0.5)  # rad
 TRUST = 2.0
 """Designing moves for the current estimate pays once each constant's std is within this many
 tolerances (1 mm, 0.5 deg); before that the paper's model-free path is followed.  (With 10, the
-design started from estimates still 5 to 8 mm off and chased their errors; 1, 2 and 4 gave
-median exploration steps 32, 32 and 34 on the benchmark's seeds, 2 the fewest misses.)"""
+design started from estimates still several mm off and chased their errors.)"""
 
 
 def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
@@ -68,6 +67,11 @@ def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> 
         d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
         jac[:, k] = d / (2 * eps)
     return jac
+
+
+def _tolerances(model) -> np.ndarray:
+    """Each constant's tolerance, over the model's parameter names (m or rad)."""
+    return np.where(model.angle_params, ANGLE_TOLERANCE, LENGTH_TOLERANCE)
 
 
 def _criterion(info: np.ndarray, tolerance: np.ndarray) -> float:
@@ -136,9 +140,10 @@ class InformationSeeker:
     @staticmethod
     def _trusted(est) -> bool:
         """Is the estimate good enough to design moves for (every std within TRUST tolerances)?"""
-        ratios = [est.std[n] / (ANGLE_TOLERANCE if n.startswith("theta") else LENGTH_TOLERANCE)
-                  for n in est.std]
-        return bool(ratios) and bool(np.all(np.isfinite(ratios))) and max(ratios) < TRUST
+        model = chain_model(est.structure)
+        std = np.array([est.std[n] for n in model.param_names], dtype=float)
+        ratios = std / _tolerances(model)
+        return bool(ratios.size) and bool(np.all(np.isfinite(ratios))) and ratios.max() < TRUST
 
     def _candidates(self) -> np.ndarray:
         k = len(self.joints)
@@ -161,7 +166,7 @@ class InformationSeeker:
         if info is None:
             return self._candidates()[0]
         ridge = 1e-9 * np.trace(info) * np.eye(len(x))
-        tol = np.where(model.angle_params, ANGLE_TOLERANCE, LENGTH_TOLERANCE)
+        tol = _tolerances(model)
         base = _criterion(info + ridge, tol)
         jz = _closure_jacobian(self.robot, q)
         _, _, b = model.evaluate(x, q_obj[None])

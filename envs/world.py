@@ -212,8 +212,10 @@ class World:
                 middle = point + 0.5 * (lo + hi) * axis
                 far_normal = _to_local(fa, middle + LINE_RADIUS * normal)
                 c = pymunk.PinJoint(a, b, far_normal, anchor)
-                self._add(c, self.position_constraints, ("line", a, (_to_local(fa, point),
-                          _to_local(fa, point + axis)), b, anchor))
+                # drift check: the anchor's distance from the line through base along the
+                # unit axis (both local to link j-1)
+                self._add(c, self.position_constraints,
+                          ("line", a, (base, _to_local(fa, point + axis)), b, anchor))
                 far = _to_local(fa, point - FAR_ANCHOR * axis)
                 limit = pymunk.SlideJoint(a, b, far, anchor, FAR_ANCHOR + lo, FAR_ANCHOR + hi)
                 self._add(limit, self.position_constraints)
