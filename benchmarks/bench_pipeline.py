@@ -28,18 +28,32 @@ AGENTS = ("paper-pipeline", "paper-circle", "paper-line", "info-seeking", "rando
 PAPER = ("paper-pipeline", "paper-circle", "paper-line")
 
 
+def explore_steps(e, limit: int) -> int:
+    """Steps after the mobility search until 1 mm / 0.5 deg; never reaching it counts as the
+    episode length."""
+    reached = e.steps_to_tolerance if e.steps_to_tolerance is not None else limit
+    return max(reached - (e.exploration_start or 0), 0)
+
+
+def exploration_seeds(episodes, limit: int) -> list[int]:
+    """The seeds where the (shared, identical) mobility search's own samples were not already
+    enough for some agent: more than 10 exploration steps for one of them."""
+    names = ("info-seeking", *PAPER)
+    by = {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
+    return [s for s in by["paper-pipeline"]
+            if max(explore_steps(by[n][s], limit) for n in names) > 10]
+
+
 def exploration_phase(episodes, limit: int, extra: dict) -> list[str]:
-    """Steps after the (shared, identical) mobility search until 1 mm / 0.5 deg, on the seeds
-    where the search's own samples were not already enough for some agent; an episode that never
-    gets there counts as the episode length."""
+    """Exploration steps of the information seeker and the paper's agents on the seeds where
+    exploration mattered, with per-seed faster / slower counts."""
     names = ("info-seeking", *PAPER)
     by = {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
 
     def explore(e) -> int:
-        reached = e.steps_to_tolerance if e.steps_to_tolerance is not None else limit
-        return max(reached - (e.exploration_start or 0), 0)
+        return explore_steps(e, limit)
 
-    seeds = [s for s in by["paper-pipeline"] if max(explore(by[n][s]) for n in names) > 10]
+    seeds = exploration_seeds(episodes, limit)
     lines = [f"exploration phase (after the identical mobility search) on the {len(seeds)} of "
              f"{len(by['paper-pipeline'])} seeds where the search data alone were not enough:"]
     mine = [explore(by["info-seeking"][s]) for s in seeds]
