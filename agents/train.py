@@ -47,7 +47,8 @@ def make_vec_env(config: TrainConfig):
 
     make = functools.partial(make_training_env, config.env, config.env_kwargs,
                              config.log_error_weight, config.information_weight,
-                             config.load_penalty_weight, config.load_penalty_start)
+                             config.load_penalty_weight, config.load_penalty_start,
+                             config.excursion_weight)
     cls = SubprocVecEnv if config.vec_env == "subproc" else DummyVecEnv
     return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed, vec_env_cls=cls)
 

@@ -39,6 +39,7 @@ class TrainConfig:
     information_weight: float = 0.0
     load_penalty_weight: float = 0.0
     load_penalty_start: float = 0.5
+    excursion_weight: float = 0.0
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50_000
     eval_every: int = 25_000
@@ -58,7 +59,8 @@ class TrainConfig:
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if min(self.log_error_weight, self.information_weight, self.load_penalty_weight) < 0:
+        if min(self.log_error_weight, self.information_weight, self.load_penalty_weight,
+               self.excursion_weight) < 0:
             raise CliError("reward weights must be non-negative")
         if not 0.0 <= self.load_penalty_start < 1.0:
             raise CliError("load_penalty_start must be in [0, 1)")

@@ -1,5 +1,6 @@
 """The training environment: the package's SB3 wrappers, scaled observations and optional
-reward terms (log error, information gain) that exist only during training."""
+reward terms (log error, information gain, high load, excursion) that exist only during
+training."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from ..envs.linkage_env import pose_noise
 from ..envs.wrappers import make_sb3_env
 from ..identification import chain_model
 from ..identification.online import PoseSamples
+from ..identification.se2 import wrap_angle
 from .information import PRIOR_STD, pose_information, worst_std
 from .observation import ScaledObservation
 
@@ -130,6 +132,52 @@ class InformationReward(gym.Wrapper):
         return worst_std(self._point[1], self._information)
 
 
+class ExcursionReward(gym.Wrapper):
+    """Adds ``weight`` times the growth (rad) of the range the relative angle phi of the two
+    grasps has covered since the reset.
+
+    phi comes from the observed joints and the public robot model (the pose the agents' own
+    estimator fits); no truth is read.  For a revolute object phi moves with its joints, so the
+    term telescopes to ``weight`` times the angle swept between the two extremes of the
+    episode.  A policy that swings the joint through a narrow arc leaves a revolute joint and
+    a slide-plus-pivot (PR) nearly indistinguishable, and the agents' estimator, which selects
+    the structure among every candidate, then picks the wrong one; the information reward,
+    evaluated at one structure, does not see that.  The joint's limits end the growth, and
+    pressing into them is what ``LoadPenalty`` taxes.  The term is in
+    ``info["reward_terms"]["excursion"]``.
+    """
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        self.weight = float(weight)
+        self._robot = env.unwrapped.robot
+
+    def _angle(self, obs: dict) -> float:
+        return float(self._robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))[2])
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._last = self._angle(obs)
+        self._swept = self._low = self._high = 0.0  # unwrapped, from the reset's angle
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        now = self._angle(obs)
+        self._swept += float(wrap_angle(now - self._last))
+        self._last = now
+        before = self._high - self._low
+        self._low, self._high = min(self._low, self._swept), max(self._high, self._swept)
+        extra = self.weight * (self._high - self._low - before)
+        info = dict(info)
+        info["reward_terms"] = {**info.get("reward_terms", {}), "excursion": extra}
+        return obs, reward + extra, terminated, truncated, info
+
+    def excursion(self) -> float:
+        """The range (rad) phi has covered since the reset."""
+        return self._high - self._low
+
+
 class LoadPenalty(gym.Wrapper):
     """Adds ``-weight * ((load - start) / (1 - start))**2`` while the load (the environment's
     max(F / damage_force, T / damage_torque)) is above ``start``.
@@ -164,10 +212,11 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
                       log_error_weight: float = 0.0,
                       information_weight: float = 0.0,
                       load_penalty_weight: float = 0.0,
-                      load_penalty_start: float = 0.5) -> gym.Env:
+                      load_penalty_start: float = 0.5,
+                      excursion_weight: float = 0.0) -> gym.Env:
     """Box(8) actions, flat observations scaled to [-1, 1], optional log-error,
-    information-gain and high-load reward terms (the observation is the same whatever the
-    reward)."""
+    information-gain, high-load and excursion reward terms (the observation is the same
+    whatever the reward)."""
     env = make_sb3_env(env_id, flatten=False, **(env_kwargs or {}))
     if log_error_weight:
         env = LogErrorReward(env, log_error_weight)
@@ -175,4 +224,6 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
         env = InformationReward(env, information_weight)
     if load_penalty_weight:
         env = LoadPenalty(env, load_penalty_weight, load_penalty_start)
+    if excursion_weight:
+        env = ExcursionReward(env, excursion_weight)
     return ScaledObservation(gym.wrappers.FlattenObservation(env))

@@ -156,6 +156,64 @@ def test_load_penalty_is_silent_below_its_start_and_steep_towards_damage():
     assert penalty[2] == pytest.approx(-0.5) and penalty[3] == pytest.approx(-2.0)
 
 
+
+def test_excursion_reward_pays_the_growth_of_the_swept_range_across_the_wrap():
+    from gymnasium import spaces
+
+    from kinexplore.agents.train_env import ExcursionReward
+
+    class AngleRobot:  # the relative angle is the first joint, as a revolute object's is
+        def relative_pose(self, joint_pos):
+            return np.array([0.0, 0.0, joint_pos[0]])
+
+    class Swinging(gym.Env):
+        observation_space = action_space = spaces.Box(-4.0, 4.0, (1,))
+        robot = AngleRobot()
+
+        def reset(self, *, seed=None, options=None):
+            return {"joint_pos": np.array([3.0])}, {}
+
+        def step(self, action):  # the action is the next joint angle
+            obs = {"joint_pos": np.array([float(action[0])])}
+            return obs, -0.01, False, False, {"reward_terms": {"time": -0.01}}
+
+    env = ExcursionReward(Swinging(), weight=2.0)
+    env.reset()
+    path = [3.1, -3.0, 2.9, 2.6, 3.0]  # up over the wrap, down below the start, further, inside
+    paid = []
+    for angle in path:
+        _, reward, _, _, info = env.step(np.array([angle]))
+        assert reward == pytest.approx(sum(info["reward_terms"].values()))
+        paid.append(info["reward_terms"]["excursion"])
+    swept = 2 * np.pi - 6.0  # 3.0 to -3.0 the short way, from the reset's angle
+    np.testing.assert_allclose(paid, 2.0 * np.array([0.1, swept - 0.1, 0.1, 0.3, 0.0]),
+                               atol=1e-12)
+    assert env.excursion() == pytest.approx(swept + 0.4)
+    env.reset()
+    assert env.excursion() == 0.0
+
+
+def test_excursion_reward_on_scissors_follows_the_observed_relative_angle():
+    from kinexplore.agents.train_env import ExcursionReward
+
+    env = make_training_env(SCISSORS, excursion_weight=3.0)
+    wrapper = env
+    while not isinstance(wrapper, ExcursionReward):
+        wrapper = wrapper.env
+    robot = env.unwrapped.robot
+    action = np.array([1, 1, -1, -1, 0.0, 0.6, 0.0, 0.0], np.float32)  # arm 1 swings the joint
+    env.reset(seed=2)
+    phi = [robot.relative_pose(env.unwrapped._last_obs["joint_pos"])[2]]
+    total = 0.0
+    for _ in range(60):
+        *_, info = env.step(action)
+        phi.append(robot.relative_pose(env.unwrapped._last_obs["joint_pos"])[2])
+        total += info["reward_terms"]["excursion"]
+    phi = np.unwrap(phi)
+    assert np.ptp(phi) > 0.2  # the joint did swing
+    assert wrapper.excursion() == pytest.approx(np.ptp(phi))
+    assert total == pytest.approx(3.0 * np.ptp(phi))
+
 def test_the_agent_sees_what_the_training_env_sees():
     """Flatten + scale of the raw Dict observation equals the wrapped env's observation."""
     env = make_training_env(SCISSORS)
