@@ -132,9 +132,39 @@ class InformationReward(gym.Wrapper):
         return worst_std(self._point[1], self._information)
 
 
+class SweptAngle:
+    """The range an angle has covered, unwrapped from its first value (rad): fed one measured
+    angle at a time, it follows the short way across the +-pi wrap."""
+
+    def __init__(self, angle: float = 0.0) -> None:
+        self.reset(angle)
+
+    def reset(self, angle: float) -> None:
+        self._last = float(angle)
+        self._now = self.low = self.high = 0.0
+
+    @property
+    def range(self) -> float:
+        return self.high - self.low
+
+    def add(self, angle: float) -> float:
+        """Take the next angle; return how much the range grew."""
+        self._now += float(wrap_angle(float(angle) - self._last))
+        self._last = float(angle)
+        before = self.range
+        self.low, self.high = min(self.low, self._now), max(self.high, self._now)
+        return self.range - before
+
+
+def relative_angle(robot, obs: dict) -> float:
+    """The relative angle phi of the grasps (rad) from the observed joints and the public
+    robot model."""
+    return float(robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))[2])
+
+
 class ExcursionReward(gym.Wrapper):
     """Adds ``weight`` times the growth (rad) of the range the relative angle phi of the two
-    grasps has covered since the reset.
+    grasps has covered since the reset (:class:`SweptAngle`).
 
     phi comes from the observed joints and the public robot model (the pose the agents' own
     estimator fits); no truth is read.  For a revolute object phi moves with its joints, so the
@@ -151,31 +181,23 @@ class ExcursionReward(gym.Wrapper):
         super().__init__(env)
         self.weight = float(weight)
         self._robot = env.unwrapped.robot
-
-    def _angle(self, obs: dict) -> float:
-        return float(self._robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))[2])
+        self._swept = SweptAngle()
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
-        self._last = self._angle(obs)
-        self._swept = self._low = self._high = 0.0  # unwrapped, from the reset's angle
+        self._swept.reset(relative_angle(self._robot, obs))
         return obs, info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        now = self._angle(obs)
-        self._swept += float(wrap_angle(now - self._last))
-        self._last = now
-        before = self._high - self._low
-        self._low, self._high = min(self._low, self._swept), max(self._high, self._swept)
-        extra = self.weight * (self._high - self._low - before)
+        extra = self.weight * self._swept.add(relative_angle(self._robot, obs))
         info = dict(info)
         info["reward_terms"] = {**info.get("reward_terms", {}), "excursion": extra}
         return obs, reward + extra, terminated, truncated, info
 
     def excursion(self) -> float:
         """The range (rad) phi has covered since the reset."""
-        return self._high - self._low
+        return self._swept.range
 
 
 class LoadPenalty(gym.Wrapper):

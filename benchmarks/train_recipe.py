@@ -23,6 +23,7 @@ from kinexplore.agents.policies import learned_agent_factory
 from kinexplore.agents.scores import episode_scores, final_error_mm
 from kinexplore.agents.train import MODEL_NAME, read_evaluations, train
 from kinexplore.agents.train_config import load_config
+from kinexplore.agents.train_env import SweptAngle, relative_angle
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -50,11 +51,44 @@ def clear_margin(episodes, per_agent: dict) -> tuple[bool, str]:
         f"(random {per_agent['random']['damaged']:.0%})")
 
 
+class ArcRecorder:
+    """An agent as it is, plus the arc (rad) the grasps' relative angle sweeps in what it
+    observes: how widely it swings the object's joint.  Everything else is the agent's own
+    (so the harness finds ``report`` exactly where the agent has one)."""
+
+    def __init__(self, agent, robot, arcs: list) -> None:
+        self._agent, self._robot, self._arcs = agent, robot, arcs
+        self._swept = None
+
+    def __getattr__(self, name):
+        return getattr(self._agent, name)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        phi = relative_angle(self._robot, observation)
+        if self._swept is None:
+            self._swept = SweptAngle(phi)
+            self._arcs.append(self._swept)
+        else:
+            self._swept.add(phi)
+        return self._agent.predict(observation, state=state, episode_start=episode_start,
+                                   deterministic=deterministic)
+
+
+def recording(factory, arcs: list):
+    def make(robot, seed=None):
+        return ArcRecorder(factory(robot, seed=seed), robot, arcs)
+    return make
+
+
 def score_all(model: Path, env_id: str, episodes: int, seed: int):
+    """The episodes, their summary and the arc each episode swept (in episode order)."""
     agents = {"ppo": learned_agent_factory(model, "own"),
               "ppo-belief": learned_agent_factory(model, "belief"),
               **{name: SCRIPTED_AGENTS[name] for name in BASELINES}}
-    return evaluate(agents, [env_id], episodes, seed, progress=True)
+    arcs: list[SweptAngle] = []
+    agents = {name: recording(factory, arcs) for name, factory in agents.items()}
+    results, summary = evaluate(agents, [env_id], episodes, seed, progress=True)
+    return results, summary, [a.range for a in arcs]
 
 
 def paired(episodes, a: str, b: str) -> dict:
@@ -66,6 +100,17 @@ def paired(episodes, a: str, b: str) -> dict:
     return {"seeds": len(seeds), "a_better": int(np.sum(ratio < 1.0)),
             "median_ratio": float(np.median(ratio)),
             "geometric_mean_ratio": float(np.exp(np.mean(np.log(ratio))))}
+
+
+def arc_by_structure(episodes, arc_of: dict, agent: str) -> list[str]:
+    """Two lines: the arcs an agent swept on the seeds it got the structure right and wrong."""
+    right = {True: [], False: []}
+    for e in episodes:
+        if e.agent == agent:
+            right[e.found_structure == e.true_structure].append(arc_of[(agent, e.seed)])
+    return [f"{agent} arc on the {len(arcs)} seeds with the structure {word}: "
+            + (", ".join(f"{a:.2f}" for a in sorted(arcs)) if arcs else "none")
+            for word, arcs in (("right", right[True]), ("wrong", right[False]))]
 
 
 def tensorboard_rewards(run: Path) -> list[tuple[int, float]]:
@@ -164,8 +209,11 @@ def main() -> None:
     model = args.model or args.run / MODEL_NAME
     if not model.is_file():
         train(config, args.run)
-    episodes, summary = score_all(model, config.env, args.episodes, args.seed)
-    per_agent = {a: episode_scores([e for e in episodes if e.agent == a])
+    episodes, summary, arcs = score_all(model, config.env, args.episodes, args.seed)
+    arc_of = {(e.agent, e.seed): arc for e, arc in zip(episodes, arcs, strict=True)}
+    per_agent = {a: {**episode_scores([e for e in episodes if e.agent == a]),
+                     "median_arc_rad": float(np.median([arc_of[(a, e.seed)] for e in episodes
+                                                        if e.agent == a]))}
                  for a in dict.fromkeys(e.agent for e in episodes)}
     comparisons = {f"ppo vs {b}": paired(episodes, "ppo", b)
                    for b in ("ppo-belief", *BASELINES)}
@@ -174,9 +222,13 @@ def main() -> None:
                         for b in BASELINES if b != "random"})
     margin, margin_line = clear_margin(episodes, per_agent)
     lines = [format_table(summary), "",
-             f"{'agent':<15} {'median mm':>10} {'mean mm':>10} {'struct':>7} {'damaged':>8}"]
+             f"{'agent':<15} {'median mm':>10} {'mean mm':>10} {'struct':>7} {'damaged':>8} "
+             f"{'arc rad':>8}"]
     lines += [f"{a:<15} {s['median_final_error_mm']:10.4f} {s['mean_final_error_mm']:10.4f} "
-              f"{s['structure_right']:7.0%} {s['damaged']:8.0%}" for a, s in per_agent.items()]
+              f"{s['structure_right']:7.0%} {s['damaged']:8.0%} {s['median_arc_rad']:8.2f}"
+              for a, s in per_agent.items()]
+    lines.append("arc rad: median over episodes of the range the grasps' relative angle swept")
+    lines += arc_by_structure(episodes, arc_of, "ppo")
     lines += [""] + [f"{k}: {k.split(' vs ')[0]} better on {v['a_better']}/{v['seeds']} seeds, "
                      f"median error ratio {v['median_ratio']:.2f}, geometric mean "
                      f"{v['geometric_mean_ratio']:.2f}"
@@ -190,8 +242,8 @@ def main() -> None:
     (RESULTS / f"recipe_{name}.txt").write_text(text + "\n")
     payload = {"config": config.to_json(), "model": model.name, "per_agent": per_agent,
                "comparisons": comparisons, "clear_margin": margin, "summary": summary,
-               "episodes": [{**e.public(), "final_error_mm": final_error_mm(e)}
-                            for e in episodes],
+               "episodes": [{**e.public(), "final_error_mm": final_error_mm(e),
+                             "arc_rad": arc_of[(e.agent, e.seed)]} for e in episodes],
                "evaluations_during_training": read_evaluations(args.run)}
     (RESULTS / f"recipe_{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
     plot_learning(args.run, name, {a: per_agent[a]["median_final_error_mm"] for a in BASELINES},

@@ -214,6 +214,36 @@ def test_excursion_reward_on_scissors_follows_the_observed_relative_angle():
     assert wrapper.excursion() == pytest.approx(np.ptp(phi))
     assert total == pytest.approx(3.0 * np.ptp(phi))
 
+
+def test_recipe_arc_recorder_measures_what_the_agent_saw_and_keeps_its_interface():
+    import importlib.util
+    from pathlib import Path
+
+    from kinexplore.agents.harness import public_robot
+    from kinexplore.agents.policies import PolicyAgent
+    from kinexplore.baselines.agents import SCRIPTED_AGENTS
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "train_recipe.py"
+    spec = importlib.util.spec_from_file_location("train_recipe", path)
+    recipe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recipe)
+
+    robot = public_robot(SCISSORS)
+    arcs = []
+    agent = recipe.recording(SCRIPTED_AGENTS["random"], arcs)(robot, seed=4)
+    assert hasattr(agent, "report")  # scored on its own answer, as without the recorder
+    env = gym.make(SCISSORS)
+    obs, _ = env.reset(seed=4)
+    phi = []
+    for k in range(60):
+        phi.append(robot.relative_pose(obs["joint_pos"])[2])
+        action, _ = agent.predict(obs, episode_start=k == 0)
+        obs, *_ = env.step(action)
+    assert len(arcs) == 1 and np.ptp(np.unwrap(phi)) > 0.05
+    assert arcs[0].range == pytest.approx(np.ptp(np.unwrap(phi)))
+    beliefless = recipe.recording(lambda robot, seed=None: PolicyAgent(None, None), [])(robot)
+    assert not hasattr(beliefless, "report")  # the harness then scores the env's belief
+
 def test_the_agent_sees_what_the_training_env_sees():
     """Flatten + scale of the raw Dict observation equals the wrapped env's observation."""
     env = make_training_env(SCISSORS)
