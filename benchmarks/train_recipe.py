@@ -4,7 +4,9 @@ through the one harness; write the learning curve, the evaluation figure and the
 
 The learned policy is scored twice: with the scripted agents' own estimator ("ppo", the default
 of ``kinexplore evaluate``: it then differs from the scripted agents only in how it explores)
-and from the environment's published belief ("ppo-belief").  Usage::
+and from the environment's published belief ("ppo-belief").  Each agent's record also gives the
+arc its episodes swept (the range of the grasps' relative angle in what it observed): how widely
+it swings the object's joint.  Usage::
 
     python benchmarks/train_recipe.py --config agents/configs/scissors_ppo.json \
         --run runs/scissors_ppo --episodes 20

@@ -298,3 +298,22 @@ def test_sac_trains_saves_and_loads(tmp_path):
     factory = learned_agent_factory(tmp_path / "model.zip", "belief")
     episodes, _ = evaluate({"sac": factory}, [SCISSORS], episodes=1, seed=0, progress=False)
     assert episodes[0].steps > 0
+
+
+def test_every_shipped_recipe_loads_and_builds_its_training_env():
+    from pathlib import Path
+
+    from kinexplore.agents.train_env import ExcursionReward
+
+    configs = sorted((Path(__file__).resolve().parent.parent / "agents" / "configs").glob("*.json"))
+    assert configs
+    for path in configs:
+        config = load_config(path, {})  # unknown keys or bad values are errors
+        if config.excursion_weight:
+            env = make_training_env(config.env, config.env_kwargs,
+                                    excursion_weight=config.excursion_weight)
+            wrapper = env
+            while not isinstance(wrapper, ExcursionReward):
+                wrapper = wrapper.env
+            assert wrapper.weight == config.excursion_weight
+            env.close()
