@@ -1,5 +1,6 @@
 """The training environment: the package's SB3 wrappers, scaled observations and optional
-reward terms (log error, information gain) that exist only during training."""
+reward terms (log error, information gain, high load, excursion) that exist only during
+training."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from ..envs.linkage_env import pose_noise
 from ..envs.wrappers import make_sb3_env
 from ..identification import chain_model
 from ..identification.online import PoseSamples
+from ..identification.se2 import wrap_angle
 from .information import PRIOR_STD, pose_information, worst_std
 from .observation import ScaledObservation
 
@@ -130,6 +132,74 @@ class InformationReward(gym.Wrapper):
         return worst_std(self._point[1], self._information)
 
 
+class SweptAngle:
+    """The range an angle has covered, unwrapped from its first value (rad): fed one measured
+    angle at a time, it follows the short way across the +-pi wrap."""
+
+    def __init__(self, angle: float = 0.0) -> None:
+        self.reset(angle)
+
+    def reset(self, angle: float) -> None:
+        self._last = float(angle)
+        self._now = self.low = self.high = 0.0
+
+    @property
+    def range(self) -> float:
+        return self.high - self.low
+
+    def add(self, angle: float) -> float:
+        """Take the next angle; return how much the range grew."""
+        self._now += float(wrap_angle(float(angle) - self._last))
+        self._last = float(angle)
+        before = self.range
+        self.low, self.high = min(self.low, self._now), max(self.high, self._now)
+        return self.range - before
+
+
+def relative_angle(robot, obs: dict) -> float:
+    """The relative angle phi of the grasps (rad) from the observed joints and the public
+    robot model."""
+    return float(robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))[2])
+
+
+class ExcursionReward(gym.Wrapper):
+    """Adds ``weight`` times the growth (rad) of the range the relative angle phi of the two
+    grasps has covered since the reset (:class:`SweptAngle`).
+
+    phi comes from the observed joints and the public robot model (the pose the agents' own
+    estimator fits); no truth is read.  For a revolute object phi moves with its joints, so the
+    term telescopes to ``weight`` times the angle swept between the two extremes of the
+    episode.  A policy that swings the joint through a narrow arc leaves a revolute joint and
+    a slide-plus-pivot (PR) nearly indistinguishable, and the agents' estimator, which selects
+    the structure among every candidate, then picks the wrong one; the information reward,
+    evaluated at one structure, does not see that.  The joint's limits end the growth, and
+    pressing into them is what ``LoadPenalty`` taxes.  The term is in
+    ``info["reward_terms"]["excursion"]``.
+    """
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        self.weight = float(weight)
+        self._robot = env.unwrapped.robot
+        self._swept = SweptAngle()
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._swept.reset(relative_angle(self._robot, obs))
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        extra = self.weight * self._swept.add(relative_angle(self._robot, obs))
+        info = dict(info)
+        info["reward_terms"] = {**info.get("reward_terms", {}), "excursion": extra}
+        return obs, reward + extra, terminated, truncated, info
+
+    def excursion(self) -> float:
+        """The range (rad) phi has covered since the reset."""
+        return self._swept.range
+
+
 class LoadPenalty(gym.Wrapper):
     """Adds ``-weight * ((load - start) / (1 - start))**2`` while the load (the environment's
     max(F / damage_force, T / damage_torque)) is above ``start``.
@@ -164,10 +234,11 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
                       log_error_weight: float = 0.0,
                       information_weight: float = 0.0,
                       load_penalty_weight: float = 0.0,
-                      load_penalty_start: float = 0.5) -> gym.Env:
+                      load_penalty_start: float = 0.5,
+                      excursion_weight: float = 0.0) -> gym.Env:
     """Box(8) actions, flat observations scaled to [-1, 1], optional log-error,
-    information-gain and high-load reward terms (the observation is the same whatever the
-    reward)."""
+    information-gain, high-load and excursion reward terms (the observation is the same
+    whatever the reward)."""
     env = make_sb3_env(env_id, flatten=False, **(env_kwargs or {}))
     if log_error_weight:
         env = LogErrorReward(env, log_error_weight)
@@ -175,4 +246,6 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
         env = InformationReward(env, information_weight)
     if load_penalty_weight:
         env = LoadPenalty(env, load_penalty_weight, load_penalty_start)
+    if excursion_weight:
+        env = ExcursionReward(env, excursion_weight)
     return ScaledObservation(gym.wrappers.FlattenObservation(env))
