@@ -205,9 +205,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tag", help="suffix of the result files (for a second model)")
+    parser.add_argument("--train-seed", type=int,
+                        help="train with this seed instead of the config's (results tagged "
+                             "train_seedN unless --tag is given): the spread over training seeds")
     args = parser.parse_args()
-    config = load_config(args.config, {})
-    name = args.config.stem + (f"_{args.tag}" if args.tag else "")
+    config = load_config(args.config, {"seed": args.train_seed})
+    tag = args.tag or (None if args.train_seed is None else f"train_seed{args.train_seed}")
+    name = args.config.stem + (f"_{tag}" if tag else "")
     model = args.model or args.run / MODEL_NAME
     if not model.is_file():
         train(config, args.run)
@@ -236,7 +240,8 @@ def main() -> None:
                      f"{v['geometric_mean_ratio']:.2f}"
                      for k, v in comparisons.items()]
     lines += ["", margin_line]
-    lines.append(f"(model {model.name} of {config.timesteps} planned steps; {args.episodes} "
+    lines.append(f"(model {model.name} of {config.timesteps} planned steps, training seed "
+                 f"{config.seed}; {args.episodes} "
                  f"seeds from {args.seed}; default env settings, as kinexplore evaluate)")
     text = "\n".join(lines)
     print(text)
