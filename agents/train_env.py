@@ -26,6 +26,14 @@ INFORMATION_REFIT_EVERY = 25
 """Steps between two refits of the estimate the information reward is evaluated at."""
 
 
+def with_term(obs, reward, terminated, truncated, info, name: str, extra: float):
+    """A step's result with ``extra`` added to the reward and recorded as
+    ``info["reward_terms"][name]`` (the env's info dict itself is left untouched)."""
+    info = dict(info)
+    info["reward_terms"] = {**info.get("reward_terms", {}), name: extra}
+    return obs, reward + extra, terminated, truncated, info
+
+
 class LogErrorReward(gym.Wrapper):
     """Adds ``weight * (log e_before - log e_after)`` to the reward, e being the back end's
     estimate error (``info["estimate_error"]``, m, floored at ``ERROR_FLOOR``).
@@ -51,9 +59,7 @@ class LogErrorReward(gym.Wrapper):
         now = math.log(max(ERROR_FLOOR, info.get("estimate_error", ERROR_CAP)))
         extra = self.weight * (self._log_error - now)
         self._log_error = now
-        info = dict(info)
-        info["reward_terms"] = {**info.get("reward_terms", {}), "log_error": extra}
-        return obs, reward + extra, terminated, truncated, info
+        return with_term(obs, reward, terminated, truncated, info, "log_error", extra)
 
 
 class InformationReward(gym.Wrapper):
@@ -120,9 +126,7 @@ class InformationReward(gym.Wrapper):
                 structure, x, self._samples.samples[-1], self._noise)
             after = worst_std(structure, self._information)
             extra = self.weight * math.log(max(before, 1e-12) / max(after, 1e-12))
-        info = dict(info)
-        info["reward_terms"] = {**info.get("reward_terms", {}), "information": extra}
-        return obs, reward + extra, terminated, truncated, info
+        return with_term(obs, reward, terminated, truncated, info, "information", extra)
 
     def predicted_std(self) -> float:
         """The current predicted worst std (m); ``PRIOR_STD`` before the back end has a
@@ -191,9 +195,7 @@ class ExcursionReward(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         extra = self.weight * self._swept.add(relative_angle(self._robot, obs))
-        info = dict(info)
-        info["reward_terms"] = {**info.get("reward_terms", {}), "excursion": extra}
-        return obs, reward + extra, terminated, truncated, info
+        return with_term(obs, reward, terminated, truncated, info, "excursion", extra)
 
     def excursion(self) -> float:
         """The range (rad) phi has covered since the reset."""
@@ -225,9 +227,7 @@ class LoadPenalty(gym.Wrapper):
                    info["interaction_torque"] / self._limits[1])
         excess = max(0.0, min(load, 2.0) - self.start) / (1.0 - self.start)
         extra = -self.weight * excess**2
-        info = dict(info)
-        info["reward_terms"] = {**info.get("reward_terms", {}), "load": extra}
-        return obs, reward + extra, terminated, truncated, info
+        return with_term(obs, reward, terminated, truncated, info, "load", extra)
 
 
 def make_training_env(env_id: str, env_kwargs: dict | None = None,
