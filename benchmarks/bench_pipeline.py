@@ -26,6 +26,13 @@ AGENTS = ("paper-pipeline", "paper-circle", "paper-line", "info-seeking", "rando
 
 
 PAPER = ("paper-pipeline", "paper-circle", "paper-line")
+EXPLORERS = ("info-seeking", *PAPER)
+"""The agents whose exploration phases are compared (they share the mobility search)."""
+
+
+def by_seed(episodes, names) -> dict:
+    """{agent: {seed: episode}} for the named agents."""
+    return {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
 
 
 def explore_steps(e, limit: int) -> int:
@@ -38,27 +45,21 @@ def explore_steps(e, limit: int) -> int:
 def exploration_seeds(episodes, limit: int) -> list[int]:
     """The seeds where the (shared, identical) mobility search's own samples were not already
     enough for some agent: more than 10 exploration steps for one of them."""
-    names = ("info-seeking", *PAPER)
-    by = {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
+    by = by_seed(episodes, EXPLORERS)
     return [s for s in by["paper-pipeline"]
-            if max(explore_steps(by[n][s], limit) for n in names) > 10]
+            if max(explore_steps(by[n][s], limit) for n in EXPLORERS) > 10]
 
 
 def exploration_phase(episodes, limit: int, extra: dict) -> list[str]:
     """Exploration steps of the information seeker and the paper's agents on the seeds where
     exploration mattered, with per-seed faster / slower counts."""
-    names = ("info-seeking", *PAPER)
-    by = {name: {e.seed: e for e in episodes if e.agent == name} for name in names}
-
-    def explore(e) -> int:
-        return explore_steps(e, limit)
-
+    by = by_seed(episodes, EXPLORERS)
     seeds = exploration_seeds(episodes, limit)
     lines = [f"exploration phase (after the identical mobility search) on the {len(seeds)} of "
              f"{len(by['paper-pipeline'])} seeds where the search data alone were not enough:"]
-    mine = [explore(by["info-seeking"][s]) for s in seeds]
-    for name in names:
-        steps = [explore(by[name][s]) for s in seeds]
+    mine = [explore_steps(by["info-seeking"][s], limit) for s in seeds]
+    for name in EXPLORERS:
+        steps = [explore_steps(by[name][s], limit) for s in seeds]
         med = float(np.median(steps)) if steps else None
         reached = sum(by[name][s].steps_to_tolerance is not None for s in seeds)
         extra[name]["median_exploration_steps_where_needed"] = med
