@@ -41,17 +41,25 @@ def pose_information(structure: str, x: FloatArray, z: FloatArray,
     return reduced_information(a * whiten[None, :, None], b * whiten[None, :, None])
 
 
-def worst_std(structure: str, information: FloatArray) -> float:
-    """Largest predicted std (m, angles at ``ANGLE_SCALE``) of the constants given the
-    information matrix and the ``PRIOR_STD`` prior."""
+def predicted_covariance(structure: str, information: FloatArray) -> FloatArray | None:
+    """Predicted covariance (k, k) of the constants in m^2 (angles at ``ANGLE_SCALE``) given
+    the information matrix and the ``PRIOR_STD`` prior; None if it cannot be inverted."""
     model = chain_model(structure)
-    if model.n_params == 0:
-        return 0.0
     scale = np.where(model.angle_params, ANGLE_SCALE, 1.0)  # m per natural unit
     prior = np.diag((scale / PRIOR_STD) ** 2)
     try:
         cov = np.linalg.inv(information + prior)
     except np.linalg.LinAlgError:
+        return None
+    return cov * np.outer(scale, scale)
+
+
+def worst_std(structure: str, information: FloatArray) -> float:
+    """Largest predicted std (m, angles at ``ANGLE_SCALE``) of the constants given the
+    information matrix and the ``PRIOR_STD`` prior."""
+    if chain_model(structure).n_params == 0:
+        return 0.0
+    cov = predicted_covariance(structure, information)
+    if cov is None:
         return PRIOR_STD
-    variance = np.diag(cov) * scale**2
-    return float(np.sqrt(np.clip(np.max(variance), 0.0, PRIOR_STD**2)))
+    return float(np.sqrt(np.clip(np.max(np.diag(cov)), 0.0, PRIOR_STD**2)))

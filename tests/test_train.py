@@ -109,6 +109,31 @@ def test_wider_excursions_carry_more_information():
     assert worst_std("R", np.zeros((4, 4))) == pytest.approx(PRIOR_STD)
 
 
+def test_predicted_covariance_matches_the_spread_of_repeated_fits():
+    """The bound the information reward and bench_design_bound.py rest on: refitting the same
+    design under fresh noise scatters each constant by about the predicted std."""
+    from kinexplore.agents.information import ANGLE_SCALE, pose_information, predicted_covariance
+    from kinexplore.envs.linkage import scissors
+    from kinexplore.identification import chain_model, identify
+    from kinexplore.identification.se2 import wrap_angle
+
+    truth, model = scissors(), chain_model("R")
+    noise = (1e-4, 2e-4)
+    q = np.linspace(-0.9, 1.5, 200)[:, None]
+    z = model.predict(truth.x, q)
+    cov = predicted_covariance("R", pose_information("R", truth.x, z, noise))
+    rng = np.random.default_rng(3)
+    scale = np.where(model.angle_params, ANGLE_SCALE, 1.0)
+    fits = []
+    for _ in range(60):
+        noisy = z + rng.normal(0.0, 1.0, z.shape) * np.array([noise[0], noise[0], noise[1]])
+        error = identify(noisy, "R", warn=False).x - truth.x
+        fits.append(np.where(model.angle_params, wrap_angle(error), error) * scale)
+    spread = np.std(np.array(fits), axis=0)
+    predicted = np.sqrt(np.diag(cov))
+    assert np.all(spread > 0.7 * predicted) and np.all(spread < 1.4 * predicted)
+
+
 def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
     from kinexplore.agents.train_env import InformationReward
 
