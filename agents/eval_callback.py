@@ -23,8 +23,9 @@ class HarnessEvalCallback(BaseCallback):
     def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
                  seed: int, identification: str, env_kwargs: dict | None = None,
                  log_path: Path | None = None, best_path: Path | None = None,
-                 verbose: int = 0) -> None:
+                 verbose: int = 0, shield: bool = False) -> None:
         super().__init__(verbose)
+        self.shield = bool(shield)
         self.env_id, self.scaler = env_id, scaler
         self.every, self.episodes, self.seed = int(every), int(episodes), int(seed)
         self.identification = identification
@@ -56,7 +57,8 @@ class HarnessEvalCallback(BaseCallback):
         model = self.model
 
         def factory(robot, seed=None):
-            return make_policy_agent(model, self.scaler, robot, self.identification)
+            return make_policy_agent(model, self.scaler, robot, self.identification,
+                                     self.shield)
 
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,
                                progress=False, env_kwargs=self.env_kwargs)

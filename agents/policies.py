@@ -23,6 +23,7 @@ from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-e
 from ..identification.kinematics import DualArmRobot
 from .observation import ObservationScaler, rebuild_dict_space
 from .optional import require_sb3
+from .shield import shield
 from .train_config import read_saved_config
 
 ALGO_CLASSES = ("PPO", "SAC")
@@ -30,11 +31,14 @@ ALGO_CLASSES = ("PPO", "SAC")
 
 class PolicyAgent:
     """A policy (anything with SB3's ``predict``) driving the Dict-action environment; it has
-    no ``report()``, so the harness scores the environment's published belief."""
+    no ``report()``, so the harness scores the environment's published belief.  With
+    ``shielded`` its actions pass the safety :func:`~kinexplore.agents.shield.shield`, as they
+    did in training."""
 
-    def __init__(self, policy: Any, scaler: ObservationScaler) -> None:
+    def __init__(self, policy: Any, scaler: ObservationScaler, shielded: bool = False) -> None:
         self.policy = policy
         self.scaler = scaler
+        self.shielded = bool(shielded)
 
     def reset(self) -> None:
         """Nothing to forget: the policies are feed-forward."""
@@ -46,7 +50,8 @@ class PolicyAgent:
         self.observe(observation)
         action, state = self.policy.predict(self.scaler(observation), state=state,
                                             deterministic=deterministic)
-        return box_to_dict(np.asarray(action).reshape(-1)), state
+        action = box_to_dict(np.asarray(action).reshape(-1))
+        return (shield(action, observation) if self.shielded else action), state
 
     def observe(self, observation: dict) -> None:
         """Hook for subclasses that record what they see."""
@@ -56,8 +61,9 @@ class IdentifyingPolicyAgent(PolicyAgent):
     """A policy plus the scripted agents' own estimator (structure selection over every
     candidate): scored on its own answer, like the scripted agents."""
 
-    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot) -> None:
-        super().__init__(policy, scaler)
+    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
+                 shielded: bool = False) -> None:
+        super().__init__(policy, scaler, shielded)
         self.estimator = Estimator(robot)
 
     def reset(self) -> None:
@@ -77,11 +83,12 @@ class IdentifyingPolicyAgent(PolicyAgent):
 
 
 def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
-                      identification: str) -> PolicyAgent:
-    """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's)."""
+                      identification: str, shielded: bool = False) -> PolicyAgent:
+    """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's);
+    ``shielded``: actions through the safety shield (as the policy was trained)."""
     if identification == "own":
-        return IdentifyingPolicyAgent(policy, scaler, robot)
-    return PolicyAgent(policy, scaler)
+        return IdentifyingPolicyAgent(policy, scaler, robot, shielded)
+    return PolicyAgent(policy, scaler, shielded)
 
 
 def load_model(path: str | Path, algo: str | None = None):
@@ -112,6 +119,7 @@ def learned_agent_factory(path: str | Path,
                          "models must come from `kinexplore train`")
     scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
     mode = identification or config.get("identification", "own")
+    shielded = bool(config.get("shield", False))
     cache: dict[str, Any] = {}
 
     def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent:
@@ -124,6 +132,6 @@ def learned_agent_factory(path: str | Path,
             cache["model"] = model
         if seed is not None:
             cache["model"].set_random_seed(int(seed))
-        return make_policy_agent(cache["model"], scaler, robot, mode)
+        return make_policy_agent(cache["model"], scaler, robot, mode, shielded)
 
     return factory

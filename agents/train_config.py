@@ -40,6 +40,7 @@ class TrainConfig:
     load_penalty_weight: float = 0.0
     load_penalty_start: float = 0.5
     excursion_weight: float = 0.0
+    shield: bool = False
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50_000
     eval_every: int = 25_000

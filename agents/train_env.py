@@ -12,12 +12,13 @@ import numpy as np
 from ..baselines.estimator import MIN_MOTION
 from ..envs.belief import ERROR_CAP, Backend
 from ..envs.linkage_env import pose_noise
-from ..envs.wrappers import make_sb3_env
+from ..envs.wrappers import BoxActionWrapper
 from ..identification import chain_model
 from ..identification.online import PoseSamples
 from ..identification.se2 import wrap_angle
 from .information import PRIOR_STD, pose_information, worst_std
 from .observation import ScaledObservation
+from .shield import ShieldedActions
 
 ERROR_FLOOR = 1e-6
 """Estimate errors (m) below this count as this in the log-error term."""
@@ -235,11 +236,15 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
                       information_weight: float = 0.0,
                       load_penalty_weight: float = 0.0,
                       load_penalty_start: float = 0.5,
-                      excursion_weight: float = 0.0) -> gym.Env:
-    """Box(8) actions, flat observations scaled to [-1, 1], optional log-error,
-    information-gain, high-load and excursion reward terms (the observation is the same
-    whatever the reward)."""
-    env = make_sb3_env(env_id, flatten=False, **(env_kwargs or {}))
+                      excursion_weight: float = 0.0,
+                      shield: bool = False) -> gym.Env:
+    """Box(8) actions (through the safety :mod:`~kinexplore.agents.shield` if ``shield``),
+    flat observations scaled to [-1, 1], optional log-error, information-gain, high-load and
+    excursion reward terms (the observation is the same whatever the reward)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    if shield:
+        env = ShieldedActions(env)
+    env = BoxActionWrapper(env)
     if log_error_weight:
         env = LogErrorReward(env, log_error_weight)
     if information_weight:

@@ -1,0 +1,53 @@
+"""A safety shield for learned agents, from the observation alone: the scripted agents' two
+safety rules applied to whatever action a policy proposes.
+
+A policy rewarded for swinging the object's joint widely learns to press it into its unknown
+limit, where two servos at their 10 N m saturation break the object (issue 5's runs).  The
+scripted explorers never do, because they back off when a primary joint strains
+(:data:`~kinexplore.baselines.motion.BACKOFF_EFFORT`) and brake when a compliant joint whips
+(:func:`~kinexplore.baselines.motion.govern`).  The shield gives a learned agent the same
+reflexes: it *releases* (makes secondary, so it exerts no torque) each primary joint whose
+measured effort is over the back-off level unless the policy is already moving it away from
+its strain, then applies the brake.  Releasing rather than stopping matters: a stopped servo
+keeps its reference up to ``max_lag`` ahead of a blocked joint and holds its full torque.
+
+The same function runs in training (:class:`ShieldedActions`) and when the policy is scored
+(:class:`~kinexplore.agents.policies.PolicyAgent`), so the policy is scored exactly as it
+learned.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from ..baselines.motion import BACKOFF_EFFORT, govern
+
+STRAIN_EFFORT = BACKOFF_EFFORT
+"""|effort| (N m) of a primary joint above which the shield releases it (the scripted
+agents' back-off level)."""
+
+
+def shield(action: dict[str, np.ndarray], obs: dict) -> dict[str, np.ndarray]:
+    """The Dict action with strained primary joints released, then braked by ``govern``."""
+    pas = np.asarray(action["pas"]).astype(bool)
+    move = np.asarray(action["move"], dtype=np.float32)
+    effort = np.asarray(obs["joint_effort"], dtype=float)
+    backing_off = move * effort < 0.0
+    strained = pas & (np.abs(effort) > STRAIN_EFFORT) & ~backing_off
+    released = {"pas": (pas & ~strained).astype(np.int8), "move": move}
+    return govern(released, obs)
+
+
+class ShieldedActions(gym.Wrapper):
+    """Dict-action wrapper: every action passes :func:`shield` with the latest observation."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        result = self.env.step(shield(action, self._obs))
+        self._obs = result[0]
+        return result
