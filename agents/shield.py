@@ -51,3 +51,34 @@ class ShieldedActions(gym.Wrapper):
         result = self.env.step(shield(action, self._obs))
         self._obs = result[0]
         return result
+
+
+class ShieldedAgent:
+    """Any agent (SB3's ``predict``) with its actions passed through :func:`shield`: the same
+    reflexes on a scripted agent, to tell what the shield does from what a policy learned.
+    Everything else (``report``, ``reset``, ...) is the agent's own."""
+
+    def __init__(self, agent) -> None:
+        self._agent = agent
+
+    def __getattr__(self, name):
+        return getattr(self._agent, name)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        action, state = self._agent.predict(observation, state=state,
+                                            episode_start=episode_start,
+                                            deterministic=deterministic)
+        if np.ndim(observation["joint_pos"]) == 2:  # a batch of one, as SB3's VecEnv gives
+            one = shield({k: np.asarray(v).reshape(-1) for k, v in action.items()},
+                         {k: np.asarray(v)[0] for k, v in observation.items()})
+            return {k: v[None] for k, v in one.items()}, state
+        return shield(action, observation), state
+
+
+def shielded_factory(factory):
+    """An agent factory (``factory(robot, seed=None)``) whose agents are shielded."""
+
+    def make(robot, seed=None):
+        return ShieldedAgent(factory(robot, seed=seed))
+
+    return make

@@ -23,6 +23,7 @@ import numpy as np
 from kinexplore.agents.harness import evaluate, format_table
 from kinexplore.agents.policies import learned_agent_factory
 from kinexplore.agents.scores import episode_scores, final_error_mm
+from kinexplore.agents.shield import shielded_factory
 from kinexplore.agents.train import MODEL_NAME, read_evaluations, train
 from kinexplore.agents.train_config import load_config
 from kinexplore.agents.train_env import SweptAngle, relative_angle
@@ -82,11 +83,21 @@ def recording(factory, arcs: list):
     return make
 
 
-def score_all(model: Path, env_id: str, episodes: int, seed: int):
+SHIELDED_RANDOM = "random-shielded"
+"""For a shielded recipe, the random agent behind the same shield: what the shield alone does."""
+
+
+def baselines(shielded: bool) -> tuple[str, ...]:
+    return (*BASELINES, SHIELDED_RANDOM) if shielded else BASELINES
+
+
+def score_all(model: Path, env_id: str, episodes: int, seed: int, shielded: bool = False):
     """The episodes, their summary and the arc each episode swept (in episode order)."""
     agents = {"ppo": learned_agent_factory(model, "own"),
               "ppo-belief": learned_agent_factory(model, "belief"),
               **{name: SCRIPTED_AGENTS[name] for name in BASELINES}}
+    if shielded:
+        agents[SHIELDED_RANDOM] = shielded_factory(SCRIPTED_AGENTS["random"])
     arcs: list[SweptAngle] = []
     agents = {name: recording(factory, arcs) for name, factory in agents.items()}
     results, summary = evaluate(agents, [env_id], episodes, seed, progress=True)
@@ -215,17 +226,19 @@ def main() -> None:
     model = args.model or args.run / MODEL_NAME
     if not model.is_file():
         train(config, args.run)
-    episodes, summary, arcs = score_all(model, config.env, args.episodes, args.seed)
+    episodes, summary, arcs = score_all(model, config.env, args.episodes, args.seed,
+                                        config.shield)
+    others = baselines(config.shield)
     arc_of = {(e.agent, e.seed): arc for e, arc in zip(episodes, arcs, strict=True)}
     per_agent = {a: {**episode_scores([e for e in episodes if e.agent == a]),
                      "median_arc_rad": float(np.median([arc_of[(a, e.seed)] for e in episodes
                                                         if e.agent == a]))}
                  for a in dict.fromkeys(e.agent for e in episodes)}
     comparisons = {f"ppo vs {b}": paired(episodes, "ppo", b)
-                   for b in ("ppo-belief", *BASELINES)}
+                   for b in ("ppo-belief", *others)}
     # The scripted agents against random too: how far the floor can be beaten at all.
     comparisons.update({f"{b} vs random": paired(episodes, b, "random")
-                        for b in BASELINES if b != "random"})
+                        for b in others if b != "random"})
     margin, margin_line = clear_margin(episodes, per_agent)
     lines = [format_table(summary), "",
              f"{'agent':<15} {'median mm':>10} {'mean mm':>10} {'struct':>7} {'damaged':>8} "
@@ -253,7 +266,7 @@ def main() -> None:
                              "arc_rad": arc_of[(e.agent, e.seed)]} for e in episodes],
                "evaluations_during_training": read_evaluations(args.run)}
     (RESULTS / f"recipe_{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
-    plot_learning(args.run, name, {a: per_agent[a]["median_final_error_mm"] for a in BASELINES},
+    plot_learning(args.run, name, {a: per_agent[a]["median_final_error_mm"] for a in others},
                   RESULTS / f"recipe_{name}_learning.png")
     plot_evaluation(episodes, name, RESULTS / f"recipe_{name}_eval.png")
 

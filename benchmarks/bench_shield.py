@@ -1,0 +1,67 @@
+"""What the safety shield (agents/shield.py) does and does not prevent, on Scissors-v0.
+
+Steady pushers -- one PAS and one constant move held for a whole episode, the worst a policy
+can do near the object's unknown joint limits -- played with and without the shield on the
+same seeded episode: the step at which each is damaged (if it is), and its peak joint torque
+on the object.  (What the shield does to the random agent, and to a policy trained behind it,
+is in the shielded recipe's record, ``recipe_scissors_ppo_excursion_shield.txt``.)  Usage::
+
+    python benchmarks/bench_shield.py
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import kinexplore.envs  # noqa: F401 - registers the environments
+from kinexplore.agents.shield import shield
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import machine, save  # noqa: E402
+
+ENV_ID = "kinexplore/Scissors-v0"
+PAS_SETS = ((1, 1, 0, 0), (1, 0, 1, 0), (0, 0, 1, 1))
+MOVES = ((1, 1, 1, 1), (-1, -1, -1, -1), (1, -1, 1, -1), (-1, 1, -1, 1))
+
+
+def push(pas, move, shielded: bool, seed: int = 0) -> dict:
+    """One episode of a steady push; its damage step (None if never) and peak torque."""
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=seed)
+    proposed = {"pas": np.array(pas, np.int8), "move": np.array(move, np.float32)}
+    peak, damaged_at, steps = 0.0, None, 0
+    for steps in range(1, env.spec.max_episode_steps + 1):
+        obs, _, terminated, truncated, info = env.step(shield(proposed, obs) if shielded
+                                                       else proposed)
+        peak = max(peak, info["interaction_torque"])
+        if info["damaged"] and damaged_at is None:
+            damaged_at = steps
+        if terminated or truncated:
+            break
+    env.close()
+    return {"pas": list(pas), "move": list(move), "shielded": shielded,
+            "damaged_at": damaged_at, "steps": steps, "peak_torque_nm": peak}
+
+
+def main() -> None:
+    rows = [push(p, m, s) for p in PAS_SETS for m in MOVES for s in (False, True)]
+    lines = [f"steady pushes on {ENV_ID} (seed 0, {len(rows) // 2} PAS x move pairs)",
+             f"{'pas':<10} {'move':<14} {'plain: damaged at':>18} {'peak N m':>9} "
+             f"{'shielded: damaged at':>21} {'peak N m':>9}"]
+    for plain, guarded in zip(rows[::2], rows[1::2], strict=True):
+        lines.append(
+            f"{''.join(map(str, plain['pas'])):<10} {str(plain['move']):<14} "
+            f"{str(plain['damaged_at'] or '-'):>18} {plain['peak_torque_nm']:9.1f} "
+            f"{str(guarded['damaged_at'] or '-'):>21} {guarded['peak_torque_nm']:9.1f}")
+    for flag, word in ((False, "plain"), (True, "shielded")):
+        hit = sum(r["damaged_at"] is not None for r in rows if r["shielded"] == flag)
+        lines.append(f"{word}: {hit} of {len(rows) // 2} steady pushes damage the scissors")
+    save("shield", {"machine": machine(), "rows": rows}, "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
