@@ -23,7 +23,7 @@ from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-e
 from ..identification.kinematics import DualArmRobot
 from .observation import ObservationScaler, rebuild_dict_space
 from .optional import require_sb3
-from .shield import shield
+from .shield import ShieldedAgent
 from .train_config import read_saved_config
 
 ALGO_CLASSES = ("PPO", "SAC")
@@ -31,14 +31,11 @@ ALGO_CLASSES = ("PPO", "SAC")
 
 class PolicyAgent:
     """A policy (anything with SB3's ``predict``) driving the Dict-action environment; it has
-    no ``report()``, so the harness scores the environment's published belief.  With
-    ``shielded`` its actions pass the safety :func:`~kinexplore.agents.shield.shield`, as they
-    did in training."""
+    no ``report()``, so the harness scores the environment's published belief."""
 
-    def __init__(self, policy: Any, scaler: ObservationScaler, shielded: bool = False) -> None:
+    def __init__(self, policy: Any, scaler: ObservationScaler) -> None:
         self.policy = policy
         self.scaler = scaler
-        self.shielded = bool(shielded)
 
     def reset(self) -> None:
         """Nothing to forget: the policies are feed-forward."""
@@ -50,8 +47,7 @@ class PolicyAgent:
         self.observe(observation)
         action, state = self.policy.predict(self.scaler(observation), state=state,
                                             deterministic=deterministic)
-        action = box_to_dict(np.asarray(action).reshape(-1))
-        return (shield(action, observation) if self.shielded else action), state
+        return box_to_dict(np.asarray(action).reshape(-1)), state
 
     def observe(self, observation: dict) -> None:
         """Hook for subclasses that record what they see."""
@@ -61,9 +57,8 @@ class IdentifyingPolicyAgent(PolicyAgent):
     """A policy plus the scripted agents' own estimator (structure selection over every
     candidate): scored on its own answer, like the scripted agents."""
 
-    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
-                 shielded: bool = False) -> None:
-        super().__init__(policy, scaler, shielded)
+    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot) -> None:
+        super().__init__(policy, scaler)
         self.estimator = Estimator(robot)
 
     def reset(self) -> None:
@@ -83,12 +78,16 @@ class IdentifyingPolicyAgent(PolicyAgent):
 
 
 def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
-                      identification: str, shielded: bool = False) -> PolicyAgent:
+                      identification: str,
+                      shielded: bool = False) -> PolicyAgent | ShieldedAgent:
     """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's);
-    ``shielded``: actions through the safety shield (as the policy was trained)."""
+    ``shielded``: behind the safety :class:`~kinexplore.agents.shield.ShieldedAgent` (as the
+    policy was trained)."""
     if identification == "own":
-        return IdentifyingPolicyAgent(policy, scaler, robot, shielded)
-    return PolicyAgent(policy, scaler, shielded)
+        agent = IdentifyingPolicyAgent(policy, scaler, robot)
+    else:
+        agent = PolicyAgent(policy, scaler)
+    return ShieldedAgent(agent) if shielded else agent
 
 
 def load_model(path: str | Path, algo: str | None = None):
@@ -105,7 +104,8 @@ def load_model(path: str | Path, algo: str | None = None):
 
 
 def learned_agent_factory(path: str | Path,
-                          identification: str | None = None) -> Callable[..., PolicyAgent]:
+                          identification: str | None = None
+                          ) -> Callable[..., PolicyAgent | ShieldedAgent]:
     """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
 
     The model is loaded once, at the first call; the observation layout and (unless
@@ -122,7 +122,7 @@ def learned_agent_factory(path: str | Path,
     shielded = bool(config.get("shield", False))
     cache: dict[str, Any] = {}
 
-    def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent:
+    def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent | ShieldedAgent:
         if "model" not in cache:
             model = load_model(path, config.get("algo"))
             if model.observation_space.shape != scaler.space.shape:

@@ -12,7 +12,7 @@ its strain, then applies the brake.  Releasing rather than stopping matters: a s
 keeps its reference up to ``max_lag`` ahead of a blocked joint and holds its full torque.
 
 The same function runs in training (:class:`ShieldedActions`) and when the policy is scored
-(:class:`~kinexplore.agents.policies.PolicyAgent`), so the policy is scored exactly as it
+(:class:`ShieldedAgent`, around the policy's agent), so the policy is scored exactly as it
 learned.
 """
 
