@@ -20,13 +20,12 @@ import argparse
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
 import kinexplore.envs  # noqa: F401 - registers the environments
-from kinexplore.agents.harness import evaluate
+from kinexplore.agents.harness import evaluate, run_episode
 from kinexplore.agents.scores import episode_scores
-from kinexplore.agents.shield import shield, shielded_factory
+from kinexplore.agents.shield import ShieldedAgent, shielded_factory
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -38,23 +37,24 @@ PAS_SETS = ((1, 1, 0, 0), (1, 0, 1, 0), (0, 0, 1, 1))
 MOVES = ((1, 1, 1, 1), (-1, -1, -1, -1), (1, -1, 1, -1), (-1, 1, -1, 1))
 
 
+class SteadyPush:
+    """The same PAS and move at every step (SB3's ``predict``; no report of its own)."""
+
+    def __init__(self, pas, move) -> None:
+        self.action = {"pas": np.array(pas, np.int8), "move": np.array(move, np.float32)}
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.action, state
+
+
 def push(pas, move, shielded: bool, seed: int = 0) -> dict:
-    """One episode of a steady push; its damage step (None if never) and peak torque."""
-    env = gym.make(ENV_ID)
-    obs, _ = env.reset(seed=seed)
-    proposed = {"pas": np.array(pas, np.int8), "move": np.array(move, np.float32)}
-    peak, damaged_at, steps = 0.0, None, 0
-    for steps in range(1, env.spec.max_episode_steps + 1):
-        obs, _, terminated, truncated, info = env.step(shield(proposed, obs) if shielded
-                                                       else proposed)
-        peak = max(peak, info["interaction_torque"])
-        if info["damaged"] and damaged_at is None:
-            damaged_at = steps
-        if terminated or truncated:
-            break
-    env.close()
+    """One harness episode of a steady push: its damage step (None if never; damage ends the
+    episode) and peak torque."""
+    agent = SteadyPush(pas, move)
+    episode = run_episode(ShieldedAgent(agent) if shielded else agent, "push", ENV_ID, seed)
     return {"pas": list(pas), "move": list(move), "shielded": shielded,
-            "damaged_at": damaged_at, "steps": steps, "peak_torque_nm": peak}
+            "damaged_at": episode.steps if episode.damaged else None, "steps": episode.steps,
+            "peak_torque_nm": episode.peak_torque}
 
 
 def random_with_and_without(episodes: int, seed: int) -> tuple[list[str], dict]:
