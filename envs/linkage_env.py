@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -10,7 +11,8 @@ import numpy as np
 
 from ..identification.chain import DEFAULT_CANDIDATES, chain_model, parse_structure
 from ..identification.kinematics import DualArmRobot
-from .belief import ERROR_CAP, Backend, Belief, estimate_error
+from ..identification.online import PARAM_SLOTS, OnlineIdentifier
+from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
 from .linkage import PRESETS, Linkage, random_linkage
 from .robot import ArmPhysics, default_robot
 from .sensors import Disturbance, SensorNoise
@@ -21,18 +23,41 @@ from .world import World, WorldConfig
 RANDOM_ATTEMPTS = 20
 """Random linkages drawn per reset before giving up on finding one both arms can hold."""
 
+VISION_LENGTHS = (0.02, 0.3)
+"""Range (m) from which a vision reading of a length slot the object does not have is drawn:
+the random linkages' offsets and link lengths."""
 
-class LinkageEnv(gym.Env):
+Obs = dict[str, np.ndarray]
+Act = dict[str, np.ndarray]
+
+
+def _coerce(value: Any, kind: type, name: str) -> Any:
+    """A dataclass argument given as itself, None, or a dict of its fields."""
+    if value is None or isinstance(value, kind):
+        return value
+    if isinstance(value, dict):
+        fields = {f.name for f in dataclasses.fields(kind)}
+        unknown = sorted(set(value) - fields)
+        if unknown:
+            raise TypeError(f"{name}: unknown field(s) {unknown}; {kind.__name__} has "
+                            f"{sorted(fields)}")
+        return kind(**value)
+    raise TypeError(f"{name} must be a {kind.__name__}, a dict of its fields or None, "
+                    f"got {type(value).__name__}")
+
+
+class LinkageEnv(gym.Env[Obs, Act]):
     """
     ## Description
 
     Two planar 2-link arms rigidly grasp the two ends of an unknown serial linkage -- scissors,
     reading glasses, a telescoping rod, a rigid bar -- forming a closed chain (Kumar, Yun and
     Bajcsy, "Exploration of Unknown Mechanical Assemblies Through Manipulation", 1989).  The
-    agent sees only the arms' own joint sensors.  It must move the chain so that the
-    identification back end learns how many joints the object has (its mobility), what kind
-    they are (revolute R or sliding P) and the object's constant kinematic parameters, without
-    breaking anything.  Top-down plane, no gravity, SI units; pymunk physics.
+    agent sees only the arms' own joint sensors.  It must move the chain so that the online
+    identifier learns how many joints the object has (its mobility), what kind they are
+    (revolute R or sliding P) and the object's constant kinematic parameters, without breaking
+    anything -- and the sooner it is confidently right, the better.  Top-down plane, no gravity,
+    SI units; pymunk physics.
 
     The mobility of the closed chain is m = 2r + p - 3 = p + 1 (r = 2 joints per arm, p hidden
     joints).  Each step the agent chooses the *primary actuator set* (PAS, section 3.2 of the
@@ -45,7 +70,7 @@ class LinkageEnv(gym.Env):
 
     `Dict({"pas": MultiBinary(4), "move": Box(-1, 1, (4,), float32)})`.  Joint order: arm 1 q1,
     arm 1 q2, arm 2 q1, arm 2 q2.  `pas[k] = 1` makes joint k primary; `move[k]` is its
-    commanded velocity as a fraction of `ArmPhysics.max_speed` (rad/s); moves of secondary
+    commanded velocity as a fraction of the robot's `max_speed` (rad/s); moves of secondary
     joints are ignored.  Moves are clipped to [-1, 1]; NaN or inf raises `ValueError`.
 
     ## Observation Space
@@ -58,32 +83,38 @@ class LinkageEnv(gym.Env):
     | joint_vel       | (4,)  | measured joint rates (rad/s, clipped to +-10)                  |
     | joint_effort    | (4,)  | measured joint torques (N m), mean over the step               |
     | pas             | (4,)  | the partition in force (int8 MultiBinary)                      |
-    | structure_probs | (n,)  | back end's posterior over `candidates` (rigid, R, P, RR, ...)  |
-    | estimate        | (7,)  | best structure's constants a0 a1 a2 theta0..theta3 (m, rad; 0  |
+    | structure_probs | (n,)  | posterior over `candidates` (rigid, R, P, RR, RP, PR, ...)     |
+    | estimate        | (7,)  | top structure's constants a0 a1 a2 theta0..theta3 (m, rad; 0   |
     |                 |       | where that structure has none)                                 |
     | std             | (7,)  | their standard deviations (10 = not identifiable yet)          |
-    | residual        | (1,)  | RMS residual of the best fit (m)                               |
+    | residual        | (1,)  | RMS pose residual of the top structure's fit (m)               |
 
-    The truth is never observed.  The public robot model is `env.unwrapped.robot` (bases,
-    link lengths, forward kinematics); the hidden truth is `env.unwrapped.linkage` (agents may
-    read `robot`, never `linkage`).
+    The belief is the online identifier's posterior
+    (:class:`~kinexplore.identification.online.OnlineIdentifier`), updated at every step from
+    every pose so far; `n` (the number of candidates) depends on the constructor's arguments
+    only, never on the hidden object.  The truth is never observed.  The public robot model is
+    `env.unwrapped.robot` (bases, link lengths, forward kinematics, actuation and timing); the
+    hidden truth is `env.unwrapped.linkage` (agents may read `robot`, never `linkage`).
 
     ## Rewards
 
-    With e the back end's estimate error in metres (the largest parameter error of the best
-    structure against the truth, angles times 0.25 m/rad; `ERROR_CAP` = 0.25 m when the
-    structure is wrong or there is no estimate), load = max(F / damage_force,
-    T / damage_torque) for the interaction force F (N) and torque T (N m) carried by the
-    object's joints and grasps:
+    With e the posterior's estimate error in metres (the largest constant error of the top
+    structure against the truth, angles through the angle lever 1 mm per 0.5 deg;
+    `ERROR_CAP` = 0.25 m when the structure is wrong or there is no estimate), and
+    load = max(F / damage_force, T / damage_torque) for the largest interaction force F (N)
+    and torque T (N m) any substep of the step put through the object's joints and grasps:
 
-        reward = accuracy + force + time + damage
+        reward = accuracy + force + time + damage + identification
         accuracy = accuracy_weight * (e_before - e_after) / ERROR_CAP
-        force    = -force_weight * load**2
+        force    = -force_weight * min(load, 10)**2
         time     = -time_cost
         damage   = -damage_penalty if load > 1 else 0
+        identification = +success_bonus at a confident identification that is right
+                         -false_identification_penalty at one that is wrong
 
-    The four terms are in `info["reward_terms"]` and sum to the reward.  `accuracy` telescopes:
-    over an episode it sums to accuracy_weight times the fraction of the initial error removed.
+    The terms are in `info["reward_terms"]` and sum to the reward.  `accuracy` is dense (the
+    belief changes every step the chain moves) and telescopes: over an episode it sums to
+    accuracy_weight times the fraction of the initial error removed.
 
     ## Starting State
 
@@ -93,34 +124,46 @@ class LinkageEnv(gym.Env):
 
     ## Episode End
 
-    1. Termination: damage (load > 1); the damage penalty is paid.
-    2. Truncation: physics failure -- a non-finite state, or constraint drift above
+    1. Termination: a *confident identification* -- the top structure's posterior is at least
+       0.99 and every constant's std at most a third of its tolerance (1 mm, 0.5 deg)
+       (`info["identified"]`), when `terminate_on_identified` (default True).  The harness
+       then checks the truth: right structure and every constant within tolerance is a
+       success, anything else a false identification.
+    2. Termination: damage -- the first substep whose load exceeds 1 ends the step there
+       (`info["damaged"]`); the damage penalty is paid.
+    3. Truncation: physics failure -- a non-finite state, or constraint drift above
        `drift_tolerance` (m) or `angle_tolerance` (rad); `info["physics_failure"]` says which.
-    3. Truncation: `max_episode_steps` (500 steps of 0.04 s by default, set at registration).
+    4. Truncation: `max_episode_steps` (500 steps of 0.04 s by default, set at registration).
 
     ## Arguments
 
     - `linkage`: `"scissors"` (Example 1), `"glasses"` (Example 2), `"random"`, or a `Linkage`.
     - `structures`: structures the random generator draws from (default rigid, R, P, RR, RP, PR;
       add `"PP"` on request).
-    - `candidates`: structures the back end selects among (default: `structures`).
-    - `estimator_every`: back end refit cadence in steps (default 250 = 10 s; 0 disables it);
-      `max_samples`: the fit sees at most this many samples, evenly thinned (default 40).
-    - `noise`: a `SensorNoise`; `disturbance`: a `Disturbance`.
+    - `candidates`: structures the identifier selects among (default: rigid, R, P, RR, RP, PR
+      plus any other of `structures`; never chosen from the hidden object).
+    - `noise`: a `SensorNoise`; `disturbance`: a `Disturbance`; `world`: a `WorldConfig` (time
+      step, substeps, solver iterations, error_bias, damping); `physics`: an `ArmPhysics`
+      (servo gains, torque limit, max joint speed).  Each also accepts a dict of its fields.
     - `damage_force` (N), `damage_torque` (N m): safety thresholds.
-    - `vision_noise`: `None` (blind, default) or (m, rad) std of a coarse initial guess of the
-      constants ("exploration with vision"), which seeds the belief.
-    - `world`: a `WorldConfig` (time step, substeps, solver iterations, error_bias, damping).
-    - `physics`: an `ArmPhysics` (servo gains, torque limit, max joint speed).
-    - reward weights `accuracy_weight`, `force_weight`, `time_cost`, `damage_penalty`.
+    - `vision_noise`: `None` (blind, default) or (m, rad) std of a coarse vision reading: one
+      noisy value for every constant slot a0 a1 a2 theta0..theta3 (the true value plus noise
+      where the object has that constant, a random value where it has not, so the reading
+      carries no joint count or type).  It is where each candidate's first fit starts; the
+      observation never shows it.
+    - `terminate_on_identified`: end the episode at a confident identification (default True).
+    - reward weights `accuracy_weight`, `force_weight`, `time_cost`, `damage_penalty`,
+      `success_bonus`, `false_identification_penalty`.
     - `render_mode`: `None`, `"rgb_array"` or `"human"` (needs the `render` extra: pygame).
 
     ## Version History
 
-    - v0: initial version.  Before the first release its physics changed once: sliding joints
-      became a pin on the slide's normal plus a travel limit (the groove joint drifted by mm),
-      pushes act as forces, 30 solver iterations, 0.1 m least radius of gyration.  Scores
-      recorded before that change are marked as such in the README.
+    - v0: initial version.  Before the first release it changed twice.  The physics: sliding
+      joints became a pin on the slide's normal plus a travel limit (the groove joint drifted
+      by mm), pushes act as forces, 30 solver iterations, 0.1 m least radius of gyration.  The
+      measurement: forces are judged on every substep over the hidden joints and both grasps
+      (now welds), the belief is the online identifier's posterior updated every step, and a
+      confident identification ends the episode.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -131,20 +174,21 @@ class LinkageEnv(gym.Env):
         *,
         structures: tuple[str, ...] = DEFAULT_CANDIDATES,
         candidates: tuple[str, ...] | None = None,
-        estimator_every: int = 250,
-        max_samples: int = 40,
-        noise: SensorNoise | None = None,
-        disturbance: Disturbance | None = None,
+        noise: SensorNoise | dict | None = None,
+        disturbance: Disturbance | dict | None = None,
         damage_force: float = 150.0,
         damage_torque: float = 30.0,
         vision_noise: tuple[float, float] | None = None,
-        world: WorldConfig | None = None,
-        physics: ArmPhysics | None = None,
+        world: WorldConfig | dict | None = None,
+        physics: ArmPhysics | dict | None = None,
         robot: DualArmRobot | None = None,
+        terminate_on_identified: bool = True,
         accuracy_weight: float = 10.0,
         force_weight: float = 0.1,
         time_cost: float = 0.01,
         damage_penalty: float = 10.0,
+        success_bonus: float = 10.0,
+        false_identification_penalty: float = 10.0,
         drift_tolerance: float = 0.01,
         angle_tolerance: float = 0.05,
         render_mode: str | None = None,
@@ -155,34 +199,33 @@ class LinkageEnv(gym.Env):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
         self.linkage_spec = linkage
         self.structures = tuple(parse_structure(s) for s in structures)
-        fixed = linkage if isinstance(linkage, Linkage) else None
         if candidates is None:
-            candidates = self.structures
-            for extra in (fixed.structure if fixed else None,
-                          None if isinstance(linkage, Linkage) or linkage == "random"
-                          else PRESETS[linkage]().structure):
-                if extra is not None and extra not in candidates:
-                    candidates = (*candidates, extra)
-        self.candidates = tuple(parse_structure(s) for s in candidates)
-        self.noise = noise or SensorNoise()
-        self.disturbance = disturbance or Disturbance()
-        world = world or WorldConfig()
-        physics = physics or ArmPhysics()
+            candidates = DEFAULT_CANDIDATES + tuple(s for s in self.structures
+                                                    if s not in DEFAULT_CANDIDATES)
+        self.candidates = tuple(dict.fromkeys(parse_structure(s) for s in candidates))
+        self.noise = _coerce(noise, SensorNoise, "noise") or SensorNoise()
+        self.disturbance = _coerce(disturbance, Disturbance, "disturbance") or Disturbance()
+        world = _coerce(world, WorldConfig, "world") or WorldConfig()
+        physics = _coerce(physics, ArmPhysics, "physics") or ArmPhysics()
         self.damage_force, self.damage_torque = float(damage_force), float(damage_torque)
+        if vision_noise is not None and (len(vision_noise) != 2 or min(vision_noise) < 0):
+            raise ValueError(f"vision_noise must be (m, rad) >= 0, got {vision_noise}")
         self.vision_noise = vision_noise
         self.world_config, self.physics = world, physics
         self.robot = robot or default_robot()
+        self.terminate_on_identified = bool(terminate_on_identified)
         self.weights = dict(accuracy=accuracy_weight, force=force_weight, time=time_cost,
-                            damage=damage_penalty)
+                            damage=damage_penalty, success=success_bonus,
+                            false_identification=false_identification_penalty)
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance
-        self.backend = Backend(self.candidates, every=estimator_every, max_samples=max_samples,
-                               noise=pose_noise(self.robot, self.noise.position))
+        self._relative_pose = RelativePose(self.robot)
+        self.identifier = OnlineIdentifier(
+            self.candidates, self._relative_pose.noise_scale(self.noise.position))
         self.render_mode = render_mode
         self.action_space = action_space()
         self.observation_space = observation_space(len(self.candidates),
                                                    2.0 * physics.torque_limit)
-        self._build_obs = ObservationBuilder(self.observation_space, self.candidates)
-        self._relative_pose = _fast_relative_pose(self.robot)
+        self._build_obs = ObservationBuilder(self.observation_space)
         self.linkage: Linkage | None = None
         self.world: World | None = None
         self._renderer = None
@@ -208,112 +251,148 @@ class LinkageEnv(gym.Env):
             return linkage, arm_q, obj_q
         raise StartConfigurationError("no random linkage could be held by both arms")
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
         super().reset(seed=seed)
         self.linkage, arm_q, obj_q = self._draw_linkage()
         self.world = World(self.robot, self.physics, self.linkage, arm_q, obj_q,
                            self.world_config)
-        self.backend.reset(self._vision_prior())
-        self._error = self._current_error()
+        self.identifier.reset(self._vision_reading())
+        self._error = ERROR_CAP
         self._pas = np.zeros(4, dtype=bool)
-        self._last_obs = None
-        self._peak = (0.0, 0.0)
+        self._identified = False
         self._drift = self.world.closure_drift()
-        obs = self._observe(np.zeros(4))
+        self._measure(np.zeros(4))
+        self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
+        obs = self._observe()
         if self.render_mode == "human":
             self.render()
-        return obs, self._info({}, refitted=False, failure="", damaged=False)
+        return obs, self._info({}, failure="", damaged=False)
 
-    def _vision_prior(self) -> Belief | None:
+    def _vision_reading(self) -> dict[str, float] | None:
+        """A coarse vision reading of every constant slot (see the class docstring)."""
         if self.vision_noise is None:
             return None
-        model = chain_model(self.linkage.structure)
-        std = np.where(model.angle_params, self.vision_noise[1], self.vision_noise[0])
-        guess = self.linkage.x + self.np_random.normal(0.0, 1.0, model.n_params) * std
-        guess, _ = model.canonical(guess)
-        uniform = 1.0 / len(self.candidates)
-        return Belief({s: uniform for s in self.candidates}, self.linkage.structure,
-                      dict(zip(model.param_names, map(float, guess), strict=True)),
-                      dict(zip(model.param_names, map(float, std), strict=True)))
+        rng = self.np_random
+        truth = self.linkage.params
+        reading = {}
+        for name in PARAM_SLOTS:
+            angle = name.startswith("theta")
+            std = self.vision_noise[1] if angle else self.vision_noise[0]
+            if name in truth:
+                value = truth[name]
+            else:
+                value = rng.uniform(-np.pi, np.pi) if angle else rng.uniform(*VISION_LENGTHS)
+            reading[name] = float(value + rng.normal(0.0, std))
+        return reading
 
-    def _current_error(self) -> float:
-        b = self.backend.belief
-        if b.structure is None:
-            return ERROR_CAP
-        return estimate_error(self.linkage, b.structure, self.backend.estimate_array())
-
-    def step(self, action):
+    def step(self, action: Act) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
         if self.world is None:
             raise RuntimeError("call reset() before step()")
-        pas, move = parse_action(action)
-        world = self.world
-        period = world.config.control_period
-        world.kick(self.disturbance.draw(self.np_random, len(world.object_bodies), period))
-        effort = world.step(pas, move * self.physics.max_speed)
-        self._pas = pas
-        failure = ""
-        self._drift = (np.inf, np.inf)
-        if not world.is_finite():
-            failure = "non-finite state"
-        else:
-            drift, angle = self._drift = world.closure_drift()
-            if drift > self.drift_tolerance:
-                failure = f"closure drift {drift * 1e3:.2f} mm"
-            elif angle > self.angle_tolerance:
-                failure = f"closure angle drift {angle:.3g} rad"
+        effort, failure = self._simulate(action)
         if failure:
-            obs = self._last_obs
-            terms = {"accuracy": 0.0, "force": 0.0, "time": -self.weights["time"], "damage": 0.0}
-            info = self._info(terms, refitted=False, failure=failure, damaged=False)
-            return obs, sum(terms.values()), False, True, info
-        force, torque = world.interaction()
-        self._peak = (force, torque)
-        load = max(force / self.damage_force, torque / self.damage_torque)
-        damaged = load > 1.0
-        obs = self._observe(effort)
-        z = self._relative_pose(self._measured_pos)
-        refitted = self.backend.add(z)
-        error = self._current_error() if refitted else self._error
-        terms = {
-            "accuracy": self.weights["accuracy"] * (self._error - error) / ERROR_CAP,
-            "force": -self.weights["force"] * min(load, 10.0) ** 2,
-            "time": -self.weights["time"],
-            "damage": -self.weights["damage"] if damaged else 0.0,
-        }
-        self._error = error
-        if refitted:
-            obs = self._observe(effort, remeasure=False)
+            terms = {"time": -self.weights["time"]}
+            info = self._info(terms, failure=failure, damaged=False)
+            return self._last_obs, float(sum(terms.values())), False, True, info
+        damaged = self.world.damaged_substep is not None
+        self._measure(effort)
+        self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
+        self._identified = self.identifier.posterior.confident
+        terms = self._rewards(damaged)
+        obs = self._observe()
         if self.render_mode == "human":
             self.render()
-        info = self._info(terms, refitted=refitted, failure="", damaged=damaged)
-        return obs, float(sum(terms.values())), damaged, False, info
+        info = self._info(terms, failure="", damaged=damaged)
+        return (obs, float(sum(terms.values())), self._is_terminated(damaged), False, info)
 
-    def _observe(self, effort: np.ndarray, remeasure: bool = True) -> dict[str, np.ndarray]:
+    # -- the parts of a step ------------------------------------------------------------------
+
+    def _simulate(self, action: Act) -> tuple[np.ndarray, str]:
+        """Push, step the physics (stopping at a damaging substep), check its health."""
+        pas, move = parse_action(action)
         world = self.world
-        if remeasure:
-            self._measured_pos, vel, eff = self.noise.measure(
-                self.np_random, world.joint_positions(), world.joint_velocities(), effort)
-            self._measured = (vel, eff)
+        world.kick(self.disturbance.draw(self.np_random, len(world.object_bodies),
+                                         world.config.control_period))
+        effort = world.step(pas, move * self.physics.max_speed,
+                            (self.damage_force, self.damage_torque))
+        self._pas = pas
+        self._drift = (math.inf, math.inf)
+        if not world.is_finite():
+            return effort, "non-finite state"
+        drift, angle = self._drift = world.closure_drift()
+        if drift > self.drift_tolerance:
+            return effort, f"closure drift {drift * 1e3:.2f} mm"
+        if angle > self.angle_tolerance:
+            return effort, f"closure angle drift {angle:.3g} rad"
+        return effort, ""
+
+    def load(self) -> float:
+        """The step's load: the larger of its peak force and torque over their thresholds."""
+        force, torque = self.world.peak
+        return max(force / self.damage_force, torque / self.damage_torque)
+
+    def _rewards(self, damaged: bool) -> dict[str, float]:
+        posterior = self.identifier.posterior
+        error = estimate_error(self.linkage.structure, self.linkage.x, posterior.structure,
+                               posterior.x())
+        w = self.weights
+        identification = 0.0
+        if self._identified:
+            identification = (w["success"] if self.identification_right()
+                              else -w["false_identification"])
+        terms = {
+            "accuracy": w["accuracy"] * (self._error - error) / ERROR_CAP,
+            "force": -w["force"] * min(self.load(), 10.0) ** 2,
+            "time": -w["time"],
+            "damage": -w["damage"] if damaged else 0.0,
+            "identification": identification,
+        }
+        self._error = error
+        return terms
+
+    def identification_right(self) -> bool:
+        """Whether the posterior's top structure and estimate are right and within tolerance
+        (the truth is read: for the reward and the harness, never for an agent)."""
+        posterior = self.identifier.posterior
+        return within_tolerance(self.linkage.structure, self.linkage.x, posterior.structure,
+                                posterior.x())
+
+    def _is_terminated(self, damaged: bool) -> bool:
+        return damaged or (self._identified and self.terminate_on_identified)
+
+    def _measure(self, effort: np.ndarray) -> None:
+        world = self.world
+        self._measured_pos, vel, eff = self.noise.measure(
+            self.np_random, world.joint_positions(), world.joint_velocities(), effort)
+        self._measured = (vel, eff)
+        self._pose, jac = self._relative_pose.with_jacobian(self._measured_pos)
+        self._pose_cov = (self.noise.position**2 * (jac @ jac.T)
+                          + POSE_NOISE_FLOOR**2 * np.eye(3))
+
+    def _observe(self) -> Obs:
         vel, eff = self._measured
-        obs = self._build_obs(self._measured_pos, vel, eff, self._pas, self.backend.belief)
+        obs = self._build_obs(self._measured_pos, vel, eff, self._pas,
+                              self.identifier.slot_values())
         self._last_obs = obs
         return obs
 
-    def _info(self, terms: dict, *, refitted: bool, failure: str, damaged: bool) -> dict:
+    def _info(self, terms: dict[str, float], *, failure: str, damaged: bool) -> dict[str, Any]:
         drift, angle = self._drift
-        b = self.backend.belief
+        posterior = self.identifier.posterior
+        force, torque = self.world.peak
         return {
             "reward_terms": dict(terms),
-            "interaction_force": float(self._peak[0]),
-            "interaction_torque": float(self._peak[1]),
+            "interaction_force": float(force),
+            "interaction_torque": float(torque),
             "closure_drift": float(drift),
             "angle_drift": float(angle),
             "damaged": bool(damaged),
             "physics_failure": failure,
+            "identified": bool(self._identified),
             "estimate_error": float(self._error),
-            "belief_structure": b.structure,
-            "refitted": bool(refitted),
-            "n_samples": len(self.backend.samples),
+            "belief_structure": posterior.structure,
+            "belief_probability": float(posterior.probability),
+            "n_samples": self.identifier.n_samples,
         }
 
     # -- rendering ----------------------------------------------------------------------------
@@ -334,38 +413,61 @@ class LinkageEnv(gym.Env):
             self._renderer = None
 
 
-class _fast_relative_pose:  # noqa: N801  (used like a function)
-    """z = T1^-1 T2 for 2-link arms in plain floats (the numpy model costs ~0.1 ms a call)."""
+POSE_NOISE_FLOOR = 1e-7
+"""Least std (m, rad) of a relative-pose sample: keeps the identifier's weights finite when the
+sensors are set noise-free."""
+
+
+class RelativePose:
+    """z = T1^-1 T2 (eq. 5) for the two 2-link arms and its Jacobian in the joints, in plain
+    floats (the numpy model costs about 0.1 ms a call)."""
 
     def __init__(self, robot: DualArmRobot) -> None:
         self.bases = [tuple(map(float, b)) for b in robot.bases]
         self.lengths = [tuple(map(float, ls)) for ls in robot.link_lengths]
+        self.link_lengths = np.asarray(robot.link_lengths, dtype=float)
 
     def __call__(self, q) -> np.ndarray:
+        return self.with_jacobian(q)[0]
+
+    def with_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """z (3,) and dz/dq (3, 4) at joint positions q (4,)."""
         (x1, y1, h1), (x2, y2, h2) = self.bases
         (l11, l12), (l21, l22) = self.lengths
         cos, sin = math.cos, math.sin
         a1, b1, a2, b2 = (float(v) for v in q)
         t1, t2 = h1 + a1, h2 + a2
         phi1, phi2 = t1 + b1, t2 + b2
-        p1x = x1 + l11 * cos(t1) + l12 * cos(phi1)
-        p1y = y1 + l11 * sin(t1) + l12 * sin(phi1)
-        p2x = x2 + l21 * cos(t2) + l22 * cos(phi2)
-        p2y = y2 + l21 * sin(t2) + l22 * sin(phi2)
-        dx, dy = p2x - p1x, p2y - p1y
-        c, s = cos(phi1), sin(phi1)
+        c11, s11, c12, s12 = cos(t1), sin(t1), cos(phi1), sin(phi1)
+        c21, s21, c22, s22 = cos(t2), sin(t2), cos(phi2), sin(phi2)
+        dx = x2 + l21 * c21 + l22 * c22 - x1 - l11 * c11 - l12 * c12
+        dy = y2 + l21 * s21 + l22 * s22 - y1 - l11 * s11 - l12 * s12
+        ux, uy = c12 * dx + s12 * dy, -s12 * dx + c12 * dy
         dphi = (phi2 - phi1 + math.pi) % (2 * math.pi) - math.pi
-        return np.array([c * dx + s * dy, -s * dx + c * dy, dphi])
 
+        def rotated(vx: float, vy: float) -> tuple[float, float]:  # R(-phi1) v
+            return c12 * vx + s12 * vy, -s12 * vx + c12 * vy
 
-def pose_noise(robot: DualArmRobot, joint_std: float) -> tuple[float, float]:
-    """Approximate std (m, rad) of z = T1^-1 T2 from independent joint-encoder noise (rad).
+        # d(hand)/d(joint): the perpendicular of the lever from the joint to the hand
+        j1 = rotated(l11 * s11 + l12 * s12, -l11 * c11 - l12 * c12)  # minus d p1 / d a1
+        j2 = rotated(l12 * s12, -l12 * c12)  # minus d p1 / d b1
+        j3 = rotated(-l21 * s21 - l22 * s22, l21 * c21 + l22 * c22)  # d p2 / d a2
+        j4 = rotated(-l22 * s22, l22 * c22)  # d p2 / d b2
+        jac = np.array([[j1[0] + uy, j2[0] + uy, j3[0], j4[0]],
+                        [j1[1] - ux, j2[1] - ux, j3[1], j4[1]],
+                        [-1.0, -1.0, 1.0, 1.0]])
+        return np.array([ux, uy, dphi]), jac
 
-    Each joint error moves the relative pose by at most its lever arm (the arm's reach for
-    the shoulder, the last link for the elbow); the angle is a sum of the four joint angles.
-    """
-    lengths = robot.link_lengths
-    levers2 = float(np.sum(np.sum(lengths, axis=1) ** 2 + lengths[:, -1] ** 2))
-    floor = 1e-7
-    return (max(floor, joint_std * math.sqrt(levers2 / 2.0)),
-            max(floor, joint_std * math.sqrt(float(lengths.size))))
+    def covariance(self, q, joint_std: float) -> np.ndarray:
+        """Noise covariance (3, 3) of z from independent encoder noise of std ``joint_std``."""
+        jac = self.with_jacobian(q)[1]
+        return joint_std**2 * (jac @ jac.T) + POSE_NOISE_FLOOR**2 * np.eye(3)
+
+    def noise_scale(self, joint_std: float) -> tuple[float, float]:
+        """A typical std (m, rad) of z from independent joint-encoder noise (rad): each joint
+        error moves the hand by at most its lever (the arm's reach for the shoulder, the last
+        link for the elbow); the angle is a sum of the four joint angles."""
+        lengths = self.link_lengths
+        levers2 = float(np.sum(np.sum(lengths, axis=1) ** 2 + lengths[:, -1] ** 2))
+        return (max(POSE_NOISE_FLOOR, joint_std * math.sqrt(levers2 / 2.0)),
+                max(POSE_NOISE_FLOOR, joint_std * math.sqrt(float(lengths.size))))

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .belief import PARAM_SLOTS, Belief
+from ..identification.online import PARAM_SLOTS
 
 N_JOINTS = 4
 """Actuated joints: two per arm."""
@@ -73,28 +73,21 @@ BOX_KEYS = ("joint_pos", "joint_vel", "joint_effort", "structure_probs", "estima
 class ObservationBuilder:
     """Assembles observations inside ``space`` with one clip over all boxes (fast, never NaN)."""
 
-    def __init__(self, space: spaces.Dict, candidates: tuple[str, ...]) -> None:
+    def __init__(self, space: spaces.Dict) -> None:
         self.space = space
-        self.candidates = candidates
         self.low = np.concatenate([space[k].low for k in BOX_KEYS]).astype(np.float32)
         self.high = np.concatenate([space[k].high for k in BOX_KEYS]).astype(np.float32)
         sizes = [space[k].shape[0] for k in BOX_KEYS]
         self.splits = np.cumsum(sizes)[:-1]
-        self._belief_id = None
-        self._belief_part = None
 
-    def _belief_values(self, belief: Belief) -> np.ndarray:
-        if self._belief_id is not belief:  # the belief changes only at a refit
-            est, std = belief.slots()
-            std = np.where(np.isfinite(std), std, MAX_STD)
-            probs = [belief.probabilities.get(s, 0.0) for s in self.candidates]
-            self._belief_part = np.concatenate([probs, est, std, [belief.residual]])
-            self._belief_id = belief
-        return self._belief_part
-
-    def __call__(self, joint_pos, joint_vel, joint_effort, pas, belief: Belief) -> dict:
+    def __call__(self, joint_pos, joint_vel, joint_effort, pas,
+                 belief: tuple[np.ndarray, np.ndarray, np.ndarray, float]) -> dict:
+        """``belief`` is the identifier's (probabilities, estimate slots, std slots, residual)
+        (:meth:`~kinexplore.identification.online.OnlineIdentifier.slot_values`)."""
+        probs, est, std, residual = belief
         wrapped = (np.asarray(joint_pos) + np.pi) % (2 * np.pi) - np.pi
-        flat = np.concatenate([wrapped, joint_vel, joint_effort, self._belief_values(belief)])
+        std = np.where(np.isfinite(std), std, MAX_STD)
+        flat = np.concatenate([wrapped, joint_vel, joint_effort, probs, est, std, [residual]])
         flat = np.nan_to_num(flat, nan=0.0).astype(np.float32)
         np.clip(flat, self.low, self.high, out=flat)
         parts = np.split(flat, self.splits)

@@ -2,9 +2,10 @@
 
 Bodies have no collision shapes (the arms and the object never collide in the plane model), so a
 step is pure constraint solving.  Each arm link is a body hinged to the ground or to the previous
-link.  The object's two end links are welded to the arms' last links by merging them into those
-bodies (a rigid grasp has no relative motion); its middle links are bodies of their own.  A rigid
-object (p = 0) is merged into arm 1 and welded to arm 2 by a pivot plus a gear lock.
+link.  Every object link is a body of its own; each grasp is a weld (a pivot plus a gear lock)
+between an end link of the object and an arm's last link, so that the wrench a grasp carries is
+measured as the constraint's impulse, like that of a hidden joint.  A rigid object (p = 0) is one
+body welded to both arms.
 
 Hidden joints: a revolute joint is a pivot with a rotary limit and a viscous damper; a sliding
 joint is a pin to a far point on the slide's normal (holding the slider on its line), a slide
@@ -13,13 +14,15 @@ viscous damper along the axis.
 
 Actuation is ours: :meth:`World.step` runs the substeps, computing each arm joint's PD torque in
 Python and applying it as equal and opposite body torques, so the efforts are exact and signed.
-Python work per substep is kept to four angle and four rate reads and four torque writes.
+Python work per substep is kept to four angle and four rate reads, four torque writes and the
+impulse reads of the measured constraints (the load is judged on every substep).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 import pymunk
@@ -90,8 +93,39 @@ def _to_local(frame: FloatArray, point: FloatArray) -> tuple[float, float]:
     return (c * dx + s * dy, -s * dx + c * dy)
 
 
+class Check(NamedTuple):
+    """One constraint's drift check: ``kind`` is "pivot" (two anchors that must meet), "line"
+    (an anchor on the line through two points of body a) or "gear" (a relative angle)."""
+
+    kind: str
+    body_a: pymunk.Body
+    local_a: Any
+    body_b: pymunk.Body
+    local_b: Any
+    phase: float = 0.0
+
+
+class RevoluteInfo(NamedTuple):
+    """How to read a revolute joint's variable: relative body angle minus ``offset``."""
+
+    offset: float
+
+
+class SlideInfo(NamedTuple):
+    """How to read a sliding joint's variable: the anchor on link j, measured from the base
+    point on link j-1 along the unit axis (both local to link j-1)."""
+
+    anchor: tuple[float, float]
+    base: tuple[float, float]
+    axis: tuple[float, float]
+
+
 class World:
     """The simulated closed chain of both arms and the object.
+
+    Every object link is a body of its own; the grasps are welds (a pivot plus a rotation lock)
+    between the object's end links and the arms' last links, so the wrench each grasp carries
+    is measured like that of any hidden joint.
 
     Parameters
     ----------
@@ -116,147 +150,145 @@ class World:
         self.robot = robot
         self.physics = physics
         self.linkage = linkage
-        config = config or WorldConfig()
-        self.config = config
+        self.config = config or WorldConfig()
         self.space = pymunk.Space()
-        self.space.iterations = config.iterations
+        self.space.iterations = self.config.iterations
         self.space.gravity = (0.0, 0.0)
         self._headings = (float(robot.bases[0, 2]), float(robot.bases[1, 2]))
         arm_q = np.asarray(arm_q, dtype=float)
-        poses = [robot.arms[0].link_poses(arm_q[:2]), robot.arms[1].link_poses(arm_q[2:])]
-        grasp0 = poses[0][-1]
-        frames = link_frames(linkage, grasp0, obj_q)
-        self.frames0 = frames
-        p = linkage.p
+        self._arm_poses = [robot.arms[0].link_poses(arm_q[:2]),
+                           robot.arms[1].link_poses(arm_q[2:])]
+        self.frames0 = link_frames(linkage, self._arm_poses[0][-1], obj_q)
+        self.force_constraints: list[pymunk.Constraint] = []  # carry forces (N)
+        self.torque_constraints: list[pymunk.Constraint] = []  # carry torques (N m)
+        self._checks: list[Check] = []
+        self._joint_info: list[RevoluteInfo | SlideInfo] = []
+        self._build_bodies()
+        self._add_arm_joints()
+        for j in range(linkage.p):
+            if np.any(self.frames0.slide_axes[j]):
+                self._add_slide(j, float(obj_q[j]))
+            else:
+                self._add_revolute(j, float(obj_q[j]))
+        self._weld_grasps()
+        for c in self.space.constraints:
+            c.error_bias = self.config.error_bias
+        self._force_impulses = tuple(self.force_constraints)
+        self._torque_impulses = tuple(self.torque_constraints)
 
-        # Material of each body, in world coordinates: (start, end, mass).  Bodies 0-3 are the
-        # arm links (arm 1 link 1, link 2, arm 2 link 1, link 2), then the object's middle links.
-        rods: list[list[tuple[FloatArray, FloatArray, float]]] = []
-        headings = []
+        # Servo state
+        self.reference = self.joint_positions()
+        self.effort = np.zeros(4)
+        self.peak = (0.0, 0.0)
+        self.damaged_substep: int | None = None
+        self._pending_push: list | None = None
+        self.time = 0.0
+
+    # -- construction -------------------------------------------------------------------------
+
+    def _build_bodies(self) -> None:
+        """Bodies 0-3 are the arm links (arm 1 link 1, link 2, arm 2 link 1, link 2), then the
+        object's links 0..p.  Each body's frame has its origin at the centre of mass and its
+        x-axis along the link, so that anchors need no centre-of-gravity offset."""
+        robot, poses, frames = self.robot, self._arm_poses, self.frames0
+        rods: list[tuple[FloatArray, FloatArray, float]] = []
+        headings: list[float] = []
         for k in range(2):
             starts = [robot.bases[k][:2], poses[k][0, :2]]
             for j in range(2):
-                rods.append([(np.array(starts[j]), poses[k][j, :2].copy(), physics.link_mass)])
+                rods.append((np.array(starts[j]), poses[k][j, :2].copy(),
+                             self.physics.link_mass))
                 headings.append(float(poses[k][j, 2]))
-        obj_rods = [(seg[0].copy(), seg[1].copy(), linkage.link_mass) for seg in frames.segments]
-        rods[1].append(obj_rods[0])
-        for i in range(1, p):
-            rods.append([obj_rods[i]])
+        for i, seg in enumerate(frames.segments):
+            rods.append((seg[0].copy(), seg[1].copy(), self.linkage.link_mass))
             headings.append(float(frames.links[i][2]))
-        if p >= 1:
-            rods[3].append(obj_rods[p])
-
-        # Each body's local frame has its origin at the centre of mass and its x-axis along the
-        # link, so that anchors need no centre-of-gravity offset.
         self.bodies: list[pymunk.Body] = []
         self.local_rods: list[list[tuple[tuple[float, float], tuple[float, float]]]] = []
-        body_frames = []
-        for heading, body_rods in zip(headings, rods, strict=True):
-            mass, com, moment = _rod_mass_properties(body_rods)
+        self.body_frames: list[FloatArray] = []
+        for heading, (a, b, m) in zip(headings, rods, strict=True):
+            mass, com, moment = _rod_mass_properties([(a, b, m)])
             frame = np.array([com[0], com[1], heading])
             body = pymunk.Body(mass, moment)
             body.angle = heading
             body.position = (float(com[0]), float(com[1]))
             self.bodies.append(body)
-            body_frames.append(frame)
-            self.local_rods.append([(_to_local(frame, a), _to_local(frame, b))
-                                    for a, b, _ in body_rods])
-        arm_frames = body_frames[:4]
-        object_body_frames = [body_frames[1]] + body_frames[4:]
-        if p >= 1:
-            object_body_frames.append(body_frames[3])
+            self.body_frames.append(frame)
+            self.local_rods.append([(_to_local(frame, a), _to_local(frame, b))])
         self.space.add(*self.bodies)
-        # The object's links as bodies: 0 -> arm 1's last link, p -> arm 2's, middle ones own.
-        object_bodies = [self.bodies[1]] + self.bodies[4:] + ([self.bodies[3]] if p >= 1 else [])
-        self.object_bodies = object_bodies
-        self._object_frames = object_body_frames
-        # Which rod of a body is the object's material (for rendering).
-        self.object_rods = [self.local_rods[1][1]] + [r[0] for r in self.local_rods[4:]]
-        if p >= 1:
-            self.object_rods.append(self.local_rods[3][1])
+        self.object_bodies = self.bodies[4:]
+        self._object_frames = self.body_frames[4:]
+        self.object_rods = [r[0] for r in self.local_rods[4:]]
 
-        self.position_constraints: list[pymunk.Constraint] = []  # carry forces (N)
-        self.angle_constraints: list[pymunk.Constraint] = []  # carry torques (N m)
-        self.object_constraints: list[pymunk.Constraint] = []  # the object's own (interaction)
-        self._checks: list[tuple] = []  # drift checks: (kind, body_a, local_a, body_b, local_b)
-
+    def _add_arm_joints(self) -> None:
         static = self.space.static_body
+        frames = self.body_frames
         for k in range(2):
             l1, l2 = self.bodies[2 * k], self.bodies[2 * k + 1]
-            base = robot.bases[k]
+            base = self.robot.bases[k]
             self._pivot(static, (float(base[0]), float(base[1])), l1,
-                        _to_local(arm_frames[2 * k], base[:2]))
-            elbow = poses[k][0, :2]
-            self._pivot(l1, _to_local(arm_frames[2 * k], elbow), l2,
-                        _to_local(arm_frames[2 * k + 1], elbow))
+                        _to_local(frames[2 * k], base[:2]), measured=False)
+            elbow = self._arm_poses[k][0, :2]
+            self._pivot(l1, _to_local(frames[2 * k], elbow), l2,
+                        _to_local(frames[2 * k + 1], elbow), measured=False)
 
-        self._joint_offsets = []  # relative body angle minus joint variable (revolute)
-        for j in range(p):
-            a, b = object_bodies[j], object_bodies[j + 1]
-            fa, fb = object_body_frames[j], object_body_frames[j + 1]
-            lo, hi = linkage.joint_limits[j]
-            q0 = float(obj_q[j])
-            point = frames.joint_points[j]
-            if np.any(frames.slide_axes[j]):  # sliding joint
-                axis = frames.slide_axes[j]
-                origin = frames.links[j + 1][:2]
-                anchor = _to_local(fb, origin)
-                base = _to_local(fa, point)
-                # Chipmunk's groove joint projects a 2-D impulse onto the groove normal, which
-                # stops short of zero normal velocity whenever the effective mass is anisotropic:
-                # the anchor then leaves the line by up to mm at speed.  A pin to a point far
-                # along the normal is a 1-D constraint with no such projection; it holds the
-                # anchor on an arc of radius LINE_RADIUS, within travel**2 / (8 LINE_RADIUS)
-                # of the straight line.  A slide joint along the axis sets the travel limits.
-                normal = np.array([-axis[1], axis[0]])
-                middle = point + 0.5 * (lo + hi) * axis
-                far_normal = _to_local(fa, middle + LINE_RADIUS * normal)
-                c = pymunk.PinJoint(a, b, far_normal, anchor)
-                # drift check: the anchor's distance from the line through base along the
-                # unit axis (both local to link j-1)
-                self._add(c, self.position_constraints,
-                          ("line", a, (base, _to_local(fa, point + axis)), b, anchor))
-                far = _to_local(fa, point - FAR_ANCHOR * axis)
-                limit = pymunk.SlideJoint(a, b, far, anchor, FAR_ANCHOR + lo, FAR_ANCHOR + hi)
-                self._add(limit, self.position_constraints)
-                self.object_constraints.append(limit)
-                gear = pymunk.GearJoint(a, b, float(fb[2] - fa[2]), 1.0)
-                self._add(gear, self.angle_constraints, ("gear", a, None, b, None, gear.phase))
-                rest = FAR_ANCHOR + q0
-                self._add(pymunk.DampedSpring(a, b, far, anchor, rest, 0.0, config.slide_damping))
-                c_a, s_a = math.cos(fa[2]), math.sin(fa[2])
-                axis_local = (c_a * axis[0] + s_a * axis[1], -s_a * axis[0] + c_a * axis[1])
-                self._joint_offsets.append(("P", anchor, base, axis_local))
-            else:
-                pa, pb = _to_local(fa, point), _to_local(fb, point)
-                c = self._pivot(a, pa, b, pb)
-                offset = float(fb[2] - fa[2]) - q0
-                limit = pymunk.RotaryLimitJoint(a, b, lo + offset, hi + offset)
-                self._add(limit, self.angle_constraints)
-                self._add(pymunk.DampedRotarySpring(a, b, 0.0, 0.0, config.joint_damping))
-                self._joint_offsets.append(("R", offset))
-            self.object_constraints.append(c)
-        if p == 0:  # weld the rigid object to arm 2 at grasp frame 1
-            a, b = self.bodies[1], self.bodies[3]
-            g = frames.grasps[1]
-            c = self._pivot(a, _to_local(arm_frames[1], g[:2]), b,
-                            _to_local(arm_frames[3], g[:2]))
-            gear = pymunk.GearJoint(a, b, float(arm_frames[3][2] - arm_frames[1][2]), 1.0)
-            self._add(gear, self.angle_constraints, ("gear", a, None, b, None, gear.phase))
-            self.object_constraints.append(c)
-            self.object_constraints.append(gear)
-        for c in self.space.constraints:
-            c.error_bias = config.error_bias
+    def _add_revolute(self, j: int, q0: float) -> None:
+        """Hidden revolute joint j: a pivot, a rotary limit and a viscous damper."""
+        a, b = self.object_bodies[j], self.object_bodies[j + 1]
+        fa, fb = self._object_frames[j], self._object_frames[j + 1]
+        lo, hi = self.linkage.joint_limits[j]
+        point = self.frames0.joint_points[j]
+        self._pivot(a, _to_local(fa, point), b, _to_local(fb, point))
+        offset = float(fb[2] - fa[2]) - q0
+        self._add(pymunk.RotaryLimitJoint(a, b, lo + offset, hi + offset),
+                  self.torque_constraints)
+        self._add(pymunk.DampedRotarySpring(a, b, 0.0, 0.0, self.config.joint_damping))
+        self._joint_info.append(RevoluteInfo(offset))
 
-        # Servo state
-        self.reference = self.joint_positions()
-        self.effort = np.zeros(4)
-        self._pending_push: list | None = None
-        self.time = 0.0
+    def _add_slide(self, j: int, q0: float) -> None:
+        """Hidden sliding joint j.
 
-    # -- construction helpers -----------------------------------------------------------------
+        Chipmunk's groove joint projects a 2-D impulse onto the groove normal, which stops short
+        of zero normal velocity whenever the effective mass is anisotropic: the anchor then
+        leaves the line by up to mm at speed.  A pin to a point far along the normal is a 1-D
+        constraint with no such projection; it holds the anchor on an arc of radius
+        LINE_RADIUS, within travel**2 / (8 LINE_RADIUS) of the straight line.  A slide joint
+        along the axis sets the travel limits, a gear lock stops relative rotation and a damped
+        spring of zero stiffness is the viscous damper.
+        """
+        a, b = self.object_bodies[j], self.object_bodies[j + 1]
+        fa, fb = self._object_frames[j], self._object_frames[j + 1]
+        lo, hi = self.linkage.joint_limits[j]
+        point, axis = self.frames0.joint_points[j], self.frames0.slide_axes[j]
+        anchor = _to_local(fb, self.frames0.links[j + 1][:2])
+        base = _to_local(fa, point)
+        normal = np.array([-axis[1], axis[0]])
+        middle = point + 0.5 * (lo + hi) * axis
+        far_normal = _to_local(fa, middle + LINE_RADIUS * normal)
+        self._add(pymunk.PinJoint(a, b, far_normal, anchor), self.force_constraints,
+                  Check("line", a, (base, _to_local(fa, point + axis)), b, anchor))
+        far = _to_local(fa, point - FAR_ANCHOR * axis)
+        self._add(pymunk.SlideJoint(a, b, far, anchor, FAR_ANCHOR + lo, FAR_ANCHOR + hi),
+                  self.force_constraints)
+        self._lock(a, b, float(fb[2] - fa[2]))
+        self._add(pymunk.DampedSpring(a, b, far, anchor, FAR_ANCHOR + q0, 0.0,
+                                      self.config.slide_damping))
+        c_a, s_a = math.cos(fa[2]), math.sin(fa[2])
+        axis_local = (c_a * axis[0] + s_a * axis[1], -s_a * axis[0] + c_a * axis[1])
+        self._joint_info.append(SlideInfo(anchor, base, axis_local))
 
-    def _add(self, c: pymunk.Constraint, group: list | None = None, check: tuple | None = None):
+    def _weld_grasps(self) -> None:
+        """Each grasp: the object's end link welded to the arm's last link at the grasp frame."""
+        frames = self.frames0.grasps
+        ends = ((self.bodies[1], self.body_frames[1], self.object_bodies[0],
+                 self._object_frames[0], frames[0]),
+                (self.bodies[3], self.body_frames[3], self.object_bodies[-1],
+                 self._object_frames[-1], frames[1]))
+        for arm, f_arm, link, f_link, grasp in ends:
+            self._pivot(arm, _to_local(f_arm, grasp[:2]), link, _to_local(f_link, grasp[:2]))
+            self._lock(arm, link, float(f_link[2] - f_arm[2]))
+
+    def _add(self, c: pymunk.Constraint, group: list | None = None,
+             check: Check | None = None) -> pymunk.Constraint:
         self.space.add(c)
         if group is not None:
             group.append(c)
@@ -264,10 +296,15 @@ class World:
             self._checks.append(check)
         return c
 
-    def _pivot(self, a, la, b, lb) -> pymunk.PivotJoint:
+    def _pivot(self, a, la, b, lb, measured: bool = True) -> pymunk.PivotJoint:
         c = pymunk.PivotJoint(a, b, la, lb)
-        self._add(c, self.position_constraints, ("pivot", a, la, b, lb))
+        self._add(c, self.force_constraints if measured else None, Check("pivot", a, la, b, lb))
         return c
+
+    def _lock(self, a: pymunk.Body, b: pymunk.Body, phase: float) -> pymunk.GearJoint:
+        gear = pymunk.GearJoint(a, b, phase, 1.0)
+        self._add(gear, self.torque_constraints, Check("gear", a, None, b, None, phase))
+        return gear
 
     # -- state --------------------------------------------------------------------------------
 
@@ -286,14 +323,14 @@ class World:
     def object_joints(self) -> FloatArray:
         """The hidden joint variables (p,): rad for revolute, m for sliding joints."""
         out = []
-        for j, info in enumerate(self._joint_offsets):
+        for j, info in enumerate(self._joint_info):
             a, b = self.object_bodies[j], self.object_bodies[j + 1]
-            if info[0] == "R":
-                out.append(b.angle - a.angle - info[1])
+            if isinstance(info, RevoluteInfo):
+                out.append(b.angle - a.angle - info.offset)
             else:
-                _, anchor, base_local, (ux, uy) = info
-                pb = b.local_to_world(anchor)
-                base = a.local_to_world(base_local)
+                ux, uy = info.axis
+                pb = b.local_to_world(info.anchor)
+                base = a.local_to_world(info.base)
                 c, s = math.cos(a.angle), math.sin(a.angle)
                 out.append((pb[0] - base[0]) * (c * ux - s * uy)
                            + (pb[1] - base[1]) * (s * ux + c * uy))
@@ -306,8 +343,7 @@ class World:
     def closure_drift(self) -> tuple[float, float]:
         """Largest positional (m) and angular (rad) violation over all constraints."""
         worst_pos, worst_ang = 0.0, 0.0
-        for check in self._checks:
-            kind, a, la, b, lb = check[:5]
+        for kind, a, la, b, lb, phase in self._checks:
             if kind == "pivot":
                 pa, pb = a.local_to_world(la), b.local_to_world(lb)
                 worst_pos = max(worst_pos, math.hypot(pa[0] - pb[0], pa[1] - pb[1]))
@@ -317,20 +353,23 @@ class World:
                 worst_pos = max(worst_pos, abs((pb[0] - g0[0]) * (g1[1] - g0[1])
                                                - (pb[1] - g0[1]) * (g1[0] - g0[0])))
             else:  # gear lock
-                err = b.angle - a.angle - check[5]
+                err = b.angle - a.angle - phase
                 worst_ang = max(worst_ang, abs(err))
         return worst_pos, worst_ang
 
     def interaction(self) -> tuple[float, float]:
-        """Largest force (N) and torque (N m) carried by the object's joints and grasps.
+        """Largest force (N) and torque (N m) the object's joints and grasps carried during the
+        last :meth:`step`, over every one of its substeps (pivots, slider pins and travel limits,
+        rotation locks and rotary limits, both grasp welds)."""
+        return self.peak
 
-        From the constraint impulses of the last substep: the hidden joints (pivots, slider pins,
-        their rotation locks and limits) and, for a rigid object, the weld to arm 2.
-        """
+    def substep_load(self) -> tuple[float, float]:
+        """Largest force (N) and torque (N m) over the measured constraints in the substep just
+        solved (each constraint's impulse over the substep): the reference the step's
+        :attr:`peak` is checked against."""
         dt = self.config.dt
-        force = max((c.impulse for c in self.object_constraints
-                     if not isinstance(c, pymunk.GearJoint)), default=0.0) / dt
-        torque = max((c.impulse for c in self.angle_constraints), default=0.0) / dt
+        force = max(c.impulse for c in self._force_impulses) / dt
+        torque = max(c.impulse for c in self._torque_impulses) / dt
         return force, torque
 
     def is_finite(self) -> bool:
@@ -357,13 +396,18 @@ class World:
                               for body, (px, py, ang)
                               in zip(self.object_bodies, impulses, strict=False)]
 
-    def step(self, pas: FloatArray, velocity: FloatArray) -> FloatArray:
+    def step(self, pas: FloatArray, velocity: FloatArray,
+             limits: tuple[float, float] = (math.inf, math.inf)) -> FloatArray:
         """Advance one control period; return the mean applied joint torques (4,) in N m.
 
         ``pas`` flags the primary joints (position-controlled), ``velocity`` their commanded rates
         (rad/s).  A primary joint's reference moves at its rate and never leads the joint by more
         than ``physics.max_lag``; a joint just made primary starts from where it is.  Secondary
         joints get zero torque.
+
+        The largest force and torque over every substep is kept in :attr:`peak`.  ``limits``
+        (force N, torque N m) are the object's damage thresholds: the step stops at the first
+        substep whose load crosses one, and :attr:`damaged_substep` says which (else None).
         """
         phys, cfg = self.physics, self.config
         dt = cfg.dt
@@ -380,7 +424,12 @@ class World:
         total = [0.0, 0.0, 0.0, 0.0]
         push, self._pending_push = self._pending_push, None
         step = self.space.step
-        for _ in range(cfg.substeps):
+        forces, torques = self._force_impulses, self._torque_impulses
+        force_limit, torque_limit = limits[0] * dt, limits[1] * dt  # as impulses (N s, N m s)
+        peak_f = peak_t = 0.0
+        self.damaged_substep = None
+        done = 0
+        for substep in range(cfg.substeps):
             a0, a1, a2, a3 = b0.angle, b1.angle, b2.angle, b3.angle
             w0, w1, w2, w3 = (b0.angular_velocity, b1.angular_velocity,
                               b2.angular_velocity, b3.angular_velocity)
@@ -406,9 +455,18 @@ class World:
                     body.torque += torque
                 push = None
             step(dt)
-        self.time += cfg.control_period
+            done += 1
+            f = max(c.impulse for c in forces)
+            t = max(c.impulse for c in torques)
+            peak_f = f if f > peak_f else peak_f
+            peak_t = t if t > peak_t else peak_t
+            if f > force_limit or t > torque_limit:
+                self.damaged_substep = substep
+                break
+        self.time += dt * done
+        self.peak = (peak_f / dt, peak_t / dt)
         self.reference = np.array(ref)
-        self.effort = np.array(total) / cfg.substeps
+        self.effort = np.array(total) / done
         return self.effort
 
     def world_rods(self) -> list[list[FloatArray]]:

@@ -1,28 +1,601 @@
-"""Identification on a growing stream of poses: a sample buffer and warm-started selection.
+"""The online identifier: a posterior over candidate structures and their constants, updated
+from every pose sample at every step.
 
-Both the environments' back end and the scripted agents collect one relative pose per step and
-refit now and then; this module is what they share.  A still chain adds no information, only
-cost, so a pose is kept only when it moved; a refit sees an evenly thinned subset; each
-candidate structure starts from its previous estimate.
+One bank of information filters, one per candidate structure, all written in one padded form
+of the chain (DESIGN, "The math"): the seven symbols theta0, a0, theta1, a1, theta2, a2, theta3,
+where a structure with fewer joints fixes its trailing symbols to zero.  Every candidate is thus
+evaluated in the same vectorized pass, whatever its joints.
+
+Per new sample z (the relative pose, eq. 5), at each candidate's linearization point x_lin:
+
+1. its joint variables q are predicted from the last two samples' and corrected by one
+   Gauss-Newton step on this sample alone;
+2. the whitened residual r, dz/dx (A) and dz/dq (B) are evaluated there, and the sample's joint
+   variables are eliminated (Method II's Schur complement, one sample at a time): with
+   P = I - B (B^T B)^-1 B^T,  J += A^T P A,  g += A^T P r,  chi0 += r^T P r.
+
+The estimate is then x_lin + (J + L)^-1 g, its covariance (J + L)^-1 (L a weak prior, see
+:data:`~kinexplore.identification.scoring.PRIOR_STD`), and its chi-square the linearized
+chi0 - 2 g^T d + d^T J d.  That is one Gauss-Newton step of Method II on all samples so far, at
+O(1) cost per sample.  When a candidate's estimate has moved more than about one standard
+deviation from its linearization point, the candidate is relinearized: every stored sample's
+joint variables are re-solved at the estimate and J, g, chi0 rebuilt in one vectorized pass
+(O(l), and rarer as the estimate settles).  A candidate whose fit is poor is restarted from the
+library's blind guess on a thinned subset at doubling sample counts.
+
+Structure probabilities come from the Bayesian information criterion with the known noise,
+chi^2 + (k + p l) ln(3 l), as in :func:`~kinexplore.identification.select_structure`.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
-from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .se2 import FloatArray
-from .selection import SelectionResult, select_structure
+from .api import identify
+from .block_solver import batched_inverse
+from .chain import CONST, FIXED, ChainModel, chain_model
+from .initial import blind_guess
+from .method2 import fit_joints
+from .scoring import ANGLE_LEVER, PRIOR_STD, is_confident
+from .se2 import FloatArray, wrap_angle
 from .validation import IdentificationError
+
+PARAM_SLOTS: tuple[str, ...] = ("a0", "a1", "a2", "theta0", "theta1", "theta2", "theta3")
+"""Every constant any structure can have, in the order of an estimate's slots."""
+
+SYMBOLS: tuple[str, ...] = ("theta0", "a0", "theta1", "a1", "theta2", "a2", "theta3")
+"""The padded chain's symbols, in chain order."""
+
+MIN_SAMPLES = 12
+"""Samples before the first fit: fewer cannot tell a two-joint chain's 5 constants and 2
+joint variables per sample (3 l > 5 + 2 l needs l > 5) with any margin."""
+
+MIN_MOTION = 5e-4
+"""A sample is kept only if the pose moved this much since the last kept one (m; angles
+through the angle lever): five times the pose noise of the default encoders, so a still chain
+adds no samples, only cost."""
+
+MIN_JOINT_MOTION = 1e-3
+"""A sample is kept only if some arm joint moved this much (rad) since the last kept one: ten
+times the default encoder noise."""
+
+RELINEARIZE_STEP = 1e-3
+"""Largest distance (m; angles through the angle lever) between a candidate's estimate and its
+linearization point before it is relinearized: one tolerance, where the neglected second-order
+terms (about 0.3 m of lever times the squared angle step of 9 mrad) stay near 2e-5 m, a fiftieth
+of a tolerance."""
+
+RELINEARIZE_GROWTH = 1.5
+"""A candidate is relinearized again only once its samples have grown by this factor since its
+last relinearization: at most O(log l) batch passes per candidate, O(1) amortized per sample
+(a wrong candidate's estimate wanders off at every sample and would otherwise be rebuilt at
+each)."""
+
+CONFIRM_GROWTH = 1.1
+"""After a check of every rival that did not confirm the leader, the next check waits until
+the samples have grown by this factor."""
+
+MAX_LEADER_ITERATIONS = 5
+"""Relinearizations of the leading candidate per sample at most; one or two suffice once it
+has settled, the rest are for the first samples."""
+
+RESTART_CHI2 = 4.0
+"""Chi-square per equation above which a candidate's fit counts as poor and is restarted from
+the blind guess (a right model at the known noise gives about 1)."""
+
+RESTART_ITERATIONS = 15
+"""Solver iterations of a restart (the blind guess is algebraic and usually close)."""
+
+RESTART_SAMPLES = 60
+"""Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
+
+_PAD = len(SYMBOLS)
+_SLOT_OF = {name: SYMBOLS.index(name) for name in SYMBOLS}
+
+
+@dataclass
+class Posterior:
+    """The identifier's state of knowledge (SI units).
+
+    ``probabilities`` maps every candidate to its posterior probability; ``structure`` is the
+    top one (None before the first fit), ``estimate`` and ``std`` its constants by name
+    (canonical form), ``residual`` the RMS pose residual of its fit (m, angles through the
+    angle lever), ``n_samples`` the samples behind it; ``settled`` says whether the top
+    structure's estimate agrees with the point its uncertainty was computed at (within
+    :data:`RELINEARIZE_STEP`), without which it is never confident.
+    """
+
+    probabilities: dict[str, float]
+    structure: str | None = None
+    estimate: dict[str, float] = field(default_factory=dict)
+    std: dict[str, float] = field(default_factory=dict)
+    residual: float = 0.0
+    n_samples: int = 0
+    settled: bool = False
+
+    @property
+    def probability(self) -> float:
+        """The top structure's posterior probability (0 before the first fit)."""
+        return self.probabilities.get(self.structure, 0.0) if self.structure is not None else 0.0
+
+    def slots(self) -> tuple[FloatArray, FloatArray]:
+        """Estimate and std in :data:`PARAM_SLOTS` order (0 where the structure has none)."""
+        est = np.array([self.estimate.get(n, 0.0) for n in PARAM_SLOTS])
+        std = np.array([self.std.get(n, 0.0) for n in PARAM_SLOTS])
+        return est, std
+
+    def x(self) -> FloatArray | None:
+        """The top structure's constants in its ``param_names`` order, or None."""
+        if self.structure is None:
+            return None
+        return np.array([self.estimate[n] for n in chain_model(self.structure).param_names])
+
+    def std_array(self) -> FloatArray | None:
+        if self.structure is None:
+            return None
+        return np.array([self.std[n] for n in chain_model(self.structure).param_names])
+
+    @property
+    def confident(self) -> bool:
+        """The confident-identification test (:func:`~kinexplore.identification.scoring.
+        is_confident`)."""
+        return self.settled and is_confident(self.probability, self.structure,
+                                             self.std_array())
+
+
+class _Layout:
+    """Where each candidate's constants, joint variables and fixed symbols sit in the padded
+    form."""
+
+    def __init__(self, candidates: tuple[str, ...]) -> None:
+        n = len(candidates)
+        self.models = [chain_model(s) for s in candidates]
+        self.const = np.zeros((n, _PAD), dtype=bool)
+        self.fixed = np.zeros((n, _PAD))
+        self.var_slot = np.zeros((n, 2), dtype=int)  # padded slot of joint variable j
+        self.has_var = np.zeros((n, 2), dtype=bool)
+        self.param_slots: list[np.ndarray] = []  # padded slot of each constant, model order
+        self.obs_slots: list[np.ndarray] = []  # PARAM_SLOTS index of each constant
+        self.n_params = np.array([m.n_params for m in self.models])
+        self.p = np.array([m.p for m in self.models])
+        for c, model in enumerate(self.models):
+            for symbol in model.symbols:
+                slot = _SLOT_OF[symbol.name]
+                if symbol.role == CONST:
+                    self.const[c, slot] = True
+                elif symbol.role == FIXED:
+                    self.fixed[c, slot] = symbol.fixed_value
+            for j, name in enumerate(model.joint_names):
+                self.var_slot[c, j] = _SLOT_OF[name]
+                self.has_var[c, j] = True
+            self.param_slots.append(np.array([_SLOT_OF[n] for n in model.param_names], int))
+            self.obs_slots.append(np.array([PARAM_SLOTS.index(n) for n in model.param_names],
+                                           int))
+        self.missing_var = np.zeros((n, 2, 2))  # keeps B^T B regular where a joint is absent
+        self.missing_var[:, 0, 0] = ~self.has_var[:, 0]
+        self.missing_var[:, 1, 1] = ~self.has_var[:, 1]
+        self.eye3 = np.eye(3)
+        self.lever = np.where(np.arange(_PAD) % 2 == 0, ANGLE_LEVER, 1.0)
+        self.angle = np.zeros(_PAD, dtype=bool)
+        self.angle[0::2] = True
+        # Prior precision in natural units: lengths at PRIOR_STD, angles at PRIOR_STD through
+        # the lever; slots that are no constant get 1 so that the padded matrix stays regular.
+        prior = np.where(self.angle, (ANGLE_LEVER / PRIOR_STD) ** 2, PRIOR_STD**-2)
+        self.prior = np.where(self.const, prior[None, :], 1.0)
+
+
+def _padded_evaluate(values: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """z (n, 3) and dz/d(symbol) (n, 3, 7) of padded chains with symbol values (n, 7)."""
+    theta = np.cumsum(values[:, 0::2], axis=1)  # (n, 4): orientation after each angle
+    a = values[:, 1::2]  # (n, 3)
+    cos, sin = np.cos(theta[:, :3]), np.sin(theta[:, :3])
+    along_x, along_y = a * cos, a * sin
+    # position change from the origin of link i to the end: sum over links >= i
+    tail_x = np.cumsum(along_x[:, ::-1], axis=1)[:, ::-1]
+    tail_y = np.cumsum(along_y[:, ::-1], axis=1)[:, ::-1]
+    n = values.shape[0]
+    z = np.empty((n, 3))
+    z[:, 0] = tail_x[:, 0]
+    z[:, 1] = tail_y[:, 0]
+    z[:, 2] = theta[:, 3]
+    d = np.zeros((n, 3, _PAD))
+    d[:, 0, 0:6:2] = -tail_y
+    d[:, 1, 0:6:2] = tail_x
+    d[:, 2, 0::2] = 1.0
+    d[:, 0, 1::2] = cos
+    d[:, 1, 1::2] = sin
+    return z, d
+
+
+class OnlineIdentifier:
+    """Posterior over ``candidates`` and their constants, updated with :meth:`add` per pose.
+
+    Parameters
+    ----------
+    candidates : structures to select among (``""`` rigid, ``"R"``, ``"P"``, ``"RR"``, ...).
+    noise : (position m, angle rad) std of one relative-pose sample.
+    min_motion : see :data:`MIN_MOTION`.
+    """
+
+    def __init__(self, candidates: tuple[str, ...], noise: tuple[float, float],
+                 min_motion: float = MIN_MOTION) -> None:
+        if not candidates:
+            raise ValueError("the online identifier needs at least one candidate structure")
+        if not (noise[0] > 0 and noise[1] > 0):
+            raise ValueError(f"pose noise must be positive, got {noise}")
+        self.candidates = tuple(candidates)
+        self.noise = (float(noise[0]), float(noise[1]))
+        self.min_motion = float(min_motion)
+        self._layout = _Layout(self.candidates)
+        self._whiten = 1.0 / np.array([self.noise[0], self.noise[0], self.noise[1]])
+        self._diag_whiten = np.diag(self._whiten)
+        self.reset()
+
+    # -- state --------------------------------------------------------------------------------
+
+    def reset(self, guess: dict[str, float] | None = None) -> None:
+        """Forget every sample.  ``guess`` (constants by name, e.g. a coarse vision reading of
+        every slot) is where each candidate's first fit starts instead of the blind guess."""
+        n = len(self.candidates)
+        self._guess = dict(guess) if guess else None
+        self._last_joints: FloatArray | None = None
+        self._z = _Rows((3,))  # the kept samples
+        self._w = _Rows((3, 3))  # per sample: the whitening matrix L^-1, covariance L L^T
+        self._q = _Rows((n, 2))  # per sample: every candidate's joint variables
+        self._lin = np.zeros((n, _PAD))
+        self._info = np.zeros((n, _PAD, _PAD))
+        self._grad = np.zeros((n, _PAD))
+        self._chi0 = np.zeros(n)
+        self._lin_samples = np.zeros(n)
+        self._started = False
+        self._settled = False
+        self._confirmed = 0  # samples at the last check of every rival
+        self._restart_at = 2 * MIN_SAMPLES
+        self.relinearizations = 0
+        self._probs = np.full(n, 1.0 / n)
+        self._top: int | None = None
+        self._x = self._std = np.zeros(0)
+        self._residual = 0.0
+        self._posterior: Posterior | None = Posterior({s: 1.0 / n for s in self.candidates})
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._z)
+
+    def samples(self) -> FloatArray:
+        """Every kept sample, (l, 3)."""
+        return self._z.view()
+
+    # -- updates ------------------------------------------------------------------------------
+
+    def add(self, z: ArrayLike, joints: ArrayLike | None = None,
+            covariance: ArrayLike | None = None) -> bool:
+        """Take one relative pose z (x m, y m, phi rad); True if it was kept and the posterior
+        updated.
+
+        A pose is kept when the chain moved since the last kept one: judged on the arms'
+        measured ``joints`` (rad) when given -- a rigid object moves the arms but not z, and
+        its still poses are its evidence -- else on z itself (see :data:`MIN_MOTION`).
+        ``covariance`` (3, 3) is this pose's noise covariance (m^2, rad^2), for example the
+        encoder noise carried through the arms' kinematics; without it the identifier's
+        ``noise`` is used, uncorrelated.
+        """
+        z = np.asarray(z, dtype=float).reshape(3)
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"relative pose must be finite, got {z}")
+        if joints is not None:
+            joints = np.asarray(joints, dtype=float).reshape(-1)
+            if self._last_joints is not None and float(
+                    np.max(np.abs(joints - self._last_joints))) <= MIN_JOINT_MOTION:
+                return False
+            self._last_joints = joints
+        elif len(self._z) and not moved(z, self._z.view()[-1], self.min_motion):
+            return False
+        self._z.append(z)
+        if covariance is None:
+            self._w.append(self._diag_whiten)
+        else:
+            cov = np.asarray(covariance, dtype=float).reshape(3, 3)
+            self._w.append(np.linalg.inv(np.linalg.cholesky(cov)))
+        if not self._started:
+            if len(self._z) >= MIN_SAMPLES:
+                self._start()
+            return self._started
+        self._update(z)
+        if len(self._z) >= self._restart_at:
+            self._restart_at *= 2
+            self._restart_poor()
+        self._publish()
+        return True
+
+    def _update(self, z: FloatArray) -> None:
+        lay = self._layout
+        qs = self._q.view()
+        last = qs[-1]
+        prev = qs[-2] if len(qs) >= 2 else last
+        q = (2.0 * last - prev) * lay.has_var
+        values = self._lin.copy()
+        np.put_along_axis(values, lay.var_slot, np.where(
+            lay.has_var, q, np.take_along_axis(values, lay.var_slot, axis=1)), axis=1)
+        z_hat, d = _padded_evaluate(values)
+        r = z[None, :] - z_hat
+        r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        w = self._w.view()[-1]
+        r = r @ w.T
+        d = w @ d
+        b = np.take_along_axis(d, lay.var_slot[:, None, :], axis=2) * lay.has_var[:, None, :]
+        bt = b.transpose(0, 2, 1)
+        inv = np.linalg.inv(bt @ b + lay.missing_var)  # (n, 2, 2)
+        bt_r = (bt @ r[..., None])[..., 0]
+        self._q.append(q + (inv @ bt_r[..., None])[..., 0])
+        proj = lay.eye3 - b @ inv @ bt  # I - B (B^T B)^-1 B^T
+        a = d * lay.const[:, None, :]
+        pa = proj @ a
+        pr = (proj @ r[..., None])[..., 0]
+        self._info += a.transpose(0, 2, 1) @ pa
+        self._grad += (pa.transpose(0, 2, 1) @ r[..., None])[..., 0]
+        self._chi0 += np.sum(r * pr, axis=1)
+
+    def _solve(self) -> tuple[FloatArray, FloatArray]:
+        """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
+        lay = self._layout
+        h = self._info + np.einsum("ci,ij->cij", lay.prior, np.eye(_PAD))
+        step = np.linalg.solve(h, self._grad[..., None])[..., 0] * lay.const
+        chi2 = (self._chi0 - 2.0 * np.einsum("ci,ci->c", self._grad, step)
+                + np.einsum("ci,cij,cj->c", step, self._info, step))
+        return step, np.maximum(chi2, 0.0)
+
+    def _publish(self) -> None:
+        """Relinearize candidates whose estimate moved away, then form the posterior."""
+        step, chi2 = self._solve()
+        due = self.n_samples >= RELINEARIZE_GROWTH * self._lin_samples
+        far = np.flatnonzero((self._distances(step) > RELINEARIZE_STEP) & due)
+        for c in far:
+            self._relinearize(int(c), self._lin[c] + step[c])
+        if far.size:
+            step, chi2 = self._solve()
+        # The leading candidate is what the posterior reports: it is always iterated to where
+        # its estimate and linearization point agree (a Gauss-Newton solve of Method II).
+        step, chi2 = self._settle([self._leader(chi2)], step, chi2)
+        self._form_posterior(step, chi2)
+        if self.posterior.confident and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
+            # Before the posterior may claim an identification every rival is brought up to
+            # date too: a rival linearized long ago has an overstated chi-square.
+            self._confirmed = self.n_samples
+            step, chi2 = self._settle(range(len(self.candidates)), step, chi2)
+            step, chi2 = self._settle([self._leader(chi2)], step, chi2)
+        # Only a posterior whose rivals were checked at this very sample may be confident.
+        self._settled = self._settled and self._confirmed == self.n_samples
+        self._form_posterior(step, chi2)
+
+    def _settle(self, which, step: FloatArray,
+                chi2: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Relinearize each candidate in ``which`` until its estimate and linearization point
+        agree (at most ``MAX_LEADER_ITERATIONS`` times); rivals with a poor fit are restarted."""
+        for c in which:
+            for _ in range(MAX_LEADER_ITERATIONS):
+                if self._distances(step)[c] <= RELINEARIZE_STEP:
+                    break
+                self._relinearize(c, self._lin[c] + step[c])
+                step, chi2 = self._solve()
+        top = self._leader(chi2)
+        self._settled = bool(self._distances(step)[top] <= RELINEARIZE_STEP)
+        return step, chi2
+
+    def _distances(self, step: FloatArray) -> FloatArray:
+        """How far each candidate's estimate is from its linearization point (m, angles
+        through the angle lever)."""
+        return np.max(np.abs(step) * self._layout.lever, axis=1)
+
+    def _bic(self, chi2: FloatArray) -> FloatArray:
+        lay = self._layout
+        n = self.n_samples
+        return chi2 + (lay.n_params + lay.p * n) * math.log(3 * n)
+
+    def _leader(self, chi2: FloatArray) -> int:
+        return int(np.argmin(self._bic(chi2)))
+
+    # -- batch parts --------------------------------------------------------------------------
+
+    def _start(self) -> None:
+        """First fit of every candidate on the samples so far."""
+        z = self.samples()
+        for c in range(len(self.candidates)):
+            self._restart(c, z)
+        self._started = True
+        self._publish()
+
+    def _restart_poor(self) -> None:
+        """Candidates whose fit is poor are fitted again from the blind guess, on a thinned
+        subset; the better of the two fits is kept."""
+        _, chi2 = self._solve()
+        n_eq = 3 * self.n_samples
+        z = self.samples()
+        for c in np.flatnonzero(chi2 > RESTART_CHI2 * n_eq):
+            before = float(chi2[c])
+            saved = (self._lin[c].copy(), self._info[c].copy(), self._grad[c].copy(),
+                     self._chi0[c], self._q.view()[:, c].copy())
+            self._restart(int(c), z)
+            _, after = self._solve()
+            if after[c] >= before:
+                self._lin[c], self._info[c], self._grad[c], self._chi0[c], qs = saved
+                self._q.view()[:, c] = qs
+
+    def _restart(self, c: int, z: FloatArray) -> None:
+        model = self._layout.models[c]
+        thin = z
+        if len(z) > RESTART_SAMPLES:
+            thin = z[np.linspace(0, len(z) - 1, RESTART_SAMPLES).round().astype(int)]
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                if self._guess is not None:
+                    x0 = np.array([self._guess.get(n, 0.0) for n in model.param_names])
+                else:
+                    x0 = blind_guess(model, thin)
+                fit = identify(thin, model.structure, x0=x0, noise=self.noise,
+                               max_iter=RESTART_ITERATIONS, warn=False)
+            x = fit.x if np.all(np.isfinite(fit.x)) else None
+        except (IdentificationError, np.linalg.LinAlgError, ValueError):
+            x = None
+        values = self._layout.fixed[c].copy()
+        if x is not None:
+            values[self._layout.param_slots[c]] = x
+        self._relinearize(c, values, fresh=True)
+
+    def _relinearize(self, c: int, values: FloatArray, fresh: bool = False) -> None:
+        """Re-solve every sample's joint variables of candidate c at ``values`` and rebuild its
+        information, gradient and chi-square there."""
+        lay = self._layout
+        model = lay.models[c]
+        values = np.where(lay.const[c], values, lay.fixed[c])
+        x = values[lay.param_slots[c]]
+        z = self.samples()
+        if model.p:
+            if fresh or len(self._q) < len(z):
+                q = fit_joints(model.structure, x, z, weights=self._whiten, max_iter=20)
+            else:
+                q = self._q.view()[:, c, : model.p]
+            q = self._newton_joints(model, x, q, z)
+        else:
+            q = np.zeros((len(z), 0))
+        r, a, b = self._whitened(model, x, q, z)
+        k = model.n_params
+        info_x = np.einsum("iml,jml->ij", a, a)
+        grad_x = np.einsum("iml,ml->i", a, r)
+        chi0 = float(np.sum(r * r))
+        if model.p:
+            v_inv = batched_inverse(np.einsum("iml,jml->ijl", b, b))
+            wb = np.einsum("kml,jml->kjl", a, b)  # A^T B per sample (k, p, l)
+            wv = np.einsum("kil,ijl->kjl", wb, v_inv)
+            gb = np.einsum("jml,ml->jl", b, r)
+            info_x -= np.einsum("kjl,ijl->ki", wv, wb)
+            grad_x -= np.einsum("kjl,jl->k", wv, gb)
+            chi0 -= float(np.einsum("il,ijl,jl->", gb, v_inv, gb))
+        slots = lay.param_slots[c]
+        self._lin[c] = values
+        self._info[c] = 0.0
+        self._grad[c] = 0.0
+        if k:
+            self._info[c][np.ix_(slots, slots)] = info_x
+            self._grad[c][slots] = grad_x
+        self._chi0[c] = chi0
+        self._lin_samples[c] = len(z)
+        while len(self._q) < len(z):  # the first fit: make room for every sample's joints
+            self._q.append(np.zeros((len(self.candidates), 2)))
+        self._q.view()[:, c, : model.p] = q
+        self.relinearizations += 1
+
+    def _whitened(self, model: ChainModel, x: FloatArray, q: FloatArray,
+                  z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Whitened residuals (3, l), dz/dx (k, 3, l) and dz/dq (p, 3, l) of every sample."""
+        z_hat, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
+        r = z.T - z_hat
+        r[2] = wrap_angle(r[2])
+        w = self._w.view()  # (l, 3, 3)
+        return (np.einsum("lmn,nl->ml", w, r), np.einsum("lmn,knl->kml", w, a),
+                np.einsum("lmn,knl->kml", w, b))
+
+    def _newton_joints(self, model: ChainModel, x: FloatArray, q: FloatArray,
+                       z: FloatArray) -> FloatArray:
+        """One Gauss-Newton step on every sample's joint variables from ``q`` (l, p)."""
+        r, _, b = self._whitened(model, x, q, z)
+        v_inv = batched_inverse(np.einsum("iml,jml->ijl", b, b))
+        gb = np.einsum("jml,ml->jl", b, r)
+        return q + np.einsum("ijl,jl->il", v_inv, gb).T
+
+    # -- the posterior ------------------------------------------------------------------------
+
+    def _form_posterior(self, step: FloatArray, chi2: FloatArray) -> None:
+        lay = self._layout
+        n_eq = 3 * self.n_samples
+        bic = self._bic(chi2)
+        weights = np.exp(-0.5 * (bic - bic.min()))
+        self._probs = weights / weights.sum()
+        top = int(np.argmax(self._probs))
+        model = lay.models[top]
+        slots = lay.param_slots[top]
+        h = self._info[top][np.ix_(slots, slots)] + np.diag(lay.prior[top][slots])
+        try:
+            std = np.sqrt(np.clip(np.diag(np.linalg.inv(h)), 0.0, None))
+        except np.linalg.LinAlgError:
+            std = np.full(len(slots), np.inf)
+        x = (self._lin[top] + step[top])[slots]
+        self._top = top
+        self._x = model.canonical(x)[0] if model.n_params else x
+        self._std = std
+        self._residual = self.noise[0] * math.sqrt(float(chi2[top]) / n_eq)
+        self._posterior = None
+
+    @property
+    def posterior(self) -> Posterior:
+        """The current :class:`Posterior` (built on demand from the latest update)."""
+        if self._posterior is None:
+            model = self._layout.models[self._top]
+            self._posterior = Posterior(
+                probabilities={s: float(p)
+                               for s, p in zip(self.candidates, self._probs, strict=True)},
+                structure=model.structure,
+                estimate=dict(zip(model.param_names, map(float, self._x), strict=True)),
+                std=dict(zip(model.param_names, map(float, self._std), strict=True)),
+                residual=self._residual,
+                n_samples=self.n_samples,
+                settled=self._settled,
+            )
+        return self._posterior
+
+    def slot_values(self) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """Arrays for an observation: probabilities (n_candidates,), the top structure's
+        estimate and std in :data:`PARAM_SLOTS` order (7,) (0 where it has no such constant),
+        and its residual (m).  Before the first fit: uniform, zeros, zeros, 0."""
+        est = np.zeros(len(PARAM_SLOTS))
+        std = np.zeros(len(PARAM_SLOTS))
+        if self._top is None:
+            return self._probs, est, std, 0.0
+        where = self._layout.obs_slots[self._top]
+        est[where] = self._x
+        std[where] = self._std
+        return self._probs, est, std, self._residual
+
+class _Rows:
+    """A growing array of rows of one shape (amortized O(1) append, views without copies)."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self._data = np.zeros((64, *shape))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def append(self, row: ArrayLike) -> None:
+        if self._n == len(self._data):
+            self._data = np.concatenate([self._data, np.zeros_like(self._data)])
+        self._data[self._n] = row
+        self._n += 1
+
+    def view(self) -> FloatArray:
+        return self._data[: self._n]
+
+
+def moved(z: FloatArray, last: FloatArray, min_motion: float,
+          angle_lever: float = ANGLE_LEVER) -> bool:
+    """Whether pose z differs from ``last`` by more than ``min_motion`` (m; angles through
+    ``angle_lever`` m/rad)."""
+    d = math.hypot(z[0] - last[0], z[1] - last[1])
+    dphi = abs((z[2] - last[2] + math.pi) % (2 * math.pi) - math.pi)
+    return max(d, angle_lever * dphi) > min_motion
 
 
 class PoseSamples:
     """Relative poses kept when they moved by ``min_motion`` (m, or rad times ``angle_lever``
-    metres per radian) since the last kept one."""
+    metres per radian) since the last kept one: what an agent keeps to design its moves."""
 
-    def __init__(self, min_motion: float, angle_lever: float = 1.0) -> None:
+    def __init__(self, min_motion: float = MIN_MOTION, angle_lever: float = ANGLE_LEVER) -> None:
         self.min_motion = float(min_motion)
         self.angle_lever = float(angle_lever)
         self.samples: list[FloatArray] = []
@@ -33,12 +606,8 @@ class PoseSamples:
     def add(self, z: FloatArray) -> bool:
         """Keep ``z`` if it moved; True if kept."""
         z = np.asarray(z, dtype=float)
-        if self.samples:
-            last = self.samples[-1]
-            d = np.hypot(z[0] - last[0], z[1] - last[1])
-            dphi = abs((z[2] - last[2] + np.pi) % (2 * np.pi) - np.pi)
-            if max(d, self.angle_lever * dphi) <= self.min_motion:
-                return False
+        if self.samples and not moved(z, self.samples[-1], self.min_motion, self.angle_lever):
+            return False
         self.samples.append(z.copy())
         return True
 
@@ -48,27 +617,3 @@ class PoseSamples:
         if len(z) > max_samples:
             z = z[np.linspace(0, len(z) - 1, max_samples).round().astype(int)]
         return z
-
-
-def warm_selection(
-    z: FloatArray,
-    candidates: tuple[str, ...],
-    fit: Callable,
-    warm: dict[str, FloatArray],
-    **options,
-) -> SelectionResult | None:
-    """Structure selection with ``fit`` per candidate, quietly; None if nothing could be fitted.
-
-    Over-complex candidates are routinely ill-conditioned on a stream, so their warnings are
-    silenced; every finite estimate is stored in ``warm`` for the next refit.
-    """
-    try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
-            sel = select_structure(z, candidates, fit=fit, **options)
-    except (IdentificationError, np.linalg.LinAlgError, ValueError):
-        return None
-    for s, result in sel.results.items():
-        if np.all(np.isfinite(result.x)):
-            warm[s] = np.asarray(result.x, dtype=float)
-    return sel
