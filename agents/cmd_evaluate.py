@@ -16,8 +16,11 @@ def add_parser(sub) -> None:
         "evaluate",
         help="score agents on seeded episodes (the main job)",
         description="Score scripted agents (by name) and trained policies (a model.zip path) on "
-        "the same seeded episodes of every environment: mobility and structure found, "
-        "parameter errors, steps to reach 1 mm / 0.5 deg, peak interaction force, damage.",
+        "the same seeded episodes of every environment: an episode ends at a confident "
+        "identification, which is a success when it is right and within 1 mm / 0.5 deg with "
+        "nothing damaged; success rates, median steps to success, damage and false "
+        "identifications with 95 % intervals, paired per-seed comparisons, and the "
+        "success-against-budget figure.",
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
                    help="a scripted agent name or a trained model .zip (repeatable; default: "
@@ -76,7 +79,8 @@ def run(args) -> int:
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise CliError(f"--out {out_dir} exists and is not a folder")
-    from .harness import evaluate, format_table
+    from .harness import evaluate
+    from .summary import format_table
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json)
@@ -88,16 +92,16 @@ def run(args) -> int:
     else:
         print(format_table(summary))
         if out_dir is not None:
-            print(f"\nwrote {out_dir}/episodes.csv, results.json, errors.png, forces.png",
-                  file=sys.stderr)
+            print(f"\nwrote {out_dir}/episodes.csv, results.json, success.png, errors.png, "
+                  "forces.png", file=sys.stderr)
     return 0
 
 
-CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure", "true_mobility",
-              "found_mobility", "worst_length_error", "worst_angle_error", "steps",
-              "steps_to_tolerance", "peak_force", "peak_torque", "peak_drift", "damaged",
-              "physics_failure",
-              "wall_time")
+CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure",
+              "structure_probability", "true_mobility", "found_mobility", "identified_step",
+              "success", "false_identification", "damaged", "worst_length_error",
+              "worst_angle_error", "steps", "budget", "steps_to_tolerance", "peak_force",
+              "peak_torque", "peak_drift", "physics_failure", "wall_time")
 
 
 def write_outputs(out_dir: Path, episodes, payload: dict) -> None:
@@ -114,25 +118,28 @@ def write_outputs(out_dir: Path, episodes, payload: dict) -> None:
 
 
 def plot(out_dir: Path, episodes) -> None:
+    """success.png (the headline figure), errors.png and forces.png."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .harness import error_mm
+    from .summary import plot_success
 
+    plot_success(episodes, out_dir / "success.png")
     envs = sorted({e.env for e in episodes})
     agents = sorted({e.agent for e in episodes})
     colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
     first_seed = min(e.seed for e in episodes)
 
-    def figure(name: str, height: float, ylabel: str, draw) -> None:
-        """One panel per environment; ``draw(ax, episode, style)`` plots one episode."""
-        fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), height), squeeze=False)
+    def figure(name: str, ylabel: str, trace, log: bool) -> None:
+        fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.6), squeeze=False)
         for ax, env in zip(axes[0], envs, strict=True):
             for e in (e for e in episodes if e.env == env):
-                draw(ax, e, {"color": colours[e.agent],
-                             "label": e.agent if e.seed == first_seed else None})
+                values = trace(e)
+                (ax.semilogy if log else ax.plot)(
+                    range(1, len(values) + 1), values, color=colours[e.agent], alpha=0.6,
+                    lw=0.8, label=e.agent if e.seed == first_seed else None)
             ax.set_title(env.split("/")[-1])
             ax.set_xlabel("step")
             ax.set_ylabel(ylabel)
@@ -141,24 +148,7 @@ def plot(out_dir: Path, episodes) -> None:
         fig.savefig(out_dir / name, dpi=110)
         plt.close(fig)
 
-    def errors(ax, e, style) -> None:
-        # a wrong structure plots at WRONG_STRUCTURE_MM so that it shows
-        err = [error_mm(length, angle) for _, length, angle in e.trace]
-        ax.semilogy([t for t, _, _ in e.trace], err, alpha=0.7, **style)
-        ax.axhline(1.0, color="k", lw=0.8, ls="--")
-
-    figure("errors.png", 4.0, "worst error (mm, 0.5 deg as 1 mm)", errors)
-    figure("forces.png", 3.5, "interaction force (N)",
-           lambda ax, e, style: ax.plot(e.force_trace, alpha=0.6, lw=0.8, **style))
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.5), squeeze=False)
-    for ax, env in zip(axes[0], envs, strict=True):
-        for e in (e for e in episodes if e.env == env):
-            ax.plot(e.force_trace, color=colours[e.agent], alpha=0.6, lw=0.8,
-                    label=e.agent if e.seed == min(x.seed for x in episodes) else None)
-        ax.set_title(env.split("/")[-1])
-        ax.set_xlabel("step")
-        ax.set_ylabel("interaction force (N)")
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "forces.png", dpi=110)
-    plt.close(fig)
+    # the posterior's error in mm (angles at 0.5 deg per mm; a wrong structure plots at 250)
+    figure("errors.png", "identifier's error (mm, 0.5 deg as 1 mm)",
+           lambda e: [1e3 * x for x in e.error_trace], log=True)
+    figure("forces.png", "peak interaction force (N)", lambda e: e.force_trace, log=False)

@@ -18,17 +18,17 @@ class HarnessEvalCallback(BaseCallback):
     """Every ``every`` environment steps, score the current policy with
     :func:`~kinexplore.agents.harness.evaluate` on seeds ``seed .. seed+episodes-1``; log the
     scores under ``eval/`` and append them to ``log_path`` (JSON lines).  With ``best_path``,
-    the model with the lowest ``selection_error_mm`` so far is saved there."""
+    the model with the lowest ``selection_score`` so far is saved there.  ``env_kwargs`` are
+    the training environment's own: the policy is evaluated on what it trains on."""
 
     def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
-                 seed: int, identification: str, env_kwargs: dict | None = None,
+                 seed: int, env_kwargs: dict | None = None,
                  log_path: Path | None = None, best_path: Path | None = None,
                  verbose: int = 0, shield: bool = False) -> None:
         super().__init__(verbose)
         self.shield = bool(shield)
         self.env_id, self.scaler = env_id, scaler
         self.every, self.episodes, self.seed = int(every), int(episodes), int(seed)
-        self.identification = identification
         self.env_kwargs = dict(env_kwargs or {})
         self.log_path, self.best_path = log_path, best_path
         self.best = float("inf")
@@ -56,9 +56,8 @@ class HarnessEvalCallback(BaseCallback):
         t0 = time.perf_counter()
         model = self.model
 
-        def factory(robot, seed=None):
-            return make_policy_agent(model, self.scaler, robot, self.identification,
-                                     self.shield)
+        def factory(robot, seed=None, candidates=()):
+            return make_policy_agent(model, self.scaler, self.shield)
 
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,
                                progress=False, env_kwargs=self.env_kwargs)
@@ -67,14 +66,15 @@ class HarnessEvalCallback(BaseCallback):
             self.logger.record(f"eval/{key}", value)
         record = {"timesteps": int(self.num_timesteps), "seconds": time.perf_counter() - t0,
                   "seeds": [self.seed, self.seed + self.episodes - 1], **scores}
-        if self.best_path is not None and scores["selection_error_mm"] < self.best:
-            self.best = scores["selection_error_mm"]
+        if self.best_path is not None and scores["selection_score"] < self.best:
+            self.best = scores["selection_score"]
             model.save(str(self.best_path))
             record["saved_best"] = True
         if self.log_path is not None:
             with open(self.log_path, "a") as f:
                 f.write(json.dumps(record) + "\n")
         if self.verbose:
-            print(f"eval at {self.num_timesteps}: median final error "
-                  f"{scores['median_final_error_mm']:.4g} mm, damaged {scores['damaged']:.0%}")
+            print(f"eval at {self.num_timesteps}: success {scores['success_rate']:.0%}, "
+                  f"median steps to success {scores['median_steps_to_success']:.0f}, "
+                  f"damaged {scores['damage_rate']:.0%}")
         return record

@@ -1,9 +1,13 @@
 """One evaluation harness for every agent, scripted or learned, on the same seeded episodes.
 
 The harness owns the environment and the hidden truth.  An agent is built from the public
-robot model only and sees nothing but observations; its answer (mobility, structure,
-constants) comes from its ``report()`` or, for agents without one (learned policies), from the
-environment's identification back end as published in the observation.
+robot model only (``factory(robot, seed=..., candidates=...)``) and sees nothing but
+observations.  The answer scored is the environment's online identifier: an episode ends when
+it confidently identifies the linkage (top structure at least 0.99, every constant's std at most
+a third of its tolerance), and the harness checks that identification against the truth -- a
+*success* when the structure is right, every constant within tolerance and nothing was damaged
+before, a *false identification* otherwise.  An episode that ends without an identification
+(damage, physics failure, the step budget) is a failure; its final posterior is still scored.
 """
 
 from __future__ import annotations
@@ -12,251 +16,220 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
-from ..identification import chain_model
-from ..identification.kinematics import DualArmRobot
+from ..baselines.contract import Agent, AgentFactory
+from ..identification.chain import chain_model
+from ..identification.scoring import (
+    ANGLE_TOLERANCE,
+    ERROR_CAP,
+    POSITION_TOLERANCE,
+    parameter_errors,
+    within_tolerance,
+)
 
-POSITION_TOLERANCE = 1e-3  # m
-ANGLE_TOLERANCE = np.radians(0.5)  # rad
-TRACE_EVERY = 1
-"""Steps between two samples of an agent's error trace.  Every step: steps to tolerance are then
-counted to the step, and every agent's estimate is asked for as often (a scripted agent refits
-when asked; with a 10-step trace, one that also asked itself every step refitted on another
-schedule than one that did not, which moved its steps to tolerance by up to 25)."""
-
-AgentFactory = Callable[[DualArmRobot, int], object]
+__all__ = ["Agent", "AgentFactory", "Episode", "evaluate", "make_agent", "play_episode",
+           "run_episode", "score"]
 
 
 @dataclass
 class Episode:
-    """The scores of one episode (SI units; errors are absolute, angles modulo 2 pi)."""
+    """The scores of one episode (SI units; errors are absolute, angles modulo 2 pi).
+
+    ``identified_step`` is the step of the confident identification (None if there was none);
+    ``success`` and ``false_identification`` judge it.  ``found_structure`` and the errors are
+    those of the identifier's posterior at that step, or at the episode's end.
+    ``steps_to_tolerance`` is the first step at which that posterior was right and within
+    tolerance, whether or not it was confident yet (an oracle's view, for analysis).
+    """
 
     env: str
     agent: str
     seed: int
     true_structure: str
     found_structure: str | None
+    structure_probability: float
     true_mobility: int
     found_mobility: int | None
+    identified_step: int | None
+    success: bool
+    false_identification: bool
+    damaged: bool
     param_errors: dict[str, float]
     worst_length_error: float | None
     worst_angle_error: float | None
     steps: int
+    budget: int
     steps_to_tolerance: int | None
     peak_force: float
     peak_torque: float
     peak_drift: float  # m: the largest closure error of the simulated chain (physics health)
-    damaged: bool
     physics_failure: str
     wall_time: float
-    exploration_start: int | None = None
-    trace: list[tuple[int, float | None, float | None]] = field(default_factory=list)
+    error_trace: list[float] = field(default_factory=list)
     force_trace: list[float] = field(default_factory=list)
 
-    def public(self) -> dict:
+    def public(self) -> dict[str, Any]:
         """The JSON record (without the traces)."""
         d = asdict(self)
-        d.pop("trace")
+        d.pop("error_trace")
         d.pop("force_trace")
         return d
 
+    @property
+    def steps_to_success(self) -> int:
+        """Steps to a successful identification; the budget for a failed episode."""
+        return self.identified_step if self.success else self.budget
 
-def score(truth_structure: str, truth_x: np.ndarray, structure: str | None,
+
+def score(true_structure: str, truth, structure: str | None,
           params: dict[str, float] | None) -> tuple[dict[str, float], float | None, float | None]:
     """Per-constant absolute errors and the worst length and angle errors (None if wrong)."""
-    if structure is None or structure != truth_structure or not params:
+    if structure is None or structure != true_structure or params is None:
         return {}, None, None
     model = chain_model(structure)
-    est = np.array([params[n] for n in model.param_names])
-    err = model.parameter_errors(est, truth_x, angle_scale=POSITION_TOLERANCE / ANGLE_TOLERANCE)
+    est = [params[n] for n in model.param_names]
+    err = parameter_errors(structure, est, truth) if model.n_params else []
     errors = {n: float(e) for n, e in zip(model.param_names, err, strict=True)}
     lengths = [e for n, e in errors.items() if not n.startswith("theta")]
     angles = [e for n, e in errors.items() if n.startswith("theta")]
     return errors, (max(lengths) if lengths else 0.0), (max(angles) if angles else 0.0)
 
 
-WRONG_STRUCTURE_MM = 250.0
-"""Score (mm) of a wrong or missing structure in single-number summaries and plots."""
+def make_agent(factory: AgentFactory, env: gym.Env, seed: int) -> Agent:
+    """An agent built from what the environment makes public: its robot model (kinematics,
+    actuation, timing) and its identifier's candidate structures."""
+    base = env.unwrapped
+    return factory(base.robot, seed=seed, candidates=base.candidates)
 
 
-def error_mm(length: float | None, angle: float | None) -> float:
-    """One number for an answer: the worst error in mm, angles counted at the tolerance ratio
-    (0.5 deg as 1 mm); ``WRONG_STRUCTURE_MM`` if the structure is wrong."""
-    if length is None:
-        return WRONG_STRUCTURE_MM
-    return float(max(length / POSITION_TOLERANCE, (angle or 0.0) / ANGLE_TOLERANCE))
-
-
-def _within(length: float | None, angle: float | None) -> bool:
-    return length is not None and length <= POSITION_TOLERANCE and angle <= ANGLE_TOLERANCE
-
-
-def belief_answer(env: gym.Env, obs: dict) -> tuple[str | None, dict[str, float]]:
-    """The environment back end's published answer, read from the observation."""
-    from ..envs.belief import PARAM_SLOTS
-
-    candidates = env.unwrapped.candidates
-    probs = np.asarray(obs["structure_probs"], dtype=float)
-    if not np.any(probs > 0) or np.allclose(probs, probs[0]):
-        return None, {}
-    structure = candidates[int(np.argmax(probs))]
-    slots = dict(zip(PARAM_SLOTS, np.asarray(obs["estimate"], dtype=float), strict=True))
-    return structure, {n: slots[n] for n in chain_model(structure).param_names}
-
-
-def run_episode(agent, agent_name: str, env_id: str, seed: int,
-                env_kwargs: dict | None = None, max_steps: int | None = None) -> Episode:
-    """Play one seeded episode and score the agent's answer against the hidden truth."""
+def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
+                env_kwargs: dict | None = None, max_steps: int | None = None,
+                wrap: Callable[[gym.Env], gym.Env] | None = None) -> Episode:
+    """Make the environment once, build the agent from what it makes public, play one seeded
+    episode and score it against the hidden truth.  ``wrap`` may wrap the environment (a video
+    recorder, say) before the episode starts."""
     env = gym.make(env_id, **(env_kwargs or {}))
+    if wrap is not None:
+        env = wrap(env)
     try:
-        return _play(env, agent, agent_name, env_id, seed, max_steps)
+        return play_episode(env, make_agent(factory, env, seed), agent_name, env_id, seed,
+                            max_steps)
     finally:
         env.close()
 
 
-def _play(env, agent, agent_name, env_id, seed, max_steps) -> Episode:
+def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed: int,
+                 max_steps: int | None = None) -> Episode:
+    """Play one episode on an environment that has been made (not yet reset)."""
     t0 = time.perf_counter()
     obs, _ = env.reset(seed=seed)
-    truth = env.unwrapped.linkage  # read by the harness only, never handed to the agent
-    truth_x = truth.x
-    if hasattr(agent, "reset"):
-        agent.reset()
+    base = env.unwrapped
+    truth = base.linkage  # read by the harness only, never handed to the agent
+    agent.reset()
+    budget = int(max_steps or (env.spec.max_episode_steps if env.spec else None) or 500)
+    record = _Record()
     episode_start = True
-    steps, first_ok = 0, None
-    peak_force = peak_torque = peak_drift = 0.0
-    damaged, failure = False, ""
-    trace, force_trace = [], []
-    limit = max_steps or env.spec.max_episode_steps or 500
-    reporter = getattr(agent, "current_estimate", None)
-    while steps < limit:
+    terminated = truncated = False
+    while record.steps < budget and not (terminated or truncated):
         action, _ = agent.predict(obs, state=None, episode_start=episode_start,
                                   deterministic=True)
         episode_start = False
         obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        peak_force = max(peak_force, info["interaction_force"])
-        peak_torque = max(peak_torque, info["interaction_torque"])
-        if math.isfinite(info["closure_drift"]):
-            peak_drift = max(peak_drift, info["closure_drift"])
-        force_trace.append(float(info["interaction_force"]))
-        damaged = damaged or bool(info["damaged"])
-        failure = failure or info["physics_failure"]
-        if steps % TRACE_EVERY == 0 or terminated or truncated:
-            if reporter is not None:
-                est = reporter()
-                structure, params = (est.structure, est.params) if est else (None, {})
-            else:
-                structure, params = belief_answer(env, obs)
-            _, length, angle = score(truth.structure, truth_x, structure, params)
-            trace.append((steps, length, angle))
-            if first_ok is None and _within(length, angle):
-                first_ok = steps
-        if terminated or truncated:
-            break
-    if hasattr(agent, "report"):
-        rep = agent.report()
-        structure, params, mobility = rep.structure, rep.params, rep.mobility
-    else:
-        (structure, params), mobility = belief_answer(env, obs), None
-        if structure is not None:
-            mobility = len(structure) + 1
-    errors, length, angle = score(truth.structure, truth_x, structure, params)
-    if not _within(length, angle):
-        first_ok = None  # the final answer must be within tolerance for the count to stand
+        record.add(info)
+    posterior = base.identifier.posterior
+    errors, length, angle = score(truth.structure, truth.x, posterior.structure,
+                                  posterior.estimate)
+    identified = record.identified_step is not None
+    right = within_tolerance(truth.structure, truth.x, posterior.structure, posterior.x())
+    mobility = agent.found_mobility()
+    if mobility is None and posterior.structure is not None:
+        mobility = len(posterior.structure) + 1
     return Episode(
         env=env_id, agent=agent_name, seed=int(seed), true_structure=truth.structure,
-        found_structure=structure, true_mobility=truth.p + 1, found_mobility=mobility,
-        param_errors=errors, worst_length_error=length, worst_angle_error=angle, steps=steps,
-        steps_to_tolerance=first_ok, peak_force=float(peak_force),
-        peak_torque=float(peak_torque), peak_drift=float(peak_drift), damaged=damaged,
-        physics_failure=failure,
-        wall_time=time.perf_counter() - t0, trace=trace, force_trace=force_trace,
-        exploration_start=getattr(agent, "exploration_start", None),
+        found_structure=posterior.structure,
+        structure_probability=float(posterior.probability),
+        true_mobility=truth.p + 1, found_mobility=mobility,
+        identified_step=record.identified_step,
+        success=identified and right and not record.damaged_before_identification,
+        false_identification=identified and not right,
+        damaged=record.damaged, param_errors=errors, worst_length_error=length,
+        worst_angle_error=angle, steps=record.steps, budget=budget,
+        steps_to_tolerance=record.first_within, peak_force=record.peak_force,
+        peak_torque=record.peak_torque, peak_drift=record.peak_drift,
+        physics_failure=record.failure, wall_time=time.perf_counter() - t0,
+        error_trace=record.errors, force_trace=record.forces,
     )
 
 
-def summarize(episodes: list[Episode]) -> dict:
-    """Per (agent, env) aggregates: rates, median errors and steps, peak force, damage."""
-    groups: dict[tuple[str, str], list[Episode]] = {}
-    for e in episodes:
-        groups.setdefault((e.agent, e.env), []).append(e)
-    rows = []
-    for (agent, env), eps in groups.items():
-        n = len(eps)
-        worst_len = [e.worst_length_error for e in eps if e.worst_length_error is not None]
-        worst_ang = [e.worst_angle_error for e in eps if e.worst_angle_error is not None]
-        reached = [e.steps_to_tolerance for e in eps if e.steps_to_tolerance is not None]
-        rows.append({
-            "agent": agent, "env": env, "episodes": n,
-            "mobility_right": sum(e.found_mobility == e.true_mobility for e in eps) / n,
-            "structure_right": sum(e.found_structure == e.true_structure for e in eps) / n,
-            "median_worst_length_error_m": float(np.median(worst_len)) if worst_len else None,
-            "median_worst_angle_error_rad": float(np.median(worst_ang)) if worst_ang else None,
-            "within_tolerance": sum(e.steps_to_tolerance is not None for e in eps) / n,
-            "median_steps_to_tolerance": float(np.median(reached)) if reached else None,
-            "peak_force_n": max(e.peak_force for e in eps),
-            "damaged": sum(e.damaged for e in eps),
-            "peak_drift_m": max(e.peak_drift for e in eps),
-            "physics_failures": sum(bool(e.physics_failure) for e in eps),
-            "wall_time_s": float(sum(e.wall_time for e in eps)),
-        })
-    return {"rows": rows}
+class _Record:
+    """What an episode's infos add up to, step by step."""
+
+    def __init__(self) -> None:
+        self.steps = 0
+        self.identified_step: int | None = None
+        self.first_within: int | None = None
+        self.damaged = False
+        self.damaged_before_identification = False
+        self.failure = ""
+        self.peak_force = self.peak_torque = self.peak_drift = 0.0
+        self.errors: list[float] = []
+        self.forces: list[float] = []
+
+    def add(self, info: dict[str, Any]) -> None:
+        self.steps += 1
+        self.peak_force = max(self.peak_force, float(info["interaction_force"]))
+        self.peak_torque = max(self.peak_torque, float(info["interaction_torque"]))
+        if math.isfinite(info["closure_drift"]):
+            self.peak_drift = max(self.peak_drift, float(info["closure_drift"]))
+        self.forces.append(float(info["interaction_force"]))
+        error = float(info["estimate_error"])  # the harness, not an agent, reads the truth
+        self.errors.append(error)
+        if self.first_within is None and error <= POSITION_TOLERANCE:
+            self.first_within = self.steps
+        if info["damaged"]:
+            self.damaged = True
+            if self.identified_step is None:
+                self.damaged_before_identification = True
+        self.failure = self.failure or info["physics_failure"]
+        if info["identified"] and self.identified_step is None:
+            self.identified_step = self.steps
 
 
-def format_table(summary: dict) -> str:
-    head = (f"{'agent':<15} {'env':<24} {'n':>3} {'mob':>5} {'struct':>6} {'len mm':>8} "
-            f"{'ang deg':>8} {'in tol':>6} {'steps':>6} {'peak N':>7} {'dmg':>4}")
-    lines = [head, "-" * len(head)]
-
-    def fmt(v, scale=1.0, width=8, digits=3):
-        return f"{'-':>{width}}" if v is None else f"{v * scale:{width}.{digits}f}"
-
-    for r in summary["rows"]:
-        lines.append(
-            f"{r['agent']:<15} {r['env']:<24} {r['episodes']:>3} {r['mobility_right']:5.0%} "
-            f"{r['structure_right']:6.0%} {fmt(r['median_worst_length_error_m'], 1e3)} "
-            f"{fmt(r['median_worst_angle_error_rad'], 180 / np.pi)} "
-            f"{r['within_tolerance']:6.0%} {fmt(r['median_steps_to_tolerance'], 1, 6, 0)} "
-            f"{r['peak_force_n']:7.1f} {r['damaged']:>4}")
-    lines.append("mob/struct: share of episodes with the mobility/structure right; len/ang: "
-                 "median worst error of the constants (right structure only); in tol: share "
-                 "ending within 1 mm / 0.5 deg; steps: median steps to reach it.")
-    return "\n".join(lines)
+def _run_job(job: tuple[str, AgentFactory, str, int, dict | None, int | None]) -> Episode:
+    """One (agent name, factory, env id, seed, env kwargs, max steps) job: the environment is
+    made once and the agent built from it."""
+    name, factory, env_id, seed, env_kwargs, max_steps = job
+    return run_episode(factory, name, env_id, seed, env_kwargs, max_steps)
 
 
-
-
-def evaluate(agents: dict[str, object], env_ids: list[str], episodes: int, seed: int = 0,
-             progress: bool = True, env_kwargs: dict | None = None):
+def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
+             seed: int = 0, progress: bool = True, env_kwargs: dict | None = None,
+             max_steps: int | None = None) -> tuple[list[Episode], dict[str, Any]]:
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
-    ``agents`` maps a name to a factory ``f(robot, seed=...)`` that receives only the public
-    robot model.  Returns the episodes and their summary.
+    ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
+    only what the environment makes public.  Returns the episodes and their summary
+    (:func:`~kinexplore.agents.summary.summarize`).
     """
     from tqdm import tqdm
 
-    jobs = [(name, env_id, seed + k) for env_id in env_ids for name in agents
-            for k in range(episodes)]
+    from .summary import summarize
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    jobs = [(name, factory, env_id, seed + k, env_kwargs, max_steps) for env_id in env_ids
+            for name, factory in agents.items() for k in range(episodes)]
     results = []
     bar = tqdm(jobs, desc="evaluate", unit="episode", disable=not progress, leave=False)
-    for name, env_id, s in bar:
-        bar.set_postfix_str(f"{name} on {env_id.split('/')[-1]}")
-        robot = public_robot(env_id, env_kwargs)
-        agent = agents[name](robot, seed=s)
-        results.append(run_episode(agent, name, env_id, s, env_kwargs))
+    for job in bar:
+        bar.set_postfix_str(f"{job[0]} on {job[2].split('/')[-1]}")
+        results.append(_run_job(job))
     return results, summarize(results)
 
 
-def public_robot(env_id: str, env_kwargs: dict | None = None) -> DualArmRobot:
-    """The robot model an agent may read: ``env.unwrapped.robot``, nothing else."""
-    env = gym.make(env_id, **(env_kwargs or {}))
-    try:
-        robot = env.unwrapped.robot
-    finally:
-        env.close()
-    if not isinstance(robot, DualArmRobot):  # pragma: no cover - defensive
-        raise TypeError("the environment's public robot model must be a DualArmRobot")
-    return robot
+TOLERANCES = {"position_m": POSITION_TOLERANCE, "angle_rad": ANGLE_TOLERANCE,
+              "wrong_structure_error_m": ERROR_CAP}
+"""The scoring constants a results file records beside its episodes."""

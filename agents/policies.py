@@ -3,10 +3,7 @@
 A :class:`PolicyAgent` takes the environment's raw Dict observation, flattens and scales it as
 the training environment did (:mod:`.observation`), asks the policy for its Box(8) action and
 maps it back to the Dict action as :class:`~kinexplore.envs.wrappers.BoxActionWrapper` does.
-With ``identification="own"`` (the default) it also keeps the scripted agents' own estimator
-(structure selection over every candidate, fed from the observed joints), so a learned and a
-scripted agent differ only in how they explore; with ``"belief"`` it has no ``report()`` and the
-harness scores the environment's published belief.
+Like every agent it is scored on the environment's own identification.
 """
 
 from __future__ import annotations
@@ -17,8 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from ..baselines.base import AgentReport
-from ..baselines.estimator import AgentEstimate, Estimator
 from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-exported
 from ..identification.kinematics import DualArmRobot
 from .observation import ObservationScaler, rebuild_dict_space
@@ -30,8 +25,7 @@ ALGO_CLASSES = ("PPO", "SAC")
 
 
 class PolicyAgent:
-    """A policy (anything with SB3's ``predict``) driving the Dict-action environment; it has
-    no ``report()``, so the harness scores the environment's published belief."""
+    """A policy (anything with SB3's ``predict``) driving the Dict-action environment."""
 
     def __init__(self, policy: Any, scaler: ObservationScaler) -> None:
         self.policy = policy
@@ -40,53 +34,24 @@ class PolicyAgent:
     def reset(self) -> None:
         """Nothing to forget: the policies are feed-forward."""
 
+    def found_mobility(self) -> int | None:
+        """A policy does not search for the mobility on its own."""
+        return None
+
     def predict(self, observation: dict, state=None, episode_start=None,
                 deterministic: bool = True):
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
-        self.observe(observation)
         action, state = self.policy.predict(self.scaler(observation), state=state,
                                             deterministic=deterministic)
         return box_to_dict(np.asarray(action).reshape(-1)), state
 
-    def observe(self, observation: dict) -> None:
-        """Hook for subclasses that record what they see."""
 
-
-class IdentifyingPolicyAgent(PolicyAgent):
-    """A policy plus the scripted agents' own estimator (structure selection over every
-    candidate): scored on its own answer, like the scripted agents."""
-
-    def __init__(self, policy: Any, scaler: ObservationScaler, robot: DualArmRobot) -> None:
-        super().__init__(policy, scaler)
-        self.estimator = Estimator(robot)
-
-    def reset(self) -> None:
-        self.estimator.reset()
-
-    def observe(self, observation: dict) -> None:
-        self.estimator.observe(observation)
-
-    def report(self) -> AgentReport:
-        est = self.estimator.current(None, force=True)
-        if est is None:
-            return AgentReport(None, None)
-        return AgentReport(len(est.structure) + 1, est.structure, est.params, est.std)
-
-    def current_estimate(self) -> AgentEstimate | None:
-        return self.estimator.current(None)
-
-
-def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
-                      identification: str,
+def make_policy_agent(policy: Any, scaler: ObservationScaler,
                       shielded: bool = False) -> PolicyAgent | ShieldedAgent:
-    """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's);
-    ``shielded``: behind the safety :class:`~kinexplore.agents.shield.ShieldedAgent` (as the
+    """``shielded``: behind the safety :class:`~kinexplore.agents.shield.ShieldedAgent` (as the
     policy was trained)."""
-    if identification == "own":
-        agent = IdentifyingPolicyAgent(policy, scaler, robot)
-    else:
-        agent = PolicyAgent(policy, scaler)
+    agent = PolicyAgent(policy, scaler)
     return ShieldedAgent(agent) if shielded else agent
 
 
@@ -103,14 +68,11 @@ def load_model(path: str | Path, algo: str | None = None):
     raise ValueError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
-def learned_agent_factory(path: str | Path,
-                          identification: str | None = None
-                          ) -> Callable[..., PolicyAgent | ShieldedAgent]:
-    """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
+def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent | ShieldedAgent]:
+    """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``.
 
-    The model is loaded once, at the first call; the observation layout and (unless
-    ``identification`` overrides it) the identification mode come from the ``config.json``
-    saved beside the model.
+    The model is loaded once, at the first call; the observation layout and the shield come
+    from the ``config.json`` saved beside the model.
     """
     require_sb3()
     config = read_saved_config(path)
@@ -118,11 +80,11 @@ def learned_agent_factory(path: str | Path,
         raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
                          "models must come from `kinexplore train`")
     scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
-    mode = identification or config.get("identification", "own")
     shielded = bool(config.get("shield", False))
     cache: dict[str, Any] = {}
 
-    def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent | ShieldedAgent:
+    def factory(robot: DualArmRobot, seed: int | None = None,
+                candidates: tuple[str, ...] = ()) -> PolicyAgent | ShieldedAgent:
         if "model" not in cache:
             model = load_model(path, config.get("algo"))
             if model.observation_space.shape != scaler.space.shape:
@@ -132,6 +94,6 @@ def learned_agent_factory(path: str | Path,
             cache["model"] = model
         if seed is not None:
             cache["model"].set_random_seed(int(seed))
-        return make_policy_agent(cache["model"], scaler, robot, mode, shielded)
+        return make_policy_agent(cache["model"], scaler, shielded)
 
     return factory

@@ -1,37 +1,30 @@
-"""One number per episode for learning curves and comparisons: the final worst error."""
+"""A few numbers per set of episodes, for learning curves and model selection."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .harness import WRONG_STRUCTURE_MM, Episode, error_mm
-
-
-def final_error_mm(episode: Episode) -> float:
-    """The worst final error in mm, angles converted at 0.5 deg = 1 mm; a wrong structure is
-    ``WRONG_STRUCTURE_MM``."""
-    return error_mm(episode.worst_length_error, episode.worst_angle_error)
+from .harness import Episode
 
 
 def episode_scores(episodes: list[Episode]) -> dict[str, float]:
-    """Median and mean final error, structure and damage rates of a set of episodes."""
-    errors = np.array([final_error_mm(e) for e in episodes])
+    """Success, damage and false-identification rates, the median steps to success (failures
+    count as the budget) and the selection score."""
     n = max(1, len(episodes))
+    steps = [e.steps_to_success for e in episodes]
     return {
-        "median_final_error_mm": float(np.median(errors)) if len(errors) else float("nan"),
-        "mean_final_error_mm": float(np.mean(errors)) if len(errors) else float("nan"),
-        "structure_right": sum(e.found_structure == e.true_structure for e in episodes) / n,
-        "damaged": sum(e.damaged for e in episodes) / n,
+        "success_rate": sum(e.success for e in episodes) / n,
+        "median_steps_to_success": float(np.median(steps)) if steps else float("nan"),
+        "damage_rate": sum(e.damaged for e in episodes) / n,
+        "false_identification_rate": sum(e.false_identification for e in episodes) / n,
         "peak_force_n": max((e.peak_force for e in episodes), default=0.0),
-        "mean_steps": float(np.mean([e.steps for e in episodes])) if episodes else 0.0,
-        "selection_error_mm": selection_error_mm(episodes),
+        "selection_score": selection_score(episodes),
     }
 
 
-def selection_error_mm(episodes: list[Episode]) -> float:
-    """Mean final error with a damaged episode scored as a wrong structure: what picks the
-    best model during training (a broken object is a failed exploration)."""
+def selection_score(episodes: list[Episode]) -> float:
+    """Mean steps to success, a failure counting as the budget: what picks the best model
+    during training (lower is better; a damaged or falsely identified object is a failure)."""
     if not episodes:
         return float("nan")
-    return float(np.mean([WRONG_STRUCTURE_MM if e.damaged else final_error_mm(e)
-                          for e in episodes]))
+    return float(np.mean([e.steps_to_success for e in episodes]))

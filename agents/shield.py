@@ -21,7 +21,10 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from ..baselines.contract import Agent, AgentFactory
 from ..baselines.motion import BACKOFF_EFFORT, govern
+from ..identification.chain import DEFAULT_CANDIDATES
+from ..identification.kinematics import DualArmRobot
 
 STRAIN_EFFORT = BACKOFF_EFFORT
 """|effort| (N m) of a primary joint above which the shield releases it (the scripted
@@ -54,18 +57,21 @@ class ShieldedActions(gym.Wrapper):
 
 
 class ShieldedAgent:
-    """Any agent (SB3's ``predict``) with its actions passed through :func:`shield`: the same
-    reflexes on a scripted agent, to tell what the shield does from what a policy learned.
-    Everything else (``report``, ``reset``, ...) is the agent's own."""
+    """Any agent with its actions passed through :func:`shield`: the same reflexes on a
+    scripted agent, to tell what the shield does from what a policy learned.  ``reset`` and
+    ``found_mobility`` are the agent's own."""
 
-    def __init__(self, agent) -> None:
-        self._agent = agent
+    def __init__(self, agent: Agent) -> None:
+        self.agent = agent
 
-    def __getattr__(self, name):
-        return getattr(self._agent, name)
+    def reset(self) -> None:
+        self.agent.reset()
+
+    def found_mobility(self) -> int | None:
+        return self.agent.found_mobility()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        action, state = self._agent.predict(observation, state=state,
+        action, state = self.agent.predict(observation, state=state,
                                             episode_start=episode_start,
                                             deterministic=deterministic)
         if np.ndim(observation["joint_pos"]) == 2:  # a batch of one, as SB3's VecEnv gives
@@ -75,10 +81,12 @@ class ShieldedAgent:
         return shield(action, observation), state
 
 
-def shielded_factory(factory):
-    """An agent factory (``factory(robot, seed=None)``) whose agents are shielded."""
+class shielded_factory:  # noqa: N801  (used like a function)
+    """An agent factory whose agents are shielded (picklable, for parallel evaluation)."""
 
-    def make(robot, seed=None):
-        return ShieldedAgent(factory(robot, seed=seed))
+    def __init__(self, factory: AgentFactory) -> None:
+        self.factory = factory
 
-    return make
+    def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> ShieldedAgent:
+        return ShieldedAgent(self.factory(robot, seed=seed, candidates=candidates))

@@ -46,9 +46,7 @@ def make_vec_env(config: TrainConfig):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     make = functools.partial(make_training_env, config.env, config.env_kwargs,
-                             config.log_error_weight, config.information_weight,
-                             config.load_penalty_weight, config.load_penalty_start,
-                             config.excursion_weight, config.shield)
+                             shaping=config.shaping())
     cls = SubprocVecEnv if config.vec_env == "subproc" else DummyVecEnv
     return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed, vec_env_cls=cls)
 
@@ -106,9 +104,8 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
                                str(out / "checkpoints"), name_prefix=CHECKPOINT_PREFIX,
                                save_replay_buffer=config.algo == "sac"),
             HarnessEvalCallback(config.env, scaler, config.eval_every, config.eval_episodes,
-                                config.eval_seed, config.identification,
-                                config.eval_env_kwargs, out / EVAL_LOG, out / BEST_MODEL_NAME,
-                                verbose, shield=config.shield),
+                                config.eval_seed, config.env_kwargs, out / EVAL_LOG,
+                                out / BEST_MODEL_NAME, verbose, shield=config.shield),
         ])
         model.learn(total_timesteps=config.timesteps - done, callback=callbacks,
                     progress_bar=progress, reset_num_timesteps=resume is None,

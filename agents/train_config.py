@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from .cli_common import CliError
+from .train_env import RewardShaping
 
 ALGOS = ("ppo", "sac")
 VEC_ENVS = ("dummy", "subproc")
-IDENTIFICATION = ("own", "belief")
 
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     "ppo": {"learning_rate": 3e-4, "n_steps": 512, "batch_size": 256, "n_epochs": 10,
@@ -26,7 +26,12 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
 
 @dataclass
 class TrainConfig:
-    """Everything a training run depends on (``hyperparameters`` go to the SB3 constructor)."""
+    """Everything a training run depends on (``hyperparameters`` go to the SB3 constructor).
+
+    The policy is evaluated during training, and scored afterwards, on the environment it
+    trains on: ``env`` with ``env_kwargs``, whose observation carries the one online
+    identifier's posterior -- there is no second set of settings to drift apart.
+    """
 
     algo: str = "ppo"
     env: str = "kinexplore/Scissors-v0"
@@ -34,8 +39,7 @@ class TrainConfig:
     seed: int = 0
     n_envs: int = 4
     vec_env: str = "dummy"
-    env_kwargs: dict[str, Any] = field(default_factory=lambda: {"estimator_every": 25})
-    log_error_weight: float = 1.0
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
     information_weight: float = 0.0
     load_penalty_weight: float = 0.0
     load_penalty_start: float = 0.5
@@ -46,8 +50,6 @@ class TrainConfig:
     eval_every: int = 25_000
     eval_episodes: int = 5
     eval_seed: int = 1000
-    eval_env_kwargs: dict[str, Any] = field(default_factory=dict)
-    identification: str = "own"
     torch_threads: int = 1
 
     def validate(self) -> TrainConfig:
@@ -55,19 +57,21 @@ class TrainConfig:
             raise CliError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
         if self.vec_env not in VEC_ENVS:
             raise CliError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
-        if self.identification not in IDENTIFICATION:
-            raise CliError(f"identification must be one of {', '.join(IDENTIFICATION)}")
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if min(self.log_error_weight, self.information_weight, self.load_penalty_weight,
-               self.excursion_weight) < 0:
-            raise CliError("reward weights must be non-negative")
-        if not 0.0 <= self.load_penalty_start < 1.0:
-            raise CliError("load_penalty_start must be in [0, 1)")
+        try:
+            self.shaping()
+        except ValueError as err:
+            raise CliError(str(err)) from err
         if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
             raise CliError("seeds and eval_episodes must be non-negative")
         return self
+
+    def shaping(self) -> RewardShaping:
+        """The training-only reward terms and the shield, passed whole to the env builder."""
+        return RewardShaping(self.information_weight, self.load_penalty_weight,
+                             self.load_penalty_start, self.excursion_weight, self.shield)
 
     def algo_kwargs(self) -> dict[str, Any]:
         """The SB3 constructor's keyword arguments: the algorithm's defaults, then the file's."""

@@ -1,30 +1,27 @@
 """The training environment: the package's SB3 wrappers, scaled observations and optional
-reward terms (log error, information gain, high load, excursion) that exist only during
-training."""
+reward terms (information gain, high load, excursion) that exist only during training."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
-from ..baselines.estimator import MIN_MOTION
-from ..envs.belief import ERROR_CAP, Backend
-from ..envs.linkage_env import pose_noise
+from ..baselines.base import read_belief
 from ..envs.wrappers import BoxActionWrapper
-from ..identification import chain_model
-from ..identification.online import PoseSamples
+from ..identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
 from ..identification.se2 import wrap_angle
-from .information import PRIOR_STD, pose_information, worst_std
 from .observation import ScaledObservation
 from .shield import ShieldedActions
 
-ERROR_FLOOR = 1e-6
-"""Estimate errors (m) below this count as this in the log-error term."""
+START_RATIO = PRIOR_STD / POSITION_TOLERANCE
+"""Worst std (in tolerances) the information reward counts from before the first fit: the
+identifier's prior."""
 
-INFORMATION_REFIT_EVERY = 25
-"""Steps between two refits of the estimate the information reward is evaluated at."""
+RATIO_FLOOR = 1e-3
+"""Worst std ratios below this count as this (an identification ends the episode near 1/3)."""
 
 
 def with_term(obs, reward, terminated, truncated, info, name: str, extra: float):
@@ -35,106 +32,41 @@ def with_term(obs, reward, terminated, truncated, info, name: str, extra: float)
     return obs, reward + extra, terminated, truncated, info
 
 
-class LogErrorReward(gym.Wrapper):
-    """Adds ``weight * (log e_before - log e_after)`` to the reward, e being the back end's
-    estimate error (``info["estimate_error"]``, m, floored at ``ERROR_FLOOR``).
-
-    The environment's own accuracy term is linear in the error, so once the structure is right
-    it barely distinguishes 50 um from 5 um; this term telescopes to
-    ``weight * log(ERROR_CAP / e_final)`` and rewards every halving of the error alike.  The
-    term is in ``info["reward_terms"]["log_error"]``.
-    """
-
-    def __init__(self, env: gym.Env, weight: float) -> None:
-        super().__init__(env)
-        self.weight = float(weight)
-        self._log_error = math.log(ERROR_CAP)
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        self._log_error = math.log(max(ERROR_FLOOR, info.get("estimate_error", ERROR_CAP)))
-        return obs, info
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        now = math.log(max(ERROR_FLOOR, info.get("estimate_error", ERROR_CAP)))
-        extra = self.weight * (self._log_error - now)
-        self._log_error = now
-        return with_term(obs, reward, terminated, truncated, info, "log_error", extra)
-
-
 class InformationReward(gym.Wrapper):
-    """Adds ``weight * (log s_before - log s_after)`` for each new pose sample, s being the
-    predicted worst std of the constants (:func:`~kinexplore.agents.information.worst_std`)
-    given every sample so far.
+    """Adds ``weight * (log r_before - log r_after)``, r being the identifier's worst standard
+    deviation in units of its tolerance, as the observation publishes it (the top structure's
+    ``std`` against 1 mm / 0.5 deg; :data:`START_RATIO` before the first fit).
 
-    The samples are what the learned agent's own estimator will fit: relative poses from the
-    observed joints and the public robot model, kept when they moved ``MIN_MOTION``.  The
-    information is evaluated at the estimate of a back end of the wrapper's own (the
-    environment's kind, refitted every ``INFORMATION_REFIT_EVERY`` steps from the same poses):
-    no truth is read, and the environment keeps the settings it is evaluated with, so the
-    policy trains on exactly the observations it is scored on.  When a refit moves that point,
-    the information is recomputed there without paying the change -- only what a new sample
-    adds is rewarded, so the term is nearly free of the estimation noise that swamps an error
-    difference at the micrometre level.  Until there is an estimate the term is zero.  It is in
-    ``info["reward_terms"]["information"]``.
+    It is computed from the observation alone, so the same identifier that scores the policy
+    shapes it; the term telescopes to ``weight * log(START_RATIO / r_final)`` and pays every
+    halving of the uncertainty alike, which the accuracy term, linear in the error, does not.
+    It is in ``info["reward_terms"]["information"]``.
     """
 
     def __init__(self, env: gym.Env, weight: float) -> None:
         super().__init__(env)
         self.weight = float(weight)
-        self._robot = env.unwrapped.robot  # the public model, as the agents' estimator uses
-        self._noise = pose_noise(self._robot, env.unwrapped.noise.position)
-        self._backend = Backend(env.unwrapped.candidates, every=INFORMATION_REFIT_EVERY,
-                                noise=self._noise)
+        self._candidates = env.unwrapped.candidates
+        self._ratio = START_RATIO
+
+    def _worst(self, obs: dict) -> float:
+        belief = read_belief(obs, self._candidates)
+        if belief is None:
+            return START_RATIO
+        ratio = worst_std_ratio(belief.structure, list(belief.std.values()))
+        return min(START_RATIO, max(ratio, RATIO_FLOOR))
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
-        self._samples = PoseSamples(MIN_MOTION)
-        self._backend.reset()
-        self._point = None  # (belief, structure, constants) the information is evaluated at
-        self._information = None
-        self._samples.add(self._pose(obs))
+        self._ratio = self._worst(obs)
         return obs, info
-
-    def _pose(self, obs: dict) -> np.ndarray:
-        return self._robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))
-
-    def _move_point(self) -> None:
-        """Re-evaluate the information at the own back end's belief if a refit changed it."""
-        belief = self._backend.belief
-        if self._point is not None and self._point[0] is belief:
-            return
-        if belief.structure is None:
-            return
-        x = np.array([belief.estimate[n] for n in chain_model(belief.structure).param_names])
-        self._point = (belief, belief.structure, x)
-        z = np.array(self._samples.samples)
-        self._information = pose_information(belief.structure, x, z, self._noise)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        extra = 0.0
-        z = self._pose(obs)
-        kept = self._samples.add(z)
-        self._backend.add(z)
-        if self._point is None or self._point[0] is not self._backend.belief:
-            self._move_point()  # a refit: the new sample is counted at the new point, unpaid
-        elif kept:
-            _, structure, x = self._point
-            before = worst_std(structure, self._information)
-            self._information = self._information + pose_information(
-                structure, x, self._samples.samples[-1], self._noise)
-            after = worst_std(structure, self._information)
-            extra = self.weight * math.log(max(before, 1e-12) / max(after, 1e-12))
+        now = self._worst(obs)
+        extra = self.weight * math.log(self._ratio / now)
+        self._ratio = now
         return with_term(obs, reward, terminated, truncated, info, "information", extra)
-
-    def predicted_std(self) -> float:
-        """The current predicted worst std (m); ``PRIOR_STD`` before the back end has a
-        belief."""
-        if self._point is None:
-            return PRIOR_STD
-        return worst_std(self._point[1], self._information)
 
 
 class SweptAngle:
@@ -231,26 +163,40 @@ class LoadPenalty(gym.Wrapper):
         return with_term(obs, reward, terminated, truncated, info, "load", extra)
 
 
-def make_training_env(env_id: str, env_kwargs: dict | None = None,
-                      log_error_weight: float = 0.0,
-                      information_weight: float = 0.0,
-                      load_penalty_weight: float = 0.0,
-                      load_penalty_start: float = 0.5,
-                      excursion_weight: float = 0.0,
-                      shield: bool = False) -> gym.Env:
-    """Box(8) actions (through the safety :mod:`~kinexplore.agents.shield` if ``shield``),
-    flat observations scaled to [-1, 1], optional log-error, information-gain, high-load and
-    excursion reward terms (the observation is the same whatever the reward)."""
+@dataclass(frozen=True)
+class RewardShaping:
+    """Training-only reward terms and the shield, each computed from observations and the
+    public robot model only (weights are non-negative; 0 switches a term off)."""
+
+    information_weight: float = 0.0
+    load_penalty_weight: float = 0.0
+    load_penalty_start: float = 0.5
+    excursion_weight: float = 0.0
+    shield: bool = False
+
+    def __post_init__(self) -> None:
+        if min(self.information_weight, self.load_penalty_weight, self.excursion_weight) < 0:
+            raise ValueError("reward weights must be non-negative")
+        if not 0.0 <= self.load_penalty_start < 1.0:
+            raise ValueError(f"load_penalty_start must be in [0, 1), got "
+                             f"{self.load_penalty_start}")
+
+
+def make_training_env(env_id: str, env_kwargs: dict | None = None, *,
+                      shaping: RewardShaping | None = None) -> gym.Env:
+    """The environment a policy trains and is scored on: Box(8) actions (through the safety
+    :mod:`~kinexplore.agents.shield` if ``shaping.shield``), flat observations scaled to
+    [-1, 1], and the optional training-only reward terms of ``shaping`` (the observation is the
+    same whatever the reward)."""
+    shaping = shaping or RewardShaping()
     env = gym.make(env_id, **(env_kwargs or {}))
-    if shield:
+    if shaping.shield:
         env = ShieldedActions(env)
     env = BoxActionWrapper(env)
-    if log_error_weight:
-        env = LogErrorReward(env, log_error_weight)
-    if information_weight:
-        env = InformationReward(env, information_weight)
-    if load_penalty_weight:
-        env = LoadPenalty(env, load_penalty_weight, load_penalty_start)
-    if excursion_weight:
-        env = ExcursionReward(env, excursion_weight)
+    if shaping.information_weight:
+        env = InformationReward(env, shaping.information_weight)
+    if shaping.load_penalty_weight:
+        env = LoadPenalty(env, shaping.load_penalty_weight, shaping.load_penalty_start)
+    if shaping.excursion_weight:
+        env = ExcursionReward(env, shaping.excursion_weight)
     return ScaledObservation(gym.wrappers.FlattenObservation(env))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..identification.chain import DEFAULT_CANDIDATES
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
@@ -15,15 +16,16 @@ from .trajectories import PaperTrajectory
 class MobilitySearchAgent(ScriptedAgent):
     """Section 3.2's mobility search; afterwards it holds the chain with the PAS it found.
 
-    Its constants come from the samples of the search alone (small motions): the floor for
-    what the mobility search knows by itself.
+    What the identifier learns from the search's small motions alone is the floor for what
+    the mobility search tells by itself.
     """
 
     name = "mobility-search"
 
-    def __init__(self, robot: DualArmRobot, *, seed: int | None = None, **search) -> None:
+    def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES, **search) -> None:
         self._search_options = search
-        super().__init__(robot, seed=seed)
+        super().__init__(robot, seed=seed, candidates=candidates)
 
     def reset(self) -> None:
         super().reset()
@@ -86,7 +88,8 @@ class InformationSeekingAgent(MobilitySearchAgent):
     def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         from .info_seeking import InformationSeeker
 
-        return InformationSeeker(self.robot, mobility, joints, self.estimator, self.rng).act
+        return InformationSeeker(self.robot, mobility, joints, self.samples, self.belief,
+                                 self.rng).act
 
 
 def _registry():

@@ -1,44 +1,67 @@
-"""What every scripted agent shares: the public robot model, its own samples, its own estimate.
+"""What every scripted agent shares: the public robot model, its own pose samples, and the
+environment's identification as the observation publishes it.
 
-An agent is built from the *public* robot model only (``env.unwrapped.robot``: bases, link
-lengths, forward kinematics) and acts on observations.  It never holds the environment, so
-it cannot reach the hidden linkage: the harness constructs agents with
-``AgentClass(robot, seed=...)`` and feeds them observations, nothing else.
+An agent is built from what an environment makes public only (``env.unwrapped.robot``: bases,
+link lengths, forward kinematics, actuation and timing; ``env.unwrapped.candidates``) and acts
+on observations.  It never holds the environment, so it cannot reach the hidden linkage: the
+harness constructs agents with ``AgentClass(robot, seed=..., candidates=...)`` and feeds them
+observations, nothing else.  The estimate an agent designs its moves for is the environment's
+online identifier's, read from the observation (:func:`read_belief`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from ..identification.chain import DEFAULT_CANDIDATES, chain_model
 from ..identification.kinematics import DualArmRobot
-from .estimator import AgentEstimate, Estimator
+from ..identification.online import PARAM_SLOTS, PoseSamples
+from ..identification.se2 import FloatArray
+from .contract import Action, Observation
 
 N_JOINTS = 4
 
 
-@dataclass
-class AgentReport:
-    """An agent's answer: mobility m, hidden-joint count p, structure and constants (SI)."""
+@dataclass(frozen=True)
+class ObservedBelief:
+    """The identifier's top structure, its constants and their std (SI), as observed."""
 
-    mobility: int | None
-    structure: str | None
-    params: dict[str, float] = field(default_factory=dict)
-    std: dict[str, float] = field(default_factory=dict)
+    structure: str
+    probability: float
+    params: dict[str, float]
+    std: dict[str, float]
 
-    @property
-    def p(self) -> int | None:
-        return None if self.mobility is None else self.mobility - 1
+    def x(self) -> FloatArray:
+        return np.array([self.params[n] for n in chain_model(self.structure).param_names])
 
 
-def make_action(pas, move) -> dict[str, np.ndarray]:
+def read_belief(obs: Observation, candidates: tuple[str, ...]) -> ObservedBelief | None:
+    """The belief the observation publishes, or None before the identifier's first fit."""
+    probs = np.asarray(obs["structure_probs"], dtype=float)
+    if probs.size != len(candidates):
+        raise ValueError(f"the observation has {probs.size} structure probabilities, the "
+                         f"agent was built for {len(candidates)} candidates")
+    if np.allclose(probs, probs[0]):
+        return None
+    top = int(np.argmax(probs))
+    structure = candidates[top]
+    slots = dict(zip(PARAM_SLOTS, np.asarray(obs["estimate"], dtype=float), strict=True))
+    stds = dict(zip(PARAM_SLOTS, np.asarray(obs["std"], dtype=float), strict=True))
+    names = chain_model(structure).param_names
+    return ObservedBelief(structure, float(probs[top]), {n: slots[n] for n in names},
+                          {n: stds[n] for n in names})
+
+
+def make_action(pas, move) -> Action:
     """An action of the environments' Dict space."""
     return {"pas": np.asarray(pas, dtype=np.int8).reshape(N_JOINTS),
             "move": np.clip(np.asarray(move, dtype=np.float32).reshape(N_JOINTS), -1.0, 1.0)}
 
 
-def _unbatch(obs: dict) -> tuple[dict, bool]:
+def _unbatch(obs: Observation) -> tuple[Observation, bool]:
     """Accept one observation or a batch of one (as SB3's VecEnv gives)."""
     pos = np.asarray(obs["joint_pos"])
     if pos.ndim == 2:
@@ -50,7 +73,7 @@ def _unbatch(obs: dict) -> tuple[dict, bool]:
 
 
 class ScriptedAgent:
-    """Base class: records samples from each observation and keeps its own estimate.
+    """Base class: records the relative poses it produces and implements the agent contract.
 
     Subclasses implement :meth:`act` (one observation -> one action) and may override
     :meth:`reset`.  ``predict`` follows stable-baselines3's signature so that SB3's
@@ -60,25 +83,24 @@ class ScriptedAgent:
     name = "scripted"
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 refit_every: int = 25) -> None:
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> None:
         if not isinstance(robot, DualArmRobot):
             raise TypeError("agents are built from the public robot model (a DualArmRobot)")
         self.robot = robot
+        self.candidates = tuple(candidates)
         self.seed = seed
         self.rng = np.random.default_rng(seed)
-        self.estimator = Estimator(robot, refit_every=refit_every)
         self.mobility: int | None = None
         self.steps = 0
         self.reset()
 
-    # -- the SB3-style interface --------------------------------------------------------------
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Action, Any]:
         """Return ``(action, state)``; ``episode_start`` True (or [True]) resets the agent."""
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         obs, batched = _unbatch(observation)
-        self.estimator.observe(obs)
+        self.samples.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
         action = self.act(obs)
         self.steps += 1
         if batched:
@@ -86,24 +108,15 @@ class ScriptedAgent:
         return action, state
 
     def reset(self) -> None:
-        self.estimator.reset()
+        self.samples = PoseSamples()
         self.mobility = None
         self.steps = 0
 
-    def act(self, obs: dict) -> dict[str, np.ndarray]:  # pragma: no cover - abstract
+    def found_mobility(self) -> int | None:
+        return self.mobility
+
+    def belief(self, obs: Observation) -> ObservedBelief | None:
+        return read_belief(obs, self.candidates)
+
+    def act(self, obs: Observation) -> Action:  # pragma: no cover - abstract
         raise NotImplementedError
-
-    # -- the answer ---------------------------------------------------------------------------
-
-    def report(self) -> AgentReport:
-        """The agent's current answer (refits its estimate if new samples came in)."""
-        est: AgentEstimate | None = self.estimator.current(self.mobility, force=True)
-        if est is None:
-            return AgentReport(self.mobility, None)
-        # An agent that never searched for the mobility answers with its structure's.
-        mobility = self.mobility if self.mobility is not None else len(est.structure) + 1
-        return AgentReport(mobility, est.structure, est.params, est.std)
-
-    def current_estimate(self) -> AgentEstimate | None:
-        """The estimate now, refitted at the agent's cadence (for error-against-steps traces)."""
-        return self.estimator.current(self.mobility)

@@ -19,13 +19,17 @@ tolerance later than the paper's own path in ``benchmarks/bench_pipeline.py``.)
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..identification import chain_model
 from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
 from ..identification.method2 import fit_joints
-from .estimator import Estimator
+from ..identification.online import PoseSamples
+from ..identification.scoring import pose_information, tolerances
+from .base import ObservedBelief
 from .motion import CONTROL_PERIOD, MAX_SPEED, Backoff, pas_mask
 from .trajectories import PaperTrajectory
 
@@ -49,8 +53,6 @@ RAMP = 0.35
 """Fraction of the way from the current to the chosen move covered each step."""
 
 
-LENGTH_TOLERANCE = 1e-3  # m
-ANGLE_TOLERANCE = np.radians(0.5)  # rad
 TRUST = 2.0
 """Designing moves for the current estimate pays once each constant's std is within this many
 tolerances (1 mm, 0.5 deg); before that the paper's model-free path is followed.  (With 10, the
@@ -69,11 +71,6 @@ def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> 
     return jac
 
 
-def _tolerances(model) -> np.ndarray:
-    """Each constant's tolerance, over the model's parameter names (m or rad)."""
-    return np.where(model.angle_params, ANGLE_TOLERANCE, LENGTH_TOLERANCE)
-
-
 def _criterion(info: np.ndarray, tolerance: np.ndarray) -> float:
     """log of the worst constant's std in units of its tolerance (to be made small)."""
     try:
@@ -88,10 +85,12 @@ class InformationSeeker:
     predicted std (relative to its tolerance) under the current estimate."""
 
     def __init__(self, robot: DualArmRobot, mobility: int, joints: tuple[int, ...],
-                 estimator: Estimator, rng: np.random.Generator) -> None:
+                 samples: PoseSamples, belief: Callable[[dict], ObservedBelief | None],
+                 rng: np.random.Generator) -> None:
         self.robot = robot
         self.mobility = mobility
-        self.estimator = estimator
+        self.samples = samples
+        self.belief = belief
         self.rng = rng
         self.joints = tuple(joints)
         self.pas = pas_mask(self.joints)
@@ -109,7 +108,7 @@ class InformationSeeker:
         self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
-        est = self.estimator.current(self.mobility)
+        est = self.belief(obs)
         if est is None or not self._trusted(est):
             # No model worth designing for yet: the paper's model-free path excites first.
             action = self.warmup.act(obs)
@@ -137,12 +136,14 @@ class InformationSeeker:
         self.command = self.command + RAMP * (np.asarray(target, dtype=float) - self.command)
         return {"pas": self.pas.copy(), "move": self.command.astype(np.float32)}
 
-    @staticmethod
-    def _trusted(est) -> bool:
-        """Is the estimate good enough to design moves for (every std within TRUST tolerances)?"""
+    def _trusted(self, est: ObservedBelief) -> bool:
+        """Is the estimate good enough to design moves for: a structure with the joints the
+        mobility search found, every std within TRUST tolerances?"""
+        if len(est.structure) + 1 != self.mobility:
+            return False
         model = chain_model(est.structure)
         std = np.array([est.std[n] for n in model.param_names], dtype=float)
-        ratios = std / _tolerances(model)
+        ratios = std / tolerances(model)
         return bool(ratios.size) and bool(np.all(np.isfinite(ratios))) and ratios.max() < TRUST
 
     def _candidates(self) -> np.ndarray:
@@ -159,14 +160,14 @@ class InformationSeeker:
         wins."""
         structure = est.structure
         model = chain_model(structure)
-        x = np.array([est.params[n] for n in model.param_names])
+        x = est.x()
         z_now = self.robot.relative_pose(q)[None]
         q_obj = fit_joints(structure, x, z_now)[0]
-        info = self.estimator.information(structure, x)
-        if info is None:
+        if len(self.samples) < 2:
             return self._candidates()[0]
+        info = pose_information(structure, x, np.array(self.samples.samples), (1.0, 1.0))
         ridge = 1e-9 * np.trace(info) * np.eye(len(x))
-        tol = _tolerances(model)
+        tol = tolerances(model)
         base = _criterion(info + ridge, tol)
         jz = _closure_jacobian(self.robot, q)
         _, _, b = model.evaluate(x, q_obj[None])

@@ -1,0 +1,203 @@
+"""Scores that separate explorers: rates and medians with 95 % confidence intervals, paired
+per-seed comparisons, and the success-against-budget curve.
+
+Every interval here is distribution-free and deterministic, so a record reproduces exactly:
+
+* a rate's interval is Wilson's score interval for a binomial proportion;
+* a median's interval is the pair of order statistics whose ranks the binomial(n, 1/2)
+  distribution puts around the median with at least 95 % coverage;
+* a paired comparison counts the seeds on which one agent succeeded in fewer steps than the
+  other (failures count as the budget; ties are dropped) and gives the two-sided sign test's
+  p-value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from .harness import Episode
+
+CONFIDENCE = 0.95
+"""Coverage of every interval reported."""
+
+_Z = float(stats.norm.ppf(0.5 + CONFIDENCE / 2))
+
+
+def wilson_interval(successes: int, n: int) -> tuple[float, float]:
+    """Wilson's score interval for a proportion ``successes / n``."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + _Z**2 / n
+    centre = (p + _Z**2 / (2 * n)) / denom
+    half = _Z * math.sqrt(p * (1 - p) / n + _Z**2 / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def median_interval(values: Sequence[float]) -> tuple[float, float]:
+    """Distribution-free interval for the median from order statistics (binomial ranks)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = len(x)
+    if n == 0:
+        return (math.nan, math.nan)
+    lo = int(stats.binom.ppf((1 - CONFIDENCE) / 2, n, 0.5))
+    hi = int(stats.binom.isf((1 - CONFIDENCE) / 2, n, 0.5))
+    return (float(x[max(lo - 1, 0)]), float(x[min(hi, n - 1)]))
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Two-sided sign-test p-value of ``wins`` against ``losses`` (ties dropped)."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    return float(stats.binomtest(wins, n, 0.5).pvalue)
+
+
+def _rate(episodes: list[Episode], flag: str) -> tuple[float, list[float]]:
+    k = sum(bool(getattr(e, flag)) for e in episodes)
+    return k / len(episodes), list(wilson_interval(k, len(episodes)))
+
+
+def summary_row(agent: str, env: str, eps: list[Episode]) -> dict[str, Any]:
+    """The scores of one agent on one environment."""
+    n = len(eps)
+    steps = [e.steps_to_success for e in eps]
+    success, success_ci = _rate(eps, "success")
+    damage, damage_ci = _rate(eps, "damaged")
+    false_id, false_ci = _rate(eps, "false_identification")
+    return {
+        "agent": agent, "env": env, "n": n,
+        "success_rate": success, "success_ci": success_ci,
+        "median_steps_to_success": float(np.median(steps)),
+        "median_steps_ci": list(median_interval(steps)),
+        "damage_rate": damage, "damage_ci": damage_ci,
+        "false_identification_rate": false_id, "false_identification_ci": false_ci,
+        "identified_rate": sum(e.identified_step is not None for e in eps) / n,
+        "mobility_right": sum(e.found_mobility == e.true_mobility for e in eps) / n,
+        "structure_right": sum(e.found_structure == e.true_structure for e in eps) / n,
+        "median_peak_force_n": float(np.median([e.peak_force for e in eps])),
+        "max_peak_force_n": float(max(e.peak_force for e in eps)),
+        "physics_failures": sum(bool(e.physics_failure) for e in eps),
+        "peak_drift_m": float(max(e.peak_drift for e in eps)),
+        "budget": int(max(e.budget for e in eps)),
+        "wall_time_s": float(sum(e.wall_time for e in eps)),
+    }
+
+
+def paired(episodes: list[Episode]) -> list[dict[str, Any]]:
+    """Per environment and pair of agents: on how many shared seeds each succeeded in fewer
+    steps (failures count as the budget), ties, and the sign test's p-value."""
+    table: dict[tuple[str, str], dict[int, Episode]] = {}
+    for e in episodes:
+        table.setdefault((e.env, e.agent), {})[e.seed] = e
+    rows = []
+    envs = sorted({env for env, _ in table})
+    for env in envs:
+        agents = sorted(a for e_, a in table if e_ == env)
+        for i, a in enumerate(agents):
+            for b in agents[i + 1:]:
+                seeds = sorted(set(table[env, a]) & set(table[env, b]))
+                diff = [table[env, a][s].steps_to_success - table[env, b][s].steps_to_success
+                        for s in seeds]
+                wins = sum(d < 0 for d in diff)
+                losses = sum(d > 0 for d in diff)
+                rows.append({"env": env, "agent": a, "versus": b, "seeds": len(seeds),
+                             "wins": wins, "losses": losses, "ties": len(seeds) - wins - losses,
+                             "sign_test_p": sign_test(wins, losses)})
+    return rows
+
+
+def success_curve(episodes: list[Episode], budget: int | None = None) -> dict[str, Any]:
+    """Share of episodes identified successfully within t steps, t = 1..budget, with Wilson
+    intervals: the headline figure's data."""
+    budget = budget or max(e.budget for e in episodes)
+    n = len(episodes)
+    done = np.array(sorted(e.identified_step for e in episodes if e.success), dtype=int)
+    t = np.arange(1, budget + 1)
+    counts = np.searchsorted(done, t, side="right")
+    intervals = [wilson_interval(int(k), n) for k in counts]
+    return {"steps": t.tolist(), "share": (counts / n).tolist(),
+            "low": [lo for lo, _ in intervals], "high": [hi for _, hi in intervals]}
+
+
+def summarize(episodes: list[Episode]) -> dict[str, Any]:
+    """``rows``: one per agent and environment; ``paired``: the per-seed comparisons."""
+    groups: dict[tuple[str, str], list[Episode]] = {}
+    for e in episodes:
+        groups.setdefault((e.agent, e.env), []).append(e)
+    return {"rows": [summary_row(a, env, eps) for (a, env), eps in groups.items()],
+            "paired": paired(episodes), "confidence": CONFIDENCE}
+
+
+def _pct(value: float, ci: Sequence[float]) -> str:
+    return f"{value:4.0%} [{ci[0]:.0%},{ci[1]:.0%}]"
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """The summary as a text table (rates and medians with their 95 % intervals)."""
+    head = (f"{'agent':<16} {'env':<13} {'n':>4} {'success':>15} {'steps':>15} "
+            f"{'damaged':>15} {'false id':>15} {'peak N':>7}")
+    lines = [head, "-" * len(head)]
+    for r in summary["rows"]:
+        lo, hi = r["median_steps_ci"]
+        steps = f"{r['median_steps_to_success']:.0f} [{lo:.0f},{hi:.0f}]"
+        lines.append(
+            f"{r['agent']:<16} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
+            f"{_pct(r['success_rate'], r['success_ci']):>15} "
+            f"{steps:>15} "
+            f"{_pct(r['damage_rate'], r['damage_ci']):>15} "
+            f"{_pct(r['false_identification_rate'], r['false_identification_ci']):>15} "
+            f"{r['median_peak_force_n']:7.1f}")
+    lines.append("success: identified confidently, right and within 1 mm / 0.5 deg, undamaged; "
+                 "steps: median steps to success (a failure counts as the budget); peak N: "
+                 f"median peak interaction force; [..]: {summary['confidence']:.0%} intervals.")
+    if summary.get("paired"):
+        lines.append("")
+        lines.append(f"{'paired (steps to success)':<34} {'seeds':>5} {'wins':>5} {'losses':>6} "
+                     f"{'p':>8}")
+        for p in summary["paired"]:
+            lines.append(f"{p['agent'] + ' vs ' + p['versus']:<34} {p['seeds']:>5} "
+                         f"{p['wins']:>5} {p['losses']:>6} {p['sign_test_p']:8.2g}"
+                         f"  ({p['env'].split('/')[-1]})")
+    return "\n".join(lines)
+
+
+def plot_success(episodes: list[Episode], path, title: str = "") -> None:
+    """The headline figure: success against budget, one panel per environment, one line per
+    agent with its 95 % band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted({e.env for e in episodes})
+    agents = sorted({e.agent for e in episodes})
+    colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
+    fig, axes = plt.subplots(1, len(envs), figsize=(4.6 * len(envs), 3.8), squeeze=False,
+                             sharey=True)
+    for ax, env in zip(axes[0], envs, strict=True):
+        for agent in agents:
+            eps = [e for e in episodes if e.env == env and e.agent == agent]
+            if not eps:
+                continue
+            c = success_curve(eps)
+            ax.step(c["steps"], c["share"], where="post", color=colours[agent],
+                    label=f"{agent} (n={len(eps)})")
+            ax.fill_between(c["steps"], c["low"], c["high"], step="post", alpha=0.15,
+                            color=colours[agent], lw=0)
+        ax.set_title(env.split("/")[-1])
+        ax.set_xlabel("step budget")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("identified safely within budget")
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
