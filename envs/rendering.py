@@ -51,9 +51,9 @@ class Renderer:
             a, b = rods[k][0]
             pg.draw.line(surf, (60, 90, 160), self._px(a), self._px(b), 8)
             pg.draw.circle(surf, (30, 30, 30), self._px(a), 5)
-        load = min(1.0, max(env._peak[0] / env.damage_force, env._peak[1] / env.damage_torque))
+        load = min(1.0, env.load())
         colour = (int(200 * load) + 40, 120 - int(80 * load), 40)
-        obj = [rods[1][1]] + [r[0] for r in rods[4:]] + ([rods[3][1]] if env.linkage.p else [])
+        obj = [r[0] for r in rods[4:]]  # every object link is a body of its own
         for a, b in obj:
             pg.draw.line(surf, colour, self._px(a), self._px(b), 5)
         self._ghost(surf, env)
@@ -67,7 +67,7 @@ class Renderer:
 
     def _ghost(self, surf, env) -> None:
         """The belief's estimate drawn from arm 1's grasp frame, joints fitted to the pose."""
-        belief = env.backend.belief
+        belief = env.identifier.posterior
         if belief.structure is None:
             return
         from ..identification import fit_joints

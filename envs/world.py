@@ -53,7 +53,9 @@ class WorldConfig:
     ----------
     dt : physics substep (s).
     substeps : substeps per control step; the control period is ``dt * substeps`` (s).
-    iterations : pymunk solver iterations per substep.
+    iterations : pymunk solver iterations per substep (50: with the grasps as welds of light
+        end links, 30 left a slide pressed by three servos 0.17 mm off its line, 50 keeps every
+        slide of tests/test_env_physics.py within 0.1 mm at no measurable cost).
     error_bias : fraction of a constraint's positional error left uncorrected after 1 s
         (pymunk's default is about 0.0018; smaller corrects drift harder).
     joint_damping : viscous damping of each hidden revolute joint (N m s / rad).
@@ -62,7 +64,7 @@ class WorldConfig:
 
     dt: float = 0.004
     substeps: int = 10
-    iterations: int = 30
+    iterations: int = 50
     error_bias: float = 1e-40
     joint_damping: float = 0.02
     slide_damping: float = 0.2

@@ -94,6 +94,10 @@ RESTART_ITERATIONS = 15
 RESTART_SAMPLES = 60
 """Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
 
+RIDGE = 1e-12
+"""Relative ridge (dimensionless) that keeps a sample's joint-variable block invertible when a
+candidate's fit makes two of its joints move alike."""
+
 _PAD = len(SYMBOLS)
 _SLOT_OF = {name: SYMBOLS.index(name) for name in SYMBOLS}
 
@@ -180,6 +184,8 @@ class _Layout:
         self.missing_var[:, 0, 0] = ~self.has_var[:, 0]
         self.missing_var[:, 1, 1] = ~self.has_var[:, 1]
         self.eye3 = np.eye(3)
+        self.eye2 = np.eye(2)
+        self.revolute = self.has_var & (self.var_slot % 2 == 0)  # angle joint variables
         self.lever = np.where(np.arange(_PAD) % 2 == 0, ANGLE_LEVER, 1.0)
         self.angle = np.zeros(_PAD, dtype=bool)
         self.angle[0::2] = True
@@ -330,9 +336,12 @@ class OnlineIdentifier:
         d = w @ d
         b = np.take_along_axis(d, lay.var_slot[:, None, :], axis=2) * lay.has_var[:, None, :]
         bt = b.transpose(0, 2, 1)
-        inv = np.linalg.inv(bt @ b + lay.missing_var)  # (n, 2, 2)
+        btb = bt @ b
+        ridge = RIDGE * (np.trace(btb, axis1=1, axis2=2) + RIDGE)[:, None, None] * lay.eye2
+        inv = np.linalg.inv(btb + lay.missing_var + ridge)  # (n, 2, 2)
         bt_r = (bt @ r[..., None])[..., 0]
-        self._q.append(q + (inv @ bt_r[..., None])[..., 0])
+        q = q + (inv @ bt_r[..., None])[..., 0]
+        self._q.append(np.where(lay.revolute, (q + math.pi) % (2 * math.pi) - math.pi, q))
         proj = lay.eye3 - b @ inv @ bt  # I - B (B^T B)^-1 B^T
         a = d * lay.const[:, None, :]
         pa = proj @ a

@@ -11,32 +11,37 @@ import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.agents.cli import main
-from kinexplore.agents.harness import POSITION_TOLERANCE, public_robot, run_episode
+from kinexplore.agents.harness import make_agent, play_episode
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.identification import DualArmRobot
 
-ANGLE_TOLERANCE = np.radians(0.5)
+SEARCH_ONLY = {"terminate_on_identified": False}
+"""The mobility search is judged on its own: the episode does not end at an identification."""
 
 
-def play(agent_name: str, env_id: str, seed: int):
-    agent = SCRIPTED_AGENTS[agent_name](public_robot(env_id), seed=seed)
-    return agent, run_episode(agent, agent_name, env_id, seed)
+def play(agent_name: str, env_id: str, seed: int, **env_kwargs):
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        agent = make_agent(SCRIPTED_AGENTS[agent_name], env, seed)
+        return agent, play_episode(env, agent, agent_name, env_id, seed)
+    finally:
+        env.close()
 
 
 @pytest.mark.parametrize(("env_id", "mobility"), [("kinexplore/Scissors-v0", 2),
                                                   ("kinexplore/Glasses-v0", 3)])
 def test_mobility_search_on_the_presets(env_id, mobility):
     for seed in (0, 1):
-        _, ep = play("mobility-search", env_id, seed)
-        assert ep.found_mobility == mobility == ep.true_mobility
+        agent, ep = play("mobility-search", env_id, seed, **SEARCH_ONLY)
+        assert agent.found_mobility() == mobility == ep.true_mobility
 
 
 def test_mobility_search_on_random_linkages():
     right = 0
     seeds = range(200, 206)
     for seed in seeds:
-        _, ep = play("mobility-search", "kinexplore/Linkage-v0", seed)
-        right += ep.found_mobility == ep.true_mobility
+        agent, ep = play("mobility-search", "kinexplore/Linkage-v0", seed, **SEARCH_ONLY)
+        right += agent.found_mobility() == ep.true_mobility
         assert not ep.damaged
     assert right == len(seeds)
 
@@ -44,10 +49,10 @@ def test_mobility_search_on_random_linkages():
 @pytest.mark.parametrize("env_id", ["kinexplore/Scissors-v0", "kinexplore/Glasses-v0"])
 def test_paper_pipeline_identifies_the_examples(env_id):
     _, ep = play("paper-pipeline", env_id, 3)
-    assert ep.found_structure == ep.true_structure
-    assert ep.worst_length_error <= POSITION_TOLERANCE
-    assert ep.worst_angle_error <= ANGLE_TOLERANCE
-    assert ep.steps_to_tolerance is not None and not ep.damaged
+    assert ep.success and ep.identified_step is not None and ep.identified_step == ep.steps
+    assert ep.found_structure == ep.true_structure and not ep.false_identification
+    assert ep.worst_length_error <= 1e-3 and ep.worst_angle_error <= np.radians(0.5)
+    assert not ep.damaged
 
 
 def test_agents_are_built_from_the_public_model_only():
@@ -112,14 +117,27 @@ def test_evaluate_json_schema(capsys, tmp_path):
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     keys = {"env", "agent", "seed", "true_structure", "found_structure", "param_errors",
-            "steps", "steps_to_tolerance", "peak_force", "damaged"}
+            "steps", "identified_step", "success", "false_identification", "damaged",
+            "steps_to_tolerance", "peak_force", "budget"}
     assert len(out["episodes"]) == 2
     for e in out["episodes"]:
         assert keys <= set(e)
         assert e["true_structure"] == "R"
         assert isinstance(e["param_errors"], dict)
-    assert {"rows"} <= set(out["summary"])
-    for name in ("episodes.csv", "results.json", "errors.png", "forces.png"):
+        assert isinstance(e["success"], bool) and isinstance(e["false_identification"], bool)
+        assert e["identified_step"] is None or 1 <= e["identified_step"] <= e["steps"]
+    rows = out["summary"]["rows"]
+    assert {r["agent"] for r in rows} == {"paper-pipeline", "random"}
+    for r in rows:
+        for key in ("success_ci", "median_steps_ci", "damage_ci", "false_identification_ci"):
+            lo, hi = r[key]
+            assert lo <= hi
+        assert r["success_ci"][0] <= r["success_rate"] <= r["success_ci"][1]
+        assert {"agent", "env", "n", "median_steps_to_success", "damage_rate",
+                "false_identification_rate", "median_peak_force_n"} <= set(r)
+    (pair,) = out["summary"]["paired"]
+    assert pair["wins"] + pair["losses"] + pair["ties"] == pair["seeds"] == 1
+    for name in ("episodes.csv", "results.json", "success.png", "errors.png", "forces.png"):
         assert (tmp_path / "out" / name).stat().st_size > 0
 
 

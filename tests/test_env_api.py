@@ -14,12 +14,10 @@ import kinexplore.envs  # noqa: F401  (registers the ids)
 from kinexplore.envs import ENV_IDS
 from kinexplore.envs.wrappers import make_sb3_env
 
-FAST = {"estimator_every": 20}
-
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_gymnasium_check_env_without_warnings(env_id):
-    env = gym.make(env_id, **FAST)
+    env = gym.make(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped, skip_render_check=True)
@@ -29,14 +27,14 @@ def test_gymnasium_check_env_without_warnings(env_id):
 def test_sb3_check_env_without_warnings(env_id):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     for flatten in (True, False):
-        env = make_sb3_env(env_id, flatten=flatten, **FAST)
+        env = make_sb3_env(env_id, flatten=flatten)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             sb3_checker.check_env(env, warn=True)
 
 
 def _rollout(env_id, seed, steps=60, **kwargs):
-    env = gym.make(env_id, **FAST, **kwargs)
+    env = gym.make(env_id, **kwargs)
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
     out = [obs]
@@ -59,7 +57,7 @@ def test_seeded_rollouts_identical(env_id):
 
 
 def test_pickle_round_trip():
-    env = gym.make("kinexplore/Glasses-v0", **FAST)
+    env = gym.make("kinexplore/Glasses-v0")
     env.reset(seed=1)
     for _ in range(30):
         env.step({"pas": np.array([1, 1, 1, 0]), "move": np.full(4, 0.3, np.float32)})
@@ -77,8 +75,7 @@ def test_pickle_round_trip():
 
 
 def test_sync_and_async_vector_envs_agree():
-    kwargs = dict(FAST)
-    fns = [lambda: gym.make("kinexplore/Linkage-v0", **kwargs) for _ in range(2)]
+    fns = [lambda: gym.make("kinexplore/Linkage-v0") for _ in range(2)]
     sync = gym.vector.SyncVectorEnv(fns)
     asyn = gym.vector.AsyncVectorEnv(fns)
     try:
@@ -99,7 +96,7 @@ def test_sync_and_async_vector_envs_agree():
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_actions_refused(bad):
-    env = gym.make("kinexplore/Scissors-v0", **FAST)
+    env = gym.make("kinexplore/Scissors-v0")
     env.reset(seed=0)
     move = np.zeros(4, np.float32)
     move[2] = bad
@@ -110,7 +107,7 @@ def test_non_finite_actions_refused(bad):
 def test_out_of_range_moves_are_clipped():
     runs = []
     for scale in (1.0, 50.0):
-        env = gym.make("kinexplore/Scissors-v0", **FAST)
+        env = gym.make("kinexplore/Scissors-v0")
         env.reset(seed=0)
         move = np.array([1.0, -1.0, 0.0, 0.0], np.float32) * scale
         obs, *_ = env.unwrapped.step({"pas": np.array([1, 1, 0, 0]), "move": move})
@@ -120,7 +117,7 @@ def test_out_of_range_moves_are_clipped():
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_long_random_run_stays_in_space(env_id):
-    env = gym.make(env_id, **FAST)
+    env = gym.make(env_id)
     env.action_space.seed(0)
     obs, _ = env.reset(seed=0)
     for _ in range(1500):
@@ -145,7 +142,7 @@ def test_truth_is_hidden_and_robot_public():
 
 def test_rgb_render():
     pytest.importorskip("pygame")
-    env = gym.make("kinexplore/Glasses-v0", render_mode="rgb_array", **FAST)
+    env = gym.make("kinexplore/Glasses-v0", render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(25):
         env.step({"pas": np.array([1, 1, 1, 0]), "move": np.full(4, 0.4, np.float32)})

@@ -49,7 +49,7 @@ def _revolute_cases():
 @pytest.mark.parametrize("case", _revolute_cases(), ids=lambda c: c if isinstance(c, str)
                          else (c.structure or "rigid"))
 def test_refit_from_joint_data_recovers_params(case):
-    env = LinkageEnv(case, estimator_every=0)
+    env = LinkageEnv(case, terminate_on_identified=False)
     env.reset(seed=5)
     linkage = env.linkage
     q, infos = _explore(env, _pas_for(linkage))
@@ -68,7 +68,7 @@ def test_sliding_joint_closure_stays_within_a_tenth_of_a_mm():
     rng = np.random.default_rng(2)
     for seed in range(6):
         lk = random_linkage(rng, ("P", "RP", "PR"))
-        env = LinkageEnv(lk, estimator_every=0)
+        env = LinkageEnv(lk, terminate_on_identified=False)
         env.reset(seed=seed)
         _, infos = _explore(env, _pas_for(lk), steps=100, amplitude=0.3)
         assert max(i["closure_drift"] for i in infos) <= 1e-4, lk
@@ -93,7 +93,7 @@ def test_too_few_primary_joints_drift_under_disturbances():
     loose, held = [], []
     for seed in range(6):
         for pas, out in (([1, 0, 0, 0], loose), ([1, 1, 0, 0], held)):
-            env = LinkageEnv("scissors", estimator_every=0)
+            env = LinkageEnv("scissors", terminate_on_identified=False)
             env.reset(seed=seed)
             out.append(_hold(env, pas, 100)[0])
     loose, held = np.array(loose), np.array(held)
@@ -103,9 +103,9 @@ def test_too_few_primary_joints_drift_under_disturbances():
 
 def test_too_many_primary_joints_raise_efforts_and_forces():
     move = np.array([0.3, -0.2, 0.8, 0.0], np.float32)
-    right = LinkageEnv("scissors", estimator_every=0)
+    right = LinkageEnv("scissors", terminate_on_identified=False)
     right.reset(seed=3)
-    over = LinkageEnv("scissors", estimator_every=0)
+    over = LinkageEnv("scissors", terminate_on_identified=False)
     over.reset(seed=3)
     _, eff_right, f_right = _hold(right, [1, 1, 0, 0], 15, move)
     _, eff_over, f_over = _hold(over, [1, 1, 1, 0], 15, move)
@@ -114,7 +114,7 @@ def test_too_many_primary_joints_raise_efforts_and_forces():
 
 
 def test_damage_terminates_with_penalty():
-    env = LinkageEnv("scissors", estimator_every=0, damage_force=5.0, damage_penalty=7.0)
+    env = LinkageEnv("scissors", terminate_on_identified=False, damage_force=5.0, damage_penalty=7.0)
     env.reset(seed=0)
     move = np.array([1.0, -1.0, 1.0, 1.0], np.float32)
     for _ in range(100):
@@ -125,7 +125,7 @@ def test_damage_terminates_with_penalty():
 
 
 def test_physics_failure_truncates_with_flag():
-    env = LinkageEnv("glasses", estimator_every=0, drift_tolerance=1e-12)
+    env = LinkageEnv("glasses", terminate_on_identified=False, drift_tolerance=1e-12)
     obs0, _ = env.reset(seed=0)
     obs, _, term, trunc, info = env.step({"pas": np.array([1, 1, 1, 0]),
                                           "move": np.full(4, 1.0, np.float32)})
@@ -134,34 +134,41 @@ def test_physics_failure_truncates_with_flag():
 
 
 def test_belief_improves_and_reward_terms_sum():
-    env = gym.make("kinexplore/Scissors-v0", estimator_every=40)
+    env = gym.make("kinexplore/Scissors-v0", terminate_on_identified=False)
     env.reset(seed=0)
-    total = 0.0
-    u = env.unwrapped
-    _, infos = _explore(u, [1, 1, 0, 0], steps=120)
+    _, infos = _explore(env.unwrapped, [1, 1, 0, 0], steps=120)
     total = sum(i["reward_terms"]["accuracy"] for i in infos)
     assert infos[-1]["belief_structure"] == "R"
-    assert infos[-1]["estimate_error"] < 0.01
+    assert infos[-1]["estimate_error"] < 1e-3
     assert total == pytest.approx(10.0 * (0.25 - infos[-1]["estimate_error"]) / 0.25)
+    for info in infos:
+        assert sum(info["reward_terms"].values()) == pytest.approx(
+            sum(info["reward_terms"][k] for k in ("accuracy", "force", "time", "damage",
+                                                    "identification")))
 
 
-def test_vision_prior_seeds_the_belief():
-    env = LinkageEnv("glasses", estimator_every=0, vision_noise=(0.01, 2 * DEG))
-    obs, info = env.reset(seed=0)
-    assert info["estimate_error"] < 0.25
-    assert np.any(obs["estimate"] != 0)
+def test_vision_reading_fills_every_slot_and_is_never_observed():
+    from kinexplore.identification.online import PARAM_SLOTS
+
+    for linkage in ("scissors", "glasses"):
+        env = LinkageEnv(linkage, vision_noise=(0.01, 2 * DEG))
+        obs, _ = env.reset(seed=0)
+        reading = env._vision_reading()
+        assert set(reading) == set(PARAM_SLOTS)  # no slot pattern tells the joint count
+        assert np.all(obs["estimate"] == 0) and np.allclose(obs["structure_probs"],
+                                                            obs["structure_probs"][0])
 
 
 def test_pp_only_on_request():
     rng = np.random.default_rng(0)
     assert all(random_linkage(rng).structure != "PP" for _ in range(200))
-    env = LinkageEnv("random", structures=("PP",), estimator_every=0)
+    env = LinkageEnv("random", structures=("PP",), terminate_on_identified=False)
     env.reset(seed=0)
     assert env.linkage.structure == "PP" and "PP" in env.candidates
 
 
 def test_joint_limits_hold():
-    env = LinkageEnv("scissors", estimator_every=0)
+    env = LinkageEnv("scissors", terminate_on_identified=False)
     env.reset(seed=0)
     lo, hi = env.linkage.joint_limits[0]
     for _ in range(200):

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 import kinexplore.envs  # noqa: F401 - registers the environments
-from kinexplore.agents.harness import public_robot, run_episode
+from kinexplore.agents.harness import make_agent, play_episode
 from kinexplore.agents.shield import STRAIN_EFFORT, ShieldedActions, ShieldedAgent, shield
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.motion import MAX_SECONDARY_RATE
@@ -46,10 +46,16 @@ def test_a_whipping_secondary_joint_brakes_every_joint():
 
 
 class Pusher:
-    """Always drives arm 1's joints the same way, with arm 2 compliant; no report."""
+    """Always drives arm 1's joints the same way, with arm 2 compliant."""
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return action([1, 1, 0, 0], [0.8, 0.8, 0.0, 0.0]), state
+
+    def reset(self) -> None:
+        pass
+
+    def found_mobility(self) -> int | None:
+        return None
 
 
 def test_the_shielded_agent_passes_every_action_through_the_shield():
@@ -68,12 +74,13 @@ def test_the_shielded_agent_passes_every_action_through_the_shield():
 
 
 def test_the_shielded_agent_keeps_the_wrapped_agents_answer():
-    robot = public_robot(SCISSORS)
-    inner = SCRIPTED_AGENTS["random"](robot, seed=1)
+    env = gym.make(SCISSORS)
+    inner = make_agent(SCRIPTED_AGENTS["mobility-search"], env, 1)
     agent = ShieldedAgent(inner)
-    episode = run_episode(agent, "random-shielded", SCISSORS, seed=0, max_steps=120)
-    assert agent.report() == inner.report()
-    assert episode.found_structure == inner.report().structure
+    episode = play_episode(env, agent, "search-shielded", SCISSORS, seed=0, max_steps=400)
+    env.close()
+    assert inner.found_mobility() is not None
+    assert agent.found_mobility() == inner.found_mobility() == episode.found_mobility
 
 
 def test_batched_observations_get_batched_actions():
