@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from .. import __version__
 from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_train
 from .cli_common import CliError, Parser
 
@@ -15,6 +16,7 @@ def build_parser() -> Parser:
         "(Kumar, Yun, Bajcsy 1989): score exploration agents, identify linkages from recorded "
         "poses, reproduce the paper's tables, train learned explorers.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     cmd_evaluate.add_parser(sub)

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
-from typing import NoReturn
+import uuid
+from pathlib import Path
+from typing import Any, NoReturn
 
 
 class CliError(Exception):
@@ -19,6 +22,34 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
+
+
+def writable_folder(path: str | Path, option: str = "--out") -> Path:
+    """Create the folder ``path`` if needed and prove it can be written (a probe file is
+    written and removed), so that a run never ends with results it cannot save."""
+    folder = Path(path)
+    probe = folder / f".kinexplore-probe-{uuid.uuid4().hex}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(probe, "x") as f:
+            f.write("probe\n")
+        os.remove(probe)
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        raise CliError(f"{option} {folder} cannot be written: {reason}") from err
+    return folder
+
+
+def parse_json_object(text: str, option: str, example: str) -> dict[str, Any]:
+    """``text`` as a JSON object; a :class:`CliError` naming ``option`` otherwise."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise CliError(f"{option} is not valid JSON: {err}") from err
+    if not isinstance(value, dict):
+        raise CliError(f"{option} must be a JSON object, e.g. {example}; got "
+                       f"{type(value).__name__}")
+    return value
 
 
 def _clean(obj):

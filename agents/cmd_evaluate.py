@@ -6,12 +6,16 @@ import csv
 import sys
 from pathlib import Path
 
-from .cli_common import CliError, dump_json
+from .cli_common import CliError, dump_json, parse_json_object, writable_folder
 
 DEFAULT_EPISODES = 2
+ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 
 
 def add_parser(sub) -> None:
+    from ..baselines.agents import SCRIPTED_AGENTS
+    from ..envs.registration import ENV_IDS
+
     p = sub.add_parser(
         "evaluate",
         help="score agents on seeded episodes (the main job)",
@@ -21,9 +25,12 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
                    help="a scripted agent name or a trained model .zip (repeatable; default: "
-                   "every scripted agent)")
+                   f"every scripted agent); scripted agents: {', '.join(SCRIPTED_AGENTS)}")
     p.add_argument("--env", action="append", metavar="ID",
-                   help="environment id (repeatable; default: every registered kinexplore id)")
+                   help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)})")
+    p.add_argument("--env-kwargs", metavar="JSON",
+                   help=f"keyword arguments of gym.make as a JSON object, e.g. "
+                   f"'{ENV_KWARGS_EXAMPLE}'")
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
                    help=f"episodes per agent and environment (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
@@ -43,12 +50,14 @@ def resolve_agents(names: list[str] | None) -> dict[str, object]:
         if name in SCRIPTED_AGENTS:
             out[name] = SCRIPTED_AGENTS[name]
         elif name.endswith(".zip") or Path(name).suffix == ".zip":
-            if not Path(name).is_file():
-                raise CliError(f"no such model file: {name}")
-            from .policies import learned_agent_factory
+            from .policies import ModelFileError, learned_agent_factory
 
+            try:
+                factory = learned_agent_factory(name)
+            except ModelFileError as err:
+                raise CliError(str(err)) from err
             out[Path(name).stem if Path(name).stem != "model" else str(Path(name).parent.name)
-                or "model"] = learned_agent_factory(name)
+                or "model"] = factory
         else:
             raise CliError(f"unknown agent {name!r}; expected one of "
                            f"{', '.join(SCRIPTED_AGENTS)} or a path to a model .zip")
@@ -66,20 +75,36 @@ def resolve_envs(ids: list[str] | None) -> list[str]:
     return list(ids)
 
 
+def parse_env_kwargs(text: str | None, env_ids: list[str]) -> dict | None:
+    """``--env-kwargs`` as a dict, checked by making each environment once with it, so that a
+    bad keyword is reported before any episode runs."""
+    if text is None:
+        return None
+    import gymnasium as gym
+
+    kwargs = parse_json_object(text, "--env-kwargs", ENV_KWARGS_EXAMPLE)
+    for env_id in env_ids:
+        try:
+            gym.make(env_id, **kwargs).close()
+        except (TypeError, ValueError) as err:
+            raise CliError(f"--env-kwargs rejected by {env_id}: {err}") from err
+    return kwargs
+
+
 def run(args) -> int:
     if args.episodes < 1:
         raise CliError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed < 0:
         raise CliError(f"--seed must be non-negative, got {args.seed}")
-    agents = resolve_agents(args.agent)
+    out_dir = writable_folder(args.out) if args.out else None
     env_ids = resolve_envs(args.env)
-    out_dir = Path(args.out) if args.out else None
-    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
-        raise CliError(f"--out {out_dir} exists and is not a folder")
+    env_kwargs = parse_env_kwargs(args.env_kwargs, env_ids)
+    agents = resolve_agents(args.agent)
     from .harness import evaluate, format_table
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
-                                 progress=not args.no_progress and not args.json)
+                                 progress=not args.no_progress and not args.json,
+                                 env_kwargs=env_kwargs)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
     if out_dir is not None:
         write_outputs(out_dir, episodes, payload)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
 from pathlib import Path
@@ -24,7 +23,7 @@ from ..identification import (
 from ..identification.method1 import ELIMINABLE
 from ..identification.method2 import pose_residuals
 from ..identification.selection import describe
-from .cli_common import CliError, dump_json
+from .cli_common import CliError, dump_json, parse_json_object
 
 HEADER = ("x", "y", "phi")
 STRUCTURE_CHOICES = ["rigid", *STRUCTURES[1:], "auto"]
@@ -114,12 +113,7 @@ def parse_init(text: str | None, structure: str):
         return None
     if structure == "auto":
         raise CliError("--init needs an explicit --structure (the constants depend on it)")
-    try:
-        init = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise CliError(f"--init is not valid JSON: {err}") from err
-    if not isinstance(init, dict):
-        raise CliError('--init must be a JSON object of constants by name, e.g. {"a0": 0.25}')
+    init = parse_json_object(text, "--init", '{"a0": 0.25, ...} (constants by name)')
     names = chain_model(structure).param_names
     if set(init) != set(names):
         raise CliError(f"--init must give exactly {list(names)} for structure {structure}")

@@ -11,6 +11,7 @@ harness scores the environment's published belief.
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -90,9 +91,34 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
     return ShieldedAgent(agent) if shielded else agent
 
 
+class ModelFileError(ValueError):
+    """A model file that cannot be used: missing, not an SB3 zip, or without its config."""
+
+
+SB3_ZIP_MEMBER = "data"
+"""The member every stable-baselines3 model zip holds (its JSON-serialized attributes)."""
+
+
+def check_model_file(path: str | Path) -> Path:
+    """``path`` as a readable stable-baselines3 zip, else :class:`ModelFileError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"no such model file: {path}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.namelist()
+    except (zipfile.BadZipFile, OSError) as err:
+        raise ModelFileError(f"{path} is not a readable zip file ({err})") from err
+    if SB3_ZIP_MEMBER not in members:
+        raise ModelFileError(f"{path} is a zip but not a stable-baselines3 model (no "
+                             f"'{SB3_ZIP_MEMBER}' member)")
+    return path
+
+
 def load_model(path: str | Path, algo: str | None = None):
     """Load a saved SB3 model (PPO or SAC; ``algo`` from its config, else tried in turn)."""
     sb3 = require_sb3()
+    path = check_model_file(path)
     names = [algo.upper()] if algo else list(ALGO_CLASSES)
     errors = []
     for name in names:
@@ -100,7 +126,7 @@ def load_model(path: str | Path, algo: str | None = None):
             return getattr(sb3, name).load(str(path), device="cpu")
         except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
             errors.append(f"{name}: {err}")
-    raise ValueError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
+    raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
 def learned_agent_factory(path: str | Path,
@@ -108,30 +134,35 @@ def learned_agent_factory(path: str | Path,
                           ) -> Callable[..., PolicyAgent | ShieldedAgent]:
     """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
 
-    The model is loaded once, at the first call; the observation layout and (unless
-    ``identification`` overrides it) the identification mode come from the ``config.json``
-    saved beside the model.
+    The model is loaded here, once, so that a bad file is reported before any episode runs
+    (:class:`ModelFileError`); the observation layout and (unless ``identification``
+    overrides it) the identification mode come from the ``config.json`` saved beside the model.
     """
     require_sb3()
-    config = read_saved_config(path)
-    if config is None or "observation" not in config:
-        raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
-                         "models must come from `kinexplore train`")
-    scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+    path = check_model_file(path)
+    try:
+        config = read_saved_config(path)
+    except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
+        raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
+    if not isinstance(config, dict) or "observation" not in config:
+        raise ModelFileError(f"no config.json with an 'observation' entry beside {path}: "
+                             "models must come from `kinexplore train`")
+    try:
+        scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+    except (KeyError, TypeError, ValueError) as err:
+        raise ModelFileError(f"the config.json beside {path} has an unreadable 'observation' "
+                             f"entry ({err})") from err
     mode = identification or config.get("identification", "own")
     shielded = bool(config.get("shield", False))
-    cache: dict[str, Any] = {}
+    model = load_model(path, config.get("algo"))
+    if model.observation_space.shape != scaler.space.shape:
+        raise ModelFileError(f"{path}: the model expects observations of shape "
+                             f"{model.observation_space.shape}, the config describes "
+                             f"{scaler.space.shape}")
 
     def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent | ShieldedAgent:
-        if "model" not in cache:
-            model = load_model(path, config.get("algo"))
-            if model.observation_space.shape != scaler.space.shape:
-                raise ValueError(f"{path}: the model expects observations of shape "
-                                 f"{model.observation_space.shape}, the config describes "
-                                 f"{scaler.space.shape}")
-            cache["model"] = model
         if seed is not None:
-            cache["model"].set_random_seed(int(seed))
-        return make_policy_agent(cache["model"], scaler, robot, mode, shielded)
+            model.set_random_seed(int(seed))
+        return make_policy_agent(model, scaler, robot, mode, shielded)
 
     return factory
