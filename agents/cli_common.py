@@ -12,8 +12,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 
-class CliError(Exception):
-    """A user error: reported as one line on stderr with exit code 2."""
+class CliError(ValueError):
+    """A user error: reported as one line on stderr with exit code 2.
+
+    A :class:`ValueError`, so that library callers may catch it as one."""
 
 
 class Parser(argparse.ArgumentParser):

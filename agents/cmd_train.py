@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from .cli_common import dump_json
-from .train_config import ALGOS, VEC_ENVS, load_config
+from .train_config import ALGOS, VEC_ENVS, load_config, recipe_names
 
 
 def add_parser(sub) -> None:
@@ -25,9 +25,15 @@ def add_parser(sub) -> None:
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel environments")
     p.add_argument("--vec-env", choices=VEC_ENVS, help="DummyVecEnv or SubprocVecEnv")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
-    p.add_argument("--config", metavar="FILE", help="JSON training recipe")
-    p.add_argument("--resume", metavar="PATH", help="continue from a checkpoint .zip up to "
-                   "--timesteps in total")
+    p.add_argument("--config", metavar="FILE|NAME",
+                   help="JSON training recipe: a file, or the name of a shipped recipe "
+                   f"({', '.join(recipe_names())})")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", metavar="PATH", help="continue from a checkpoint .zip up to "
+                       "--timesteps in total (in a non-empty --out: continue its evaluation "
+                       "log and best model)")
+    again.add_argument("--force", action="store_true",
+                       help="replace the run already in a non-empty --out")
     p.add_argument("--json", action="store_true", help="print the run's summary as JSON")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
@@ -45,10 +51,14 @@ def run(args) -> int:
         raise CliError(f"unknown environment {config.env!r}; expected one of "
                        f"{', '.join(ENV_IDS)}")
     require_sb3()
-    from .train import read_evaluations, train
+    from .policies import ModelFileError
+    from .train import RunFolderError, read_evaluations, train
 
-    path = train(config, args.out, resume=args.resume,
-                 progress=not args.no_progress and not args.json)
+    try:
+        path = train(config, args.out, resume=args.resume, force=args.force,
+                     progress=not args.no_progress and not args.json)
+    except (RunFolderError, ModelFileError) as err:
+        raise CliError(str(err)) from err
     evaluations = read_evaluations(args.out)
     summary = {"model": str(path), "config": str(path.with_name("config.json")),
                "timesteps": config.timesteps, "last_evaluation": evaluations[-1]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -23,7 +24,7 @@ class HarnessEvalCallback(BaseCallback):
     def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
                  seed: int, identification: str, env_kwargs: dict | None = None,
                  log_path: Path | None = None, best_path: Path | None = None,
-                 verbose: int = 0, shield: bool = False) -> None:
+                 verbose: int = 0, shield: bool = False, best: float = math.inf) -> None:
         super().__init__(verbose)
         self.shield = bool(shield)
         self.env_id, self.scaler = env_id, scaler
@@ -31,7 +32,7 @@ class HarnessEvalCallback(BaseCallback):
         self.identification = identification
         self.env_kwargs = dict(env_kwargs or {})
         self.log_path, self.best_path = log_path, best_path
-        self.best = float("inf")
+        self.best = float(best)  # the score best_path holds already (a resumed run's)
         self._next = 0
 
     def _on_training_start(self) -> None:
@@ -49,6 +50,16 @@ class HarnessEvalCallback(BaseCallback):
         if self.num_timesteps > 0 and self.num_timesteps % self.every:
             self.run()
 
+    def _write_now(self, values: dict[str, float]) -> None:
+        """Write ``values`` to the logger's outputs (TensorBoard) at the current step.
+
+        ``logger.record`` only stages a value until the algorithm's next dump: the step-0
+        evaluation was then written at the end of the first rollout, and the evaluation at
+        the end of training, after the last dump, was never written.  The other staged
+        values are left for the algorithm's own dump."""
+        for output in self.logger.output_formats:
+            output.write(values, {key: None for key in values}, step=int(self.num_timesteps))
+
     def run(self) -> dict:
         """Evaluate now; return and record the scores."""
         if self.episodes == 0:
@@ -63,8 +74,7 @@ class HarnessEvalCallback(BaseCallback):
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,
                                progress=False, env_kwargs=self.env_kwargs)
         scores = episode_scores(episodes)
-        for key, value in scores.items():
-            self.logger.record(f"eval/{key}", value)
+        self._write_now({f"eval/{key}": value for key, value in scores.items()})
         record = {"timesteps": int(self.num_timesteps), "seconds": time.perf_counter() - t0,
                   "seeds": [self.seed, self.seed + self.episodes - 1], **scores}
         if self.best_path is not None and scores["selection_error_mm"] < self.best:

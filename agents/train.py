@@ -6,13 +6,16 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import platform
+import shutil
 from pathlib import Path
 from typing import Any
 
-from .cli_common import CliError, dump_json
+from .cli_common import CliError, dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
+from .policies import check_model_file
 from .train_config import TrainConfig
 from .train_env import make_training_env
 
@@ -20,7 +23,65 @@ MODEL_NAME = "model.zip"
 BEST_MODEL_NAME = "best_model.zip"
 CONFIG_NAME = "config.json"
 EVAL_LOG = "evaluations.jsonl"
+SUPERSEDED_EVAL_LOG = "evaluations_superseded.jsonl"
 CHECKPOINT_PREFIX = "checkpoint"
+CHECKPOINT_DIR = "checkpoints"
+TENSORBOARD_DIR = "tensorboard"
+RUN_OUTPUTS = (MODEL_NAME, BEST_MODEL_NAME, CONFIG_NAME, EVAL_LOG, SUPERSEDED_EVAL_LOG,
+               CHECKPOINT_DIR, TENSORBOARD_DIR)
+"""Everything :func:`train` writes into its folder (what ``force`` replaces)."""
+
+
+class RunFolderError(ValueError):
+    """The output folder of a training run cannot be used as asked."""
+
+
+def prepare_run_folder(out: str | Path, resume: bool = False, force: bool = False) -> Path:
+    """Make ``out`` ready for a run without losing an earlier one.
+
+    A missing or empty folder is used as it is.  A non-empty folder is refused unless
+    ``resume`` (continue the run in it) or ``force`` (remove the earlier run's outputs,
+    :data:`RUN_OUTPUTS`, and start afresh; other files are left alone) is given.
+    """
+    out = Path(out)
+    if resume and force:
+        raise RunFolderError("resume and force exclude each other: force would remove the "
+                             "run that resume continues")
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"--out {out} is an existing file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not resume:
+        if not force:
+            raise RunFolderError(f"--out {out} is not empty; choose a new folder, continue "
+                                 "the run in it with --resume CHECKPOINT, or replace it with "
+                                 "--force")
+        for name in RUN_OUTPUTS:
+            target = out / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+    return out
+
+
+def continue_log(out: Path, timesteps: int) -> float:
+    """Prepare ``out``'s evaluation log for a run resumed at ``timesteps``; return the best
+    ``selection_error_mm`` that ``best_model.zip`` already holds (inf if there is none).
+
+    Records after ``timesteps`` belong to the stretch the resumed run trains again: they move
+    to :data:`SUPERSEDED_EVAL_LOG`, so that the log stays one run in step order and nothing
+    is lost.  The best so far counts them too, since ``best_model.zip`` may come from them.
+    """
+    records = read_evaluations(out)
+    kept = [r for r in records if r["timesteps"] <= timesteps]
+    later = [r for r in records if r["timesteps"] > timesteps]
+    if later:
+        with open(out / SUPERSEDED_EVAL_LOG, "a") as f:
+            f.writelines(json.dumps(r) + "\n" for r in later)
+        (out / EVAL_LOG).write_text("".join(json.dumps(r) + "\n" for r in kept))
+    if not (out / BEST_MODEL_NAME).is_file():
+        return math.inf
+    saved = [r["selection_error_mm"] for r in records if r.get("saved_best")]
+    return min(saved, default=math.inf)
 
 
 def run_record(config: TrainConfig) -> dict[str, Any]:
@@ -59,9 +120,7 @@ def build_model(config: TrainConfig, venv, tb_dir: Path, resume: str | Path | No
     if resume is None:
         return algo("MlpPolicy", venv, seed=config.seed, tensorboard_log=str(tb_dir),
                     device="cpu", verbose=0, **config.algo_kwargs())
-    resume = Path(resume)
-    if not resume.is_file():
-        raise CliError(f"no such checkpoint: {resume}")
+    resume = check_model_file(resume)
     model = algo.load(str(resume), env=venv, device="cpu", tensorboard_log=str(tb_dir))
     buffer = replay_buffer_of(resume)
     if buffer is not None and hasattr(model, "load_replay_buffer"):
@@ -80,8 +139,13 @@ def replay_buffer_of(checkpoint: Path) -> Path | None:
 
 
 def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None,
-          progress: bool = True, verbose: int = 0) -> Path:
-    """Train, checkpoint and evaluate as ``config`` says; return the final model's path."""
+          progress: bool = True, verbose: int = 0, force: bool = False) -> Path:
+    """Train, checkpoint and evaluate as ``config`` says; return the final model's path.
+
+    ``out`` must be new or empty, unless the run resumes from the checkpoint ``resume`` (its
+    evaluation log and best model are continued, see :func:`continue_log`) or ``force``
+    replaces the run in it (:func:`prepare_run_folder`).
+    """
     require_sb3()
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -89,26 +153,28 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
     from .eval_callback import HarnessEvalCallback
 
     torch.set_num_threads(config.torch_threads)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if resume is not None:
+        check_model_file(resume)
+    out = writable_folder(prepare_run_folder(out, resume=resume is not None, force=force))
     record = run_record(config)
-    (out / CONFIG_NAME).write_text(dump_json(record) + "\n")
     venv = make_vec_env(config)
     try:
-        model = build_model(config, venv, out / "tensorboard", resume)
+        model = build_model(config, venv, out / TENSORBOARD_DIR, resume)
         done = int(model.num_timesteps)
         if done >= config.timesteps:
             raise CliError(f"the checkpoint has {done} steps already; --timesteps "
                            f"{config.timesteps} leaves nothing to train")
+        (out / CONFIG_NAME).write_text(dump_json(record) + "\n")
+        best = continue_log(out, done) if resume is not None else math.inf
         scaler = ObservationScaler(rebuild_dict_space(record["observation"]))
         callbacks = CallbackList([
             CheckpointCallback(max(1, config.checkpoint_every // config.n_envs),
-                               str(out / "checkpoints"), name_prefix=CHECKPOINT_PREFIX,
+                               str(out / CHECKPOINT_DIR), name_prefix=CHECKPOINT_PREFIX,
                                save_replay_buffer=config.algo == "sac"),
             HarnessEvalCallback(config.env, scaler, config.eval_every, config.eval_episodes,
                                 config.eval_seed, config.identification,
                                 config.eval_env_kwargs, out / EVAL_LOG, out / BEST_MODEL_NAME,
-                                verbose, shield=config.shield),
+                                verbose, shield=config.shield, best=best),
         ])
         model.learn(total_timesteps=config.timesteps - done, callback=callbacks,
                     progress_bar=progress, reset_num_timesteps=resume is None,

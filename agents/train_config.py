@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, fields
+from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .cli_common import CliError
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
 
 ALGOS = ("ppo", "sac")
 VEC_ENVS = ("dummy", "subproc")
@@ -79,12 +83,36 @@ class TrainConfig:
         return d
 
 
+RECIPE_SUFFIX = ".json"
+
+
+def recipe_names() -> list[str]:
+    """The training recipes shipped with the package (``agents/configs/*.json``), by name."""
+    folder = resources.files(__package__) / "configs"
+    return sorted(entry.name[:-len(RECIPE_SUFFIX)] for entry in folder.iterdir()
+                  if entry.name.endswith(RECIPE_SUFFIX))
+
+
+def resolve_recipe(name_or_path: str | Path) -> Path | Traversable:
+    """An existing file as it is; otherwise the shipped recipe of that name (with or without
+    ``.json``), whatever the working folder."""
+    path = Path(name_or_path)
+    if path.is_file() or len(path.parts) != 1:
+        return path
+    name = path.name[:-len(RECIPE_SUFFIX)] if path.name.endswith(RECIPE_SUFFIX) else path.name
+    if name not in recipe_names():
+        raise CliError(f"no config file {name_or_path} and no shipped recipe of that name; "
+                       f"shipped recipes: {', '.join(recipe_names())}")
+    return resources.files(__package__) / "configs" / f"{name}{RECIPE_SUFFIX}"
+
+
 def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConfig:
-    """Defaults, then the JSON file's keys, then the non-None ``overrides``."""
+    """Defaults, then the JSON file's keys (a file or a shipped recipe's name, see
+    :func:`resolve_recipe`), then the non-None ``overrides``."""
     values: dict[str, Any] = {}
     if path is not None:
         try:
-            values = json.loads(Path(path).read_text())
+            values = json.loads(resolve_recipe(path).read_text())
         except (OSError, json.JSONDecodeError) as err:
             raise CliError(f"cannot read config {path}: {err}") from err
         if not isinstance(values, dict):

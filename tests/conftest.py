@@ -26,3 +26,10 @@ def random_params(structure, rng):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def one_line_error(captured) -> str:
+    """The single line a command-line error prints on stderr (``captured`` from capsys)."""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in captured.err, lines
+    return lines[0]

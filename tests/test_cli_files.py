@@ -16,6 +16,8 @@ import kinexplore
 from kinexplore.agents import cmd_evaluate, harness
 from kinexplore.agents.cli import main
 
+from conftest import one_line_error
+
 ROOT = Path(__file__).resolve().parents[1]
 REPOSITORY = "https://github.com/kinexplore/kinexplore"
 
@@ -94,9 +96,7 @@ def one_line_exit_2(capsys, argv: list[str]) -> str:
     captured = capsys.readouterr()
     assert code == 2, captured
     assert captured.out == ""
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in captured.err
-    return lines[0]
+    return one_line_error(captured)
 
 
 def test_unwritable_out_fails_before_any_episode(tmp_path, capsys, no_episodes):

@@ -25,8 +25,9 @@ SCISSORS = "kinexplore/Scissors-v0"
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """2048 PPO steps on two environments through the command line (about 15 s)."""
-    out = tmp_path_factory.mktemp("run")
-    config = out / "tiny.json"
+    base = tmp_path_factory.mktemp("train")
+    out = base / "run"  # a new folder: train refuses a non-empty one
+    config = base / "tiny.json"
     config.write_text(json.dumps({"eval_every": 1024, "eval_episodes": 1,
                                   "checkpoint_every": 1024,
                                   "hyperparameters": {"n_steps": 256, "batch_size": 128,
@@ -74,7 +75,7 @@ def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
     code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
                      "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
-                     "--config", str(trained / "tiny.json")])
+                     "--config", str(trained.parent / "tiny.json")])
     assert code == 0
     from stable_baselines3 import PPO
 
@@ -315,12 +316,13 @@ def test_sac_trains_saves_and_loads(tmp_path):
     config = tmp_path / "sac.json"
     config.write_text(json.dumps({"eval_episodes": 0, "hyperparameters": {
         "learning_starts": 100, "batch_size": 64, "buffer_size": 1000}}))
+    out = tmp_path / "run"
     assert cli.main(["train", "--algo", "sac", "--timesteps", "300", "--n-envs", "1", "--out",
-                     str(tmp_path), "--config", str(config), "--no-progress"]) == 0
-    saved = json.loads((tmp_path / "config.json").read_text())
+                     str(out), "--config", str(config), "--no-progress"]) == 0
+    saved = json.loads((out / "config.json").read_text())
     saved.pop("algo")  # the loader then tries PPO, then SAC
-    (tmp_path / "config.json").write_text(json.dumps(saved))
-    factory = learned_agent_factory(tmp_path / "model.zip", "belief")
+    (out / "config.json").write_text(json.dumps(saved))
+    factory = learned_agent_factory(out / "model.zip", "belief")
     episodes, _ = evaluate({"sac": factory}, [SCISSORS], episodes=1, seed=0, progress=False)
     assert episodes[0].steps > 0
 
