@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import sys
 import warnings
 from pathlib import Path
-from typing import NoReturn
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from ..identification import (
     display_name,
     fit_joints,
     identify,
+    samples_needed,
     select_structure,
 )
 from ..identification.method1 import ELIMINABLE
@@ -26,6 +27,14 @@ from ..identification.selection import describe
 from .cli_common import CliError, dump_json, parse_json_object
 
 HEADER = ("x", "y", "phi")
+COMMENT = "#"
+BOM = "\ufeff"
+RESIDUAL_WARNING_RATIO = 3.0
+"""A forced structure whose residual, in units of the stated --noise, exceeds this (the square
+root of chi-square per residual degree of freedom, dimensionless) is reported as not describing
+the data.  A right structure leaves about 1 (chi-square per dof has mean 1), and a noise std
+known to within a factor of three cannot explain more; a missing joint leaves residuals on the
+scale of that joint's motion, orders of magnitude above sensor noise."""
 STRUCTURE_CHOICES = ["rigid", *STRUCTURES[1:], "auto"]
 
 
@@ -34,15 +43,21 @@ def add_parser(sub) -> None:
         "identify",
         help="identify a linkage from recorded relative poses (CSV with columns x,y,phi)",
         description="Identify the constants of a planar linkage from relative poses of arm 2's "
-        "end effector in arm 1's (CSV header x,y,phi; metres and radians).",
+        "end effector in arm 1's (CSV with a header naming the columns x, y, phi, in metres "
+        "and radians; other columns such as a timestamp are ignored, lines starting with # "
+        "are comments).",
     )
-    p.add_argument("data", help="CSV file with header x,y,phi, one relative pose per row")
+    p.add_argument("data", help="CSV file (- for standard input), one relative pose per row")
+    p.add_argument("--columns", default=",".join(HEADER), metavar="X,Y,PHI",
+                   help="the names of the x, y and phi columns in the header "
+                   f"(default {','.join(HEADER)})")
     p.add_argument("--structure", default="auto", choices=STRUCTURE_CHOICES,
                    help="joint types between the grasps, or auto to select by BIC (default)")
     p.add_argument("--method", default="II", choices=["I", "II"],
                    help="II: joint variables kept as unknowns (default); I: eliminated")
     p.add_argument("--init", help='initial constants as a JSON object, e.g. \'{"a0": 0.3, ...}\'')
-    p.add_argument("--noise", help="known noise std: one number (m and rad) or POS,ANGLE")
+    p.add_argument("--noise", help="known noise std: one number (m and rad) or POS,ANGLE; "
+                   "a forced --structure whose residual is far above it is warned about")
     p.add_argument("--validate", metavar="HELDOUT.csv",
                    help="held-out poses: report the model's prediction error on them")
     p.add_argument("--max-iter", type=int, default=200, help="iteration limit (default 200)")
@@ -51,49 +66,70 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def read_poses(path: str) -> np.ndarray:
-    """Read a CSV of relative poses, checking header, numbers and finiteness."""
-    file = Path(path)
-    if not file.is_file():
-        raise CliError(f"no such file: {path}")
-    try:
-        lines = file.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as err:
-        raise CliError(f"cannot read {path}: {err}") from err
+def read_poses(path: str, columns: tuple[str, ...] = HEADER) -> np.ndarray:
+    """Relative poses from a CSV file (``-``: standard input) as an (l, 3) array.
+
+    The first line that is neither blank nor a ``#`` comment is the header; ``columns`` name
+    the x, y, phi columns in it (case does not matter), and any other columns, such as a
+    timestamp, are ignored.  A UTF-8 byte-order mark is allowed.  A malformed row is reported
+    with its line number.
+    """
+    name = "<stdin>" if path == "-" else path
+    lines = [(number, line) for number, line in enumerate(_read_text(path).splitlines(), 1)
+             if line.strip() and not line.lstrip().startswith(COMMENT)]
+    wanted = ",".join(columns)
     if not lines:
-        raise CliError(f"{path} is empty; expected a header x,y,phi")
-    header = tuple(c.strip().lower() for c in lines[0].split(","))
-    if header != HEADER:
-        raise CliError(f"{path}: header must be x,y,phi, got {lines[0]!r}")
-    body = [line for line in lines[1:] if line.strip()]
-    if not body:
-        raise CliError(f"{path} has no samples")
-    try:
-        data = np.loadtxt(body, delimiter=",", ndmin=2, dtype=float)
-    except ValueError:
-        data = None
-    if data is None or data.shape[1] != 3:
-        _report_bad_row(path, lines)
-    if not np.all(np.isfinite(data)):
-        _report_bad_row(path, lines)
+        raise CliError(f"{name} is empty; expected a header with the columns {wanted}")
+    header_number, header_line = lines[0]
+    header = [cell.strip().lower() for cell in _cells(header_line)]
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise CliError(f"{name}:{header_number}: header {header_line.strip()!r} has no column "
+                       f"{', '.join(missing)}; expected {wanted} (name others with --columns)")
+    index = [header.index(c) for c in columns]
+    if len(lines) == 1:
+        raise CliError(f"{name} has no samples")
+    data = np.empty((len(lines) - 1, len(columns)))
+    for row, (number, line) in enumerate(lines[1:]):
+        cells = _cells(line)
+        if len(cells) != len(header):
+            raise CliError(f"{name}:{number}: expected {len(header)} values, got {len(cells)}")
+        try:
+            data[row] = [float(cells[i]) for i in index]
+        except ValueError as err:
+            raise CliError(f"{name}:{number}: not a number ({err})") from err
+        if not np.all(np.isfinite(data[row])):
+            raise CliError(f"{name}:{number}: NaN or inf in {line.strip()!r}")
     return data
 
 
-def _report_bad_row(path: str, lines: list[str]) -> NoReturn:
-    """Find the first malformed row and raise a one-line error naming it."""
-    for number, line in enumerate(lines[1:], start=2):
-        if not line.strip():
-            continue
-        cells = line.split(",")
-        if len(cells) != 3:
-            raise CliError(f"{path}:{number}: expected 3 values, got {len(cells)}")
-        try:
-            values = [float(c) for c in cells]
-        except ValueError as err:
-            raise CliError(f"{path}:{number}: not a number ({err})") from err
-        if not all(np.isfinite(values)):
-            raise CliError(f"{path}:{number}: NaN or inf in {line.strip()!r}")
-    raise CliError(f"{path}: cannot be read as numbers")  # pragma: no cover
+def _read_text(path: str) -> str:
+    """The text of ``path`` (``-``: standard input), without a UTF-8 byte-order mark."""
+    try:
+        if path == "-":
+            stream = getattr(sys.stdin, "buffer", None)
+            text = stream.read().decode("utf-8-sig") if stream else sys.stdin.read()
+            return text.removeprefix(BOM)
+        file = Path(path)
+        if not file.is_file():
+            raise CliError(f"no such file: {path}")
+        return file.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as err:
+        raise CliError(f"cannot read {path}: {err}") from err
+
+
+def _cells(line: str) -> list[str]:
+    """One CSV line's cells (quoted cells allowed)."""
+    return next(csv.reader([line]))
+
+
+def parse_columns(text: str) -> tuple[str, ...]:
+    """``--columns``: the names of the x, y and phi columns, comma separated."""
+    names = tuple(c.strip().lower() for c in text.split(","))
+    if len(names) != len(HEADER) or not all(names) or len(set(names)) != len(names):
+        raise CliError(f"--columns must be three distinct column names for "
+                       f"{','.join(HEADER)}, got {text!r}")
+    return names
 
 
 def parse_noise(text: str | None):
@@ -123,20 +159,47 @@ def parse_init(text: str | None, structure: str):
         raise CliError(f"--init values must be numbers: {err}") from err
 
 
+def noise_ratio(result) -> float | None:
+    """The residual in units of a known noise: sqrt(chi-square / dof), about 1 for a right
+    structure (``result`` fitted with a noise model, whose whitened cost it reads)."""
+    if result.dof <= 0:
+        return None
+    return float(np.sqrt(2.0 * result.cost / result.dof))
+
+
+def check_enough_for_selection(n_samples: int, candidates) -> None:
+    """Structure selection needs enough samples to fit every candidate (the identifiability
+    count, :func:`~kinexplore.identification.samples_needed`): with fewer, the candidates the
+    data cannot fit would drop out and the simplest one would win by default."""
+    needed = {s: samples_needed(chain_model(s)) for s in candidates}
+    short = {s: n for s, n in needed.items() if n > n_samples}
+    if short:
+        raise CliError(
+            f"{n_samples} samples cannot choose a structure: "
+            f"{', '.join(f'{display_name(s)} needs {n}' for s, n in short.items())} (its "
+            f"3 l equations must outnumber its k + p l unknowns); record at least "
+            f"{max(short.values())} samples or force one with --structure")
+
+
 def run(args) -> int:
     if args.max_iter < 1:
         raise CliError(f"--max-iter must be at least 1, got {args.max_iter}")
-    z = read_poses(args.data)
-    heldout = read_poses(args.validate) if args.validate else None
+    columns = parse_columns(args.columns)
+    if args.data == "-" and args.validate == "-":
+        raise CliError("only one of the data and --validate can be read from standard input")
+    z = read_poses(args.data, columns)
+    heldout = read_poses(args.validate, columns) if args.validate else None
     noise = parse_noise(args.noise)
     init = parse_init(args.init, args.structure)
+    # Method I exists for the structures whose joint variables can be eliminated.
+    candidates = ELIMINABLE if args.method == "I" else DEFAULT_CANDIDATES
+    if args.structure == "auto":
+        check_enough_for_selection(len(z), candidates)
     selection = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", IdentifiabilityWarning)
         try:
             if args.structure == "auto":
-                # Method I exists for the structures whose joint variables can be eliminated.
-                candidates = ELIMINABLE if args.method == "I" else DEFAULT_CANDIDATES
                 selection = select_structure(
                     z, candidates, noise=noise, method=args.method, seed=args.seed,
                     max_iter=args.max_iter,
@@ -153,6 +216,12 @@ def run(args) -> int:
             f"{result.iterations} iterations ({result.message}); try --init or more varied data"
         )
     notes = [str(w.message) for w in caught if issubclass(w.category, IdentifiabilityWarning)]
+    ratio = noise_ratio(result) if noise is not None else None
+    if selection is None and ratio is not None and ratio > RESIDUAL_WARNING_RATIO:
+        notes.append(
+            f"the residuals are {ratio:.3g} times the stated noise (more than "
+            f"{RESIDUAL_WARNING_RATIO:g}): structure {display_name(result.structure)} does not "
+            "describe these data, or --noise is too small; compare --structure auto")
     out = result.to_dict()
     out["validation_rms"] = None
     if heldout is not None:

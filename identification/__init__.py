@@ -17,12 +17,12 @@ from .noise import NoiseModel
 from .result import IdentificationResult
 from .selection import SelectionResult, select_structure
 from .uncertainty import IdentifiabilityWarning, cramer_rao_bound
-from .validation import IdentificationError
+from .validation import IdentificationError, samples_needed
 
 __all__ = [
     "METHODS", "STRUCTURES", "DEFAULT_CANDIDATES", "ChainModel", "DualArmRobot",
     "IdentifiabilityWarning", "IdentificationError", "IdentificationResult", "NoiseModel",
     "PlanarArm", "SelectionResult", "chain_model", "cramer_rao_bound", "display_name",
     "fit_joints", "fit_method1", "fit_method2", "identify", "method1_online", "relative_pose",
-    "select_structure",
+    "samples_needed", "select_structure",
 ]

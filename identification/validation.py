@@ -27,12 +27,30 @@ def check_samples(z: ArrayLike) -> FloatArray:
     return arr
 
 
+def samples_needed(model: ChainModel, equations_per_sample: int = 3,
+                   per_sample: int | None = None) -> int:
+    """The fewest samples l whose equations outnumber the unknowns, the identifiability count.
+
+    Each sample gives ``equations_per_sample`` equations (3: x, y, phi) and brings
+    ``per_sample`` unknowns of its own (default: the chain's p joint variables), so the k
+    constants need ``equations_per_sample * l > k + per_sample * l``.
+    """
+    per_sample = model.p if per_sample is None else per_sample
+    spare = equations_per_sample - per_sample  # equations per sample left for the constants
+    if spare <= 0:
+        raise IdentificationError(
+            f"structure {display_name(model.structure)} has {per_sample} unknowns per sample "
+            f"and {equations_per_sample} equations: no number of samples identifies it"
+        )
+    return model.n_params // spare + 1
+
+
 def check_enough(model: ChainModel, n_samples: int, equations_per_sample: int, per_sample: int):
     """Raise unless the equations outnumber the unknowns (positive residual dof)."""
     unknowns = model.n_params + per_sample * n_samples
     equations = equations_per_sample * n_samples
     if equations <= unknowns:
-        need = model.n_params // max(equations_per_sample - per_sample, 1) + 1
+        need = samples_needed(model, equations_per_sample, per_sample)
         raise IdentificationError(
             f"{n_samples} samples give {equations} equations for {unknowns} unknowns of structure "
             f"{display_name(model.structure)}; at least {need} samples are needed"
