@@ -106,13 +106,15 @@ def run(args) -> int:
                                  progress=not args.no_progress and not args.json,
                                  env_kwargs=env_kwargs)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
+    # the results reach stdout first: a folder that fails while being written loses nothing
+    print(dump_json(payload) if args.json else format_table(summary), flush=True)
     if out_dir is not None:
-        write_outputs(out_dir, episodes, payload)
-    if args.json:
-        print(dump_json(payload))
-    else:
-        print(format_table(summary))
-        if out_dir is not None:
+        try:
+            write_outputs(out_dir, episodes, payload)
+        except OSError as err:
+            raise CliError(f"--out {out_dir}: writing the results failed "
+                           f"({err.strerror or err}); they are printed above") from err
+        if not args.json:
             print(f"\nwrote {out_dir}/episodes.csv, results.json, errors.png, forces.png",
                   file=sys.stderr)
     return 0

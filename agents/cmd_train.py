@@ -16,7 +16,8 @@ def add_parser(sub) -> None:
         "DIR/config.json (the exact configuration), tensorboard logs in DIR/tensorboard, "
         "checkpoints in DIR/checkpoints, the periodic harness evaluations in "
         "DIR/evaluations.jsonl and the best model on them in DIR/best_model.zip. "
-        "Options given here override the --config file.",
+        "A non-empty DIR is refused unless --resume continues the run in it or --force "
+        "replaces it. Options given here override the --config file.",
     )
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
     p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")

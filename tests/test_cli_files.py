@@ -198,3 +198,17 @@ def test_env_kwargs_reach_every_episode(capsys):
     assert code == 0, captured.err
     steps = [e["steps"] for e in json.loads(captured.out)["episodes"]]
     assert len(steps) == 2 and all(0 < s <= 5 for s in steps)  # the time limit was applied
+
+
+def test_results_are_printed_before_a_failing_write(tmp_path, monkeypatch, capsys):
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cmd_evaluate, "write_outputs", disk_full)
+    code = main(["evaluate", "--agent", "random", "--env", "kinexplore/Scissors-v0",
+                 "--episodes", "1", "--env-kwargs", '{"max_episode_steps": 5}', "--json",
+                 "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert len(json.loads(captured.out)["episodes"]) == 1  # the run is not lost
+    assert "No space left on device" in one_line_error(captured)
