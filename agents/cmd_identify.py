@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import sys
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from ..identification import (
     STRUCTURES,
     IdentifiabilityWarning,
     IdentificationError,
+    IdentificationResult,
     chain_model,
     display_name,
     fit_joints,
@@ -159,7 +161,7 @@ def parse_init(text: str | None, structure: str):
         raise CliError(f"--init values must be numbers: {err}") from err
 
 
-def noise_ratio(result) -> float | None:
+def noise_ratio(result: IdentificationResult) -> float | None:
     """The residual in units of a known noise: sqrt(chi-square / dof), about 1 for a right
     structure (``result`` fitted with a noise model, whose whitened cost it reads)."""
     if result.dof <= 0:
@@ -167,7 +169,7 @@ def noise_ratio(result) -> float | None:
     return float(np.sqrt(2.0 * result.cost / result.dof))
 
 
-def check_enough_for_selection(n_samples: int, candidates) -> None:
+def check_enough_for_selection(n_samples: int, candidates: Sequence[str]) -> None:
     """Structure selection needs enough samples to fit every candidate (the identifiability
     count, :func:`~kinexplore.identification.samples_needed`): with fewer, the candidates the
     data cannot fit would drop out and the simplest one would win by default."""
