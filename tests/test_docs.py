@@ -1,0 +1,120 @@
+"""The documentation: the site builds in strict mode, its environment pages come from the code,
+and the README stays a short front door whose links resolve."""
+
+from __future__ import annotations
+
+import html
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HOOKS = ROOT / "docs" / "_hooks"
+README_MAX_LINES = 200
+"""DESIGN's "Documentation": the README is a user's front door of at most 200 lines."""
+
+
+def load_hook(name: str):
+    spec = importlib.util.spec_from_file_location(f"docs_hook_{name}", HOOKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def page_text(path: Path) -> str:
+    """The visible text of a built page, whitespace collapsed."""
+    text = html.unescape(re.sub(r"<[^>]+>", " ", path.read_text()))
+    return " ".join(text.split())
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    for module in ("mkdocs", "material", "mkdocstrings", "mkdocstrings_handlers.python"):
+        pytest.importorskip(module, reason="the docs extra builds the site")
+    out = tmp_path_factory.mktemp("site")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")  # mkdocs-material's banner, not a warning
+    proc = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
+        cwd=ROOT, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
+
+
+@pytest.mark.slow
+def test_site_builds_in_strict_mode_with_every_page(site):
+    for page in ("index", "getting-started/index", "identification/index", "agents/index",
+                 "training/index", "benchmarks/index", "reproducing/index",
+                 "api/identification/index", "api/envs/index"):
+        assert (site / f"{page}.html").is_file(), page
+    # the API reference is rendered from the code, not left as a directive
+    api = page_text(site / "api" / "identification" / "index.html")
+    assert "Identify the constants of a chain of known" in api and ":::" not in api
+
+
+@pytest.mark.slow
+def test_environment_pages_are_generated_from_the_code(site):
+    import gymnasium as gym
+
+    from kinexplore.envs.linkage_env import LinkageEnv
+    from kinexplore.envs.registration import ENV_IDS
+
+    headings = re.findall(r"^\s*## (.+)$", LinkageEnv.__doc__, re.M)
+    assert len(headings) >= 5
+    for env_id in ENV_IDS:
+        name = env_id.split("/")[1].split("-")[0].lower()
+        text = page_text(site / "environments" / name / "index.html")
+        spec = gym.registry[env_id]
+        assert f"linkage={spec.kwargs['linkage']!r}" in text, env_id
+        assert f"max_episode_steps {spec.max_episode_steps}" in text, env_id
+        for heading in headings:
+            assert heading in text, (env_id, heading)
+
+
+def test_an_unknown_registration_marker_fails_the_build():
+    pytest.importorskip("mkdocs")
+    from mkdocs.exceptions import PluginError
+
+    hook = load_hook("registration")
+    with pytest.raises(PluginError, match="not registered"):
+        hook.on_page_markdown("<!-- registration: kinexplore/Nothing-v0 -->", None, None, None)
+    table = hook.on_page_markdown("<!-- registration: kinexplore/Scissors-v0 -->", None, None,
+                                  None)
+    assert "`linkage='scissors'`" in table and "a0 = 0.25 m" in table
+
+
+def test_project_docstrings_become_numpy_and_markdown():
+    pytest.importorskip("griffe")
+    translate = load_hook("docstrings").translate
+    text = ("Fit :func:`identify` with :class:`~kinexplore.envs.wrappers.BoxActionWrapper`::\n"
+            "\n    code\n\nParameters\n----------\nz : relative poses (x m, y m, phi rad).\n"
+            "method : ``\"II\"`` or ``\"I\"``\n    (rigid, R and P only).\n\nReturns\n-------\n"
+            "x : float\n    kept as it is.")
+    assert translate(text).splitlines() == [
+        "Fit `identify` with `BoxActionWrapper`:", "", "    code", "", "Parameters",
+        "----------", "z", "    relative poses (x m, y m, phi rad).", "method",
+        "    ``\"II\"`` or ``\"I\"``", "    (rigid, R and P only).", "", "Returns", "-------",
+        "x : float", "    kept as it is."]
+
+
+def test_readme_is_a_short_front_door_whose_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= README_MAX_LINES
+    targets = re.findall(r"\]\(([^)\s]+)\)", text)
+    local = [t.split("#")[0] for t in targets if not re.match(r"[a-z]+:", t)]
+    assert local, "the README links into the docs"
+    missing = [t for t in local if not (ROOT / t).exists()]
+    assert not missing, missing
+
+
+def test_readme_test_command_installs_every_extra():
+    tomllib = pytest.importorskip("tomllib")
+    extras = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+                 ["optional-dependencies"])
+    command = re.findall(r"```bash\n(.+?)\n```", (ROOT / "README.md").read_text())[1]
+    installed = re.search(r'pip install -e "\.\[([^\]]+)\]"', command).group(1).split(",")
+    assert set(installed) == extras
