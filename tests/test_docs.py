@@ -85,6 +85,9 @@ def test_an_unknown_registration_marker_fails_the_build():
     table = hook.on_page_markdown("<!-- registration: kinexplore/Scissors-v0 -->", None, None,
                                   None)
     assert "`linkage='scissors'`" in table and "a0 = 0.25 m" in table
+    table = hook.on_page_markdown("<!-- registration: kinexplore/Linkage-v0 -->", None, None,
+                                  None)
+    assert "structures drawn at each reset | `rigid`, `R`, `P`, `RR`, `RP`, `PR` |" in table
 
 
 def test_project_docstrings_become_numpy_and_markdown():

@@ -21,7 +21,6 @@ def _registration_table(env_id: str) -> str:
 
     import kinexplore  # noqa: F401  (registers the environments)
     from kinexplore.envs.linkage import PRESETS
-    from kinexplore.envs.linkage_env import LinkageEnv
     from kinexplore.identification import chain_model, display_name
 
     if env_id not in gym.registry:
@@ -51,10 +50,11 @@ def _registration_table(env_id: str) -> str:
                  ("true constants (hidden from the agent)", constants),
                  ("joint limits (hidden from the agent)", limits)]
     elif name == "random":
-        import inspect
-
-        default = inspect.signature(LinkageEnv).parameters["structures"].default
-        drawn = ", ".join(f"`{display_name(s)}`" for s in default)
+        env = gym.make(env_id)
+        try:
+            drawn = ", ".join(f"`{display_name(s)}`" for s in env.unwrapped.structures)
+        finally:
+            env.close()
         rows.append(("structures drawn at each reset", drawn))
     lines = ["| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows)]
     return "\n".join(lines)
