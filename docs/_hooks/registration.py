@@ -11,7 +11,10 @@ from __future__ import annotations
 import math
 import re
 
+from mkdocs.config.defaults import MkDocsConfig
 from mkdocs.exceptions import PluginError
+from mkdocs.structure.files import Files
+from mkdocs.structure.pages import Page
 
 MARKER = re.compile(r"^<!-- registration: (?P<env_id>\S+) -->$", re.M)
 
@@ -60,6 +63,7 @@ def _registration_table(env_id: str) -> str:
     return "\n".join(lines)
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:
+def on_page_markdown(markdown: str, page: Page | None, config: MkDocsConfig | None,
+                     files: Files | None) -> str:
     """Replace every registration marker of a page by its table."""
     return MARKER.sub(lambda m: _registration_table(m.group("env_id")), markdown)
