@@ -69,8 +69,9 @@ def run(args) -> int:
     else:
         last = summary["last_evaluation"]
         if last:
-            print(f"last evaluation at {last['timesteps']} steps: median final error "
-                  f"{last['median_final_error_mm']:.4g} mm, structure right "
-                  f"{last['structure_right']:.0%}, damaged {last['damaged']:.0%}")
+            print(f"last evaluation at {last['timesteps']} steps: success "
+                  f"{last['success_rate']:.0%}, median steps to success "
+                  f"{last['median_steps_to_success']:.0f}, damaged {last['damage_rate']:.0%}, "
+                  f"false identifications {last['false_identification_rate']:.0%}")
         print(f"wrote {path} and {summary['config']}", file=sys.stderr)
     return 0

@@ -65,7 +65,7 @@ def prepare_run_folder(out: str | Path, resume: bool = False, force: bool = Fals
 
 def continue_log(out: Path, timesteps: int) -> float:
     """Prepare ``out``'s evaluation log for a run resumed at ``timesteps``; return the best
-    ``selection_error_mm`` that ``best_model.zip`` already holds (inf if there is none).
+    ``selection_score`` that ``best_model.zip`` already holds (inf if there is none).
 
     Records after ``timesteps`` belong to the stretch the resumed run trains again: they move
     to :data:`SUPERSEDED_EVAL_LOG`, so that the log stays one run in step order and nothing
@@ -80,7 +80,7 @@ def continue_log(out: Path, timesteps: int) -> float:
         (out / EVAL_LOG).write_text("".join(json.dumps(r) + "\n" for r in kept))
     if not (out / BEST_MODEL_NAME).is_file():
         return math.inf
-    saved = [r["selection_error_mm"] for r in records if r.get("saved_best")]
+    saved = [r["selection_score"] for r in records if r.get("saved_best")]
     return min(saved, default=math.inf)
 
 

@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..identification.chain import DEFAULT_CANDIDATES, chain_model, parse_structure
+from ..identification.chain import DEFAULT_CANDIDATES, parse_structure
 from ..identification.kinematics import DualArmRobot
 from ..identification.online import PARAM_SLOTS, OnlineIdentifier
 from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance

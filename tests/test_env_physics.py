@@ -114,7 +114,8 @@ def test_too_many_primary_joints_raise_efforts_and_forces():
 
 
 def test_damage_terminates_with_penalty():
-    env = LinkageEnv("scissors", terminate_on_identified=False, damage_force=5.0, damage_penalty=7.0)
+    env = LinkageEnv("scissors", terminate_on_identified=False, damage_force=5.0,
+                     damage_penalty=7.0)
     env.reset(seed=0)
     move = np.array([1.0, -1.0, 1.0, 1.0], np.float32)
     for _ in range(100):

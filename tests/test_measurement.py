@@ -80,7 +80,7 @@ def test_damage_is_flagged_at_the_substep_of_the_crossing():
     env = LinkageEnv("glasses", terminate_on_identified=False, damage_force=limit,
                      damage_torque=1e9)
     env.reset(seed=1)
-    for step, (info, loads, done) in enumerate(_sticky_random(env, 1, 300), start=1):
+    for info, loads, done in _sticky_random(env, 1, 300):
         crossed = [k for k, (f, _) in enumerate(loads) if f > limit]
         if crossed:
             assert info["damaged"] and done
@@ -90,7 +90,6 @@ def test_damage_is_flagged_at_the_substep_of_the_crossing():
         assert not info["damaged"]
     else:
         pytest.fail("the sticky random drive never crossed 40 N")
-    assert step < 300
 
 
 def _smooth(env, pas, steps, amplitude=0.6):
@@ -106,11 +105,15 @@ def _smooth(env, pas, steps, amplitude=0.6):
 def test_a_confident_identification_ends_the_episode():
     env = gym.make("kinexplore/Scissors-v0")
     env.reset(seed=0)
+    end = None
     for step, _, info, term, trunc in _smooth(env, [1, 1, 0, 0], 500):
         posterior = env.unwrapped.identifier.posterior
         assert info["identified"] == posterior.confident
-        if term:
+        if term or trunc:
+            end = (step, term, trunc, info)
             break
+    assert end is not None
+    step, term, trunc, info = end
     assert term and not trunc and info["identified"] and not info["damaged"]
     assert is_confident(posterior.probability, posterior.structure, posterior.std_array())
     assert info["reward_terms"]["identification"] > 0  # right: the success bonus

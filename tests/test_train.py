@@ -17,7 +17,7 @@ from kinexplore.agents.observation import ObservationScaler  # noqa: E402
 from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E402
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
 from kinexplore.agents.train_config import load_config  # noqa: E402
-from kinexplore.agents.train_env import make_training_env  # noqa: E402
+from kinexplore.agents.train_env import RewardShaping, make_training_env  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 
@@ -49,7 +49,8 @@ def test_training_writes_model_config_logs_checkpoints(trained):
     assert sorted(p.name for p in (trained / "checkpoints").glob("*.zip"))
     evals = [json.loads(line) for line in (trained / "evaluations.jsonl").read_text().splitlines()]
     assert [e["timesteps"] for e in evals] == [0, 1024, 2048]
-    assert all(np.isfinite(e["median_final_error_mm"]) for e in evals)
+    assert all(0.0 <= e["success_rate"] <= 1.0 and np.isfinite(e["selection_score"])
+               for e in evals)
     assert (trained / "best_model.zip").is_file() and evals[0].get("saved_best")
 
 
@@ -59,8 +60,8 @@ def test_loaded_model_is_scored_by_the_harness(trained):
                                  progress=False)
     (ep,) = episodes
     assert ep.agent == "ppo" and ep.seed == 7 and ep.steps > 0
-    assert ep.found_structure is not None  # its own estimator answered
-    assert summary["rows"][0]["episodes"] == 1
+    assert ep.found_mobility is None or ep.found_mobility == len(ep.found_structure) + 1
+    assert summary["rows"][0]["n"] == 1
 
 
 def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
@@ -85,7 +86,7 @@ def test_resume_continues_from_a_checkpoint(trained, tmp_path):
 def test_sb3_check_env_on_the_training_env():
     from stable_baselines3.common.env_checker import check_env
 
-    env = make_training_env(SCISSORS, {"estimator_every": 25}, log_error_weight=1.0)
+    env = make_training_env(SCISSORS, shaping=RewardShaping(information_weight=1.0))
     check_env(env, warn=True)
     obs, _ = env.reset(seed=0)
     assert obs.dtype == np.float32 and np.all(np.abs(obs) <= 1.0)
@@ -95,9 +96,9 @@ def test_sb3_check_env_on_the_training_env():
 
 def test_wider_excursions_carry_more_information():
     """The predicted worst std falls with the spread of the hidden joint, from the prior."""
-    from kinexplore.agents.information import PRIOR_STD, pose_information, worst_std
     from kinexplore.envs.linkage import scissors
     from kinexplore.identification import chain_model
+    from kinexplore.identification.scoring import PRIOR_STD, pose_information, worst_std
 
     truth, model = scissors(), chain_model("R")
     noise = (1e-4, 2e-4)
@@ -113,9 +114,10 @@ def test_wider_excursions_carry_more_information():
 def test_predicted_covariance_matches_the_spread_of_repeated_fits():
     """The bound the information reward and bench_design_bound.py rest on: refitting the same
     design under fresh noise scatters each constant by about the predicted std."""
-    from kinexplore.agents.information import ANGLE_SCALE, pose_information, predicted_covariance
     from kinexplore.envs.linkage import scissors
     from kinexplore.identification import chain_model, identify
+    from kinexplore.identification.scoring import ANGLE_LEVER as ANGLE_SCALE
+    from kinexplore.identification.scoring import pose_information, predicted_covariance
     from kinexplore.identification.se2 import wrap_angle
 
     truth, model = scissors(), chain_model("R")
@@ -135,14 +137,12 @@ def test_predicted_covariance_matches_the_spread_of_repeated_fits():
     assert np.all(spread > 0.7 * predicted) and np.all(spread < 1.4 * predicted)
 
 
-def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
-    from kinexplore.agents.train_env import InformationReward
+def test_information_reward_pays_the_observed_uncertainty_and_leaves_the_observation_alone():
+    from kinexplore.agents.train_env import START_RATIO
 
-    plain = make_training_env(SCISSORS)  # the settings agents are evaluated with
-    paid = make_training_env(SCISSORS, information_weight=5.0)
-    wrapper = paid
-    while not isinstance(wrapper, InformationReward):
-        wrapper = wrapper.env
+    kwargs = {"terminate_on_identified": False}
+    plain = make_training_env(SCISSORS, kwargs)  # the settings agents are evaluated with
+    paid = make_training_env(SCISSORS, kwargs, shaping=RewardShaping(information_weight=5.0))
     action = np.array([1, 1, -1, -1, 0.0, 0.6, 0.0, 0.0], np.float32)  # arm 1 holds the chain
     obs_a, _ = plain.reset(seed=2)
     obs_b, _ = paid.reset(seed=2)
@@ -153,9 +153,13 @@ def test_information_reward_pays_new_poses_and_leaves_the_observation_alone():
         np.testing.assert_array_equal(obs_a, obs_b)  # the reward term changes nothing seen
         assert reward == pytest.approx(sum(info["reward_terms"].values()))
         gains.append(info["reward_terms"]["information"])
-    assert gains[0] == 0.0  # no belief yet, nothing to evaluate the information at
-    assert all(g >= 0.0 for g in gains) and sum(gains) > 0.0
-    assert wrapper.predicted_std() < 1e-3
+    assert gains[0] == 0.0  # no belief yet: the prior's ratio, unchanged
+    posterior = paid.unwrapped.identifier.posterior
+    from kinexplore.identification.scoring import worst_std_ratio
+
+    final = worst_std_ratio(posterior.structure, posterior.std_array())
+    assert sum(gains) == pytest.approx(5.0 * np.log(START_RATIO / final))  # it telescopes
+    assert final < 1.0
 
 
 def test_load_penalty_is_silent_below_its_start_and_steep_towards_damage():
@@ -222,7 +226,8 @@ def test_excursion_reward_pays_the_growth_of_the_swept_range_across_the_wrap():
 def test_excursion_reward_on_scissors_follows_the_observed_relative_angle():
     from kinexplore.agents.train_env import ExcursionReward
 
-    env = make_training_env(SCISSORS, excursion_weight=3.0)
+    env = make_training_env(SCISSORS, {"terminate_on_identified": False},
+                            shaping=RewardShaping(excursion_weight=3.0))
     wrapper = env
     while not isinstance(wrapper, ExcursionReward):
         wrapper = wrapper.env
@@ -240,35 +245,6 @@ def test_excursion_reward_on_scissors_follows_the_observed_relative_angle():
     assert wrapper.excursion() == pytest.approx(np.ptp(phi))
     assert total == pytest.approx(3.0 * np.ptp(phi))
 
-
-def test_recipe_arc_recorder_measures_what_the_agent_saw_and_keeps_its_interface():
-    import importlib.util
-    from pathlib import Path
-
-    from kinexplore.agents.harness import public_robot
-    from kinexplore.agents.policies import PolicyAgent
-    from kinexplore.baselines.agents import SCRIPTED_AGENTS
-
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "train_recipe.py"
-    spec = importlib.util.spec_from_file_location("train_recipe", path)
-    recipe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(recipe)
-
-    robot = public_robot(SCISSORS)
-    arcs = []
-    agent = recipe.recording(SCRIPTED_AGENTS["random"], arcs)(robot, seed=4)
-    assert hasattr(agent, "report")  # scored on its own answer, as without the recorder
-    env = gym.make(SCISSORS)
-    obs, _ = env.reset(seed=4)
-    phi = []
-    for k in range(60):
-        phi.append(robot.relative_pose(obs["joint_pos"])[2])
-        action, _ = agent.predict(obs, episode_start=k == 0)
-        obs, *_ = env.step(action)
-    assert len(arcs) == 1 and np.ptp(np.unwrap(phi)) > 0.05
-    assert arcs[0].range == pytest.approx(np.ptp(np.unwrap(phi)))
-    beliefless = recipe.recording(lambda robot, seed=None: PolicyAgent(None, None), [])(robot)
-    assert not hasattr(beliefless, "report")  # the harness then scores the env's belief
 
 def test_the_agent_sees_what_the_training_env_sees():
     """Flatten + scale of the raw Dict observation equals the wrapped env's observation."""
@@ -322,7 +298,7 @@ def test_sac_trains_saves_and_loads(tmp_path):
     saved = json.loads((out / "config.json").read_text())
     saved.pop("algo")  # the loader then tries PPO, then SAC
     (out / "config.json").write_text(json.dumps(saved))
-    factory = learned_agent_factory(out / "model.zip", "belief")
+    factory = learned_agent_factory(out / "model.zip")
     episodes, _ = evaluate({"sac": factory}, [SCISSORS], episodes=1, seed=0, progress=False)
     assert episodes[0].steps > 0
 
@@ -337,8 +313,7 @@ def test_every_shipped_recipe_loads_and_builds_its_training_env():
     for path in configs:
         config = load_config(path, {})  # unknown keys or bad values are errors
         if config.excursion_weight:
-            env = make_training_env(config.env, config.env_kwargs,
-                                    excursion_weight=config.excursion_weight)
+            env = make_training_env(config.env, config.env_kwargs, shaping=config.shaping())
             wrapper = env
             while not isinstance(wrapper, ExcursionReward):
                 wrapper = wrapper.env

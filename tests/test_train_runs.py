@@ -30,7 +30,7 @@ EVAL_EVERY = 2 * ROLLOUT
 TIMESTEPS = 3 * ROLLOUT  # not a multiple of EVAL_EVERY: the last evaluation runs at the end
 TINY = {"n_envs": 1, "eval_every": EVAL_EVERY, "eval_episodes": 1, "checkpoint_every": ROLLOUT,
         # short evaluation episodes keep the test quick; what is logged does not depend on it
-        "eval_env_kwargs": {"max_episode_steps": 40},
+        "env_kwargs": {"max_episode_steps": 40},
         "hyperparameters": {"n_steps": ROLLOUT, "batch_size": 64, "n_epochs": 1}}
 
 
@@ -69,7 +69,7 @@ def scalars(run: Path, tag: str) -> list[tuple[int, float]]:
 def test_tensorboard_holds_every_evaluation_at_its_step_including_the_last(run):
     records = read_evaluations(run)
     assert [r["timesteps"] for r in records] == [0, EVAL_EVERY, TIMESTEPS]
-    for key in ("median_final_error_mm", "selection_error_mm", "damaged"):
+    for key in ("success_rate", "selection_score", "damage_rate"):
         points = scalars(run, f"eval/{key}")
         assert [step for step, _ in points] == [r["timesteps"] for r in records], key
         assert [value for _, value in points] == pytest.approx([r[key] for r in records])
@@ -107,7 +107,7 @@ def test_force_replaces_the_run_and_keeps_other_files(run, recipe, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(run, out)
     (out / "notes.txt").write_text("mine")
-    (out / EVAL_LOG).write_text(json.dumps({"timesteps": 99999, "selection_error_mm": 0.0}) +
+    (out / EVAL_LOG).write_text(json.dumps({"timesteps": 99999, "selection_score": 0.0}) +
                                 "\n")
     assert train_cli(out, recipe, "--force", timesteps=ROLLOUT) == 0
     assert [r["timesteps"] for r in read_evaluations(out)] == [0, ROLLOUT]
@@ -121,7 +121,7 @@ def test_resume_in_the_same_folder_keeps_the_best_and_the_log_in_order(run, reci
     records = read_evaluations(out)
     # the best model on record is made unbeatable, so any save after resuming would be a
     # worse model replacing a better one
-    records[0].update(selection_error_mm=0.0, saved_best=True)
+    records[0].update(selection_score=0.0, saved_best=True)
     (out / EVAL_LOG).write_text("".join(json.dumps(r) + "\n" for r in records))
     best_bytes = (out / BEST_MODEL_NAME).read_bytes()
     checkpoint = out / "checkpoints" / f"checkpoint_{EVAL_EVERY}_steps.zip"
