@@ -41,6 +41,7 @@ class Episode:
     ``identified_step`` is the step of the confident identification (None if there was none);
     ``success`` and ``false_identification`` judge it.  ``found_structure`` and the errors are
     those of the identifier's posterior at that step, or at the episode's end.
+    ``param_std`` are the standard deviations that posterior reported.
     ``steps_to_tolerance`` is the first step at which that posterior was right and within
     tolerance, whether or not it was confident yet (an oracle's view, for analysis).
     """
@@ -58,6 +59,7 @@ class Episode:
     false_identification: bool
     damaged: bool
     param_errors: dict[str, float]
+    param_std: dict[str, float]
     worst_length_error: float | None
     worst_angle_error: float | None
     steps: int
@@ -155,7 +157,8 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
         identified_step=record.identified_step,
         success=identified and right and not record.damaged_before_identification,
         false_identification=identified and not right,
-        damaged=record.damaged, param_errors=errors, worst_length_error=length,
+        damaged=record.damaged, param_errors=errors,
+        param_std={n: float(v) for n, v in posterior.std.items()}, worst_length_error=length,
         worst_angle_error=angle, steps=record.steps, budget=budget,
         steps_to_tolerance=record.first_within, peak_force=record.peak_force,
         peak_torque=record.peak_torque, peak_drift=record.peak_drift,

@@ -85,6 +85,9 @@ class InformationSeekingAgent(MobilitySearchAgent):
 
     name = "info-seeking"
 
+    def observe(self, obs: dict) -> None:
+        self.samples.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
+
     def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         from .info_seeking import InformationSeeker
 

@@ -73,7 +73,8 @@ def _unbatch(obs: Observation) -> tuple[Observation, bool]:
 
 
 class ScriptedAgent:
-    """Base class: records the relative poses it produces and implements the agent contract.
+    """Base class: implements the agent contract; ``samples`` holds the relative poses an agent
+    that designs its moves records in :meth:`observe`.
 
     Subclasses implement :meth:`act` (one observation -> one action) and may override
     :meth:`reset`.  ``predict`` follows stable-baselines3's signature so that SB3's
@@ -100,7 +101,7 @@ class ScriptedAgent:
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         obs, batched = _unbatch(observation)
-        self.samples.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
+        self.observe(obs)
         action = self.act(obs)
         self.steps += 1
         if batched:
@@ -111,6 +112,9 @@ class ScriptedAgent:
         self.samples = PoseSamples()
         self.mobility = None
         self.steps = 0
+
+    def observe(self, obs: Observation) -> None:
+        """Hook for agents that keep what they see (the information seeker keeps its poses)."""
 
     def found_mobility(self) -> int | None:
         return self.mobility

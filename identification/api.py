@@ -18,7 +18,7 @@ from .validation import check_initial, check_samples
 METHODS = ("I", "II")
 
 
-def _random_start(structure: str, z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def random_start(structure: str, z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """A random guess on the scale of the data: lengths up to the largest distance seen."""
     model = chain_model(structure)
     scale = float(np.max(np.hypot(z[:, 0], z[:, 1]))) + 1e-3
@@ -72,7 +72,7 @@ def identify(
     if x0 is None and not best.converged:
         rng = np.random.default_rng(seed)
         for _ in range(n_starts):
-            candidate = run(_random_start(model.structure, z, rng))
+            candidate = run(random_start(model.structure, z, rng))
             if candidate.converged and (not best.converged or candidate.cost < best.cost):
                 best = candidate
     if warn and best.unexcited:

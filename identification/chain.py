@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -93,18 +93,18 @@ class ChainModel:
     def p(self) -> int:
         return len(self.structure)
 
-    @property
+    @cached_property
     def param_names(self) -> tuple[str, ...]:
         consts = [s for s in self.symbols if s.role == CONST]
         # The paper orders x as lengths first, then angles: (a0, a1, theta0, theta2).
         consts.sort(key=lambda s: (s.is_angle, s.index))
         return tuple(s.name for s in consts)
 
-    @property
+    @cached_property
     def joint_names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.symbols if s.role == VAR)
 
-    @property
+    @cached_property
     def n_params(self) -> int:
         return len(self.param_names)
 

@@ -36,12 +36,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .api import identify
+from .api import identify, random_start
 from .block_solver import batched_inverse
 from .chain import CONST, FIXED, ChainModel, chain_model
 from .initial import blind_guess
 from .method2 import fit_joints
-from .scoring import ANGLE_LEVER, PRIOR_STD, is_confident
+from .scoring import ANGLE_LEVER, POSITION_TOLERANCE, PRIOR_STD, is_confident
 from .se2 import FloatArray, wrap_angle
 from .validation import IdentificationError
 
@@ -59,6 +59,11 @@ MIN_MOTION = 5e-4
 """A sample is kept only if the pose moved this much since the last kept one (m; angles
 through the angle lever): five times the pose noise of the default encoders, so a still chain
 adds no samples, only cost."""
+
+EARLY_RELINEARIZE_FACTOR = 10.0
+"""While a candidate's constants are still uncertain beyond their tolerances, it is
+relinearized only when its estimate moved this many times ``RELINEARIZE_STEP`` (1 cm): the
+linearization error then stays far below the estimate's own uncertainty."""
 
 MIN_JOINT_MOTION = 1e-3
 """A sample is kept only if some arm joint moved this much (rad) since the last kept one: ten
@@ -84,12 +89,15 @@ MAX_LEADER_ITERATIONS = 5
 """Relinearizations of the leading candidate per sample at most; one or two suffice once it
 has settled, the rest are for the first samples."""
 
-RESTART_CHI2 = 4.0
-"""Chi-square per equation above which a candidate's fit counts as poor and is restarted from
-the blind guess (a right model at the known noise gives about 1)."""
+RESTART_SIGMAS = 4.0
+"""A candidate with at least the leader's joints is restarted when its chi-square exceeds the
+leader's by this many standard deviations of a chi-square with 3 l degrees of freedom."""
 
 RESTART_ITERATIONS = 15
 """Solver iterations of a restart (the blind guess is algebraic and usually close)."""
+
+RESTART_STARTS = 3
+"""Random starts (besides the first guess) a restart tries."""
 
 RESTART_SAMPLES = 60
 """Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
@@ -315,7 +323,7 @@ class OnlineIdentifier:
         self._update(z)
         if len(self._z) >= self._restart_at:
             self._restart_at *= 2
-            self._restart_poor()
+            self._restart_stuck()
         self._publish()
         return True
 
@@ -372,15 +380,19 @@ class OnlineIdentifier:
         # its estimate and linearization point agree (a Gauss-Newton solve of Method II).
         step, chi2 = self._settle([self._leader(chi2)], step, chi2)
         self._form_posterior(step, chi2)
-        if self.posterior.confident and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
+        top = self._layout.models[self._top].structure
+        claims = self._settled and is_confident(float(self._probs[self._top]), top, self._std)
+        if claims and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
             # Before the posterior may claim an identification every rival is brought up to
             # date too: a rival linearized long ago has an overstated chi-square.
             self._confirmed = self.n_samples
             step, chi2 = self._settle(range(len(self.candidates)), step, chi2)
+            self._restart_stuck()
+            step, chi2 = self._solve()
             step, chi2 = self._settle([self._leader(chi2)], step, chi2)
+            self._form_posterior(step, chi2)
         # Only a posterior whose rivals were checked at this very sample may be confident.
         self._settled = self._settled and self._confirmed == self.n_samples
-        self._form_posterior(step, chi2)
 
     def _settle(self, which, step: FloatArray,
                 chi2: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -388,13 +400,34 @@ class OnlineIdentifier:
         agree (at most ``MAX_LEADER_ITERATIONS`` times); rivals with a poor fit are restarted."""
         for c in which:
             for _ in range(MAX_LEADER_ITERATIONS):
-                if self._distances(step)[c] <= RELINEARIZE_STEP:
+                if not self._needs_relinearizing(c, step):
                     break
                 self._relinearize(c, self._lin[c] + step[c])
                 step, chi2 = self._solve()
         top = self._leader(chi2)
         self._settled = bool(self._distances(step)[top] <= RELINEARIZE_STEP)
         return step, chi2
+
+    def _needs_relinearizing(self, c: int, step: FloatArray) -> bool:
+        """Whether candidate c's estimate is far enough from its linearization point to
+        matter: beyond ``RELINEARIZE_STEP`` once its constants are known to within their
+        tolerances (where a confident identification is near), beyond ten times that before."""
+        distance = self._distances(step)[c]
+        if distance <= RELINEARIZE_STEP:
+            return False
+        if distance > EARLY_RELINEARIZE_FACTOR * RELINEARIZE_STEP:
+            return True
+        lay = self._layout
+        slots = lay.param_slots[c]
+        if not len(slots):
+            return True
+        info = self._info[c][np.ix_(slots, slots)] + np.diag(lay.prior[c][slots])
+        try:
+            var = np.diag(np.linalg.inv(info))
+        except np.linalg.LinAlgError:
+            return True
+        std = np.sqrt(np.clip(var, 0.0, None)) * lay.lever[slots]
+        return bool(np.max(std) <= POSITION_TOLERANCE)
 
     def _distances(self, step: FloatArray) -> FloatArray:
         """How far each candidate's estimate is from its linearization point (m, angles
@@ -412,49 +445,82 @@ class OnlineIdentifier:
     # -- batch parts --------------------------------------------------------------------------
 
     def _start(self) -> None:
-        """First fit of every candidate on the samples so far."""
+        """First fit of every candidate on the samples so far: from the blind (algebraic)
+        guess, or the vision reading, by Gauss-Newton; stuck ones then get Levenberg-Marquardt.
+        """
         z = self.samples()
         for c in range(len(self.candidates)):
-            self._restart(c, z)
+            self._relinearize(c, self._first_guess(c, z), fresh=True)
         self._started = True
+        self._settle(range(len(self.candidates)), *self._solve())
         self._publish()
 
-    def _restart_poor(self) -> None:
-        """Candidates whose fit is poor are fitted again from the blind guess, on a thinned
-        subset; the better of the two fits is kept."""
+    def _first_guess(self, c: int, z: FloatArray) -> FloatArray:
+        """Padded symbol values of candidate c's first guess."""
+        lay = self._layout
+        model = lay.models[c]
+        values = lay.fixed[c].copy()
+        if self._guess is not None:
+            x = np.array([self._guess.get(n, 0.0) for n in model.param_names])
+        else:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                x = blind_guess(model, z)
+        if np.all(np.isfinite(x)):
+            values[lay.param_slots[c]] = x
+        return values
+
+    def _stuck(self, chi2: FloatArray) -> FloatArray:
+        """Candidates whose fit is clearly stuck: at least as many joints and constants as the
+        leader, yet a chi-square above the leader's by more than ``RESTART_SIGMAS`` of its
+        spread.  A less flexible candidate may fit worse because it is wrong; a more flexible
+        one that fits worse is in a local minimum."""
+        lay = self._layout
+        top = self._leader(chi2)
+        spread = math.sqrt(2.0 * 3 * self.n_samples)  # std of a chi-square with 3l dof
+        flexible = (lay.p >= lay.p[top]) & (lay.n_params >= lay.n_params[top])
+        return np.flatnonzero(flexible & (chi2 > chi2[top] + RESTART_SIGMAS * spread))
+
+    def _restart_stuck(self) -> None:
+        """Stuck candidates are fitted again from the blind guess (Levenberg-Marquardt on a
+        thinned subset); the better of the two fits is kept."""
         _, chi2 = self._solve()
-        n_eq = 3 * self.n_samples
         z = self.samples()
-        for c in np.flatnonzero(chi2 > RESTART_CHI2 * n_eq):
+        for c in self._stuck(chi2):
             before = float(chi2[c])
             saved = (self._lin[c].copy(), self._info[c].copy(), self._grad[c].copy(),
                      self._chi0[c], self._q.view()[:, c].copy())
             self._restart(int(c), z)
+            self._settle([int(c)], *self._solve())
             _, after = self._solve()
             if after[c] >= before:
                 self._lin[c], self._info[c], self._grad[c], self._chi0[c], qs = saved
                 self._q.view()[:, c] = qs
 
     def _restart(self, c: int, z: FloatArray) -> None:
+        """Fit candidate c afresh on a thinned subset: Levenberg-Marquardt from its first guess
+        and from ``RESTART_STARTS`` random starts, keeping the lowest cost."""
         model = self._layout.models[c]
         thin = z
         if len(z) > RESTART_SAMPLES:
             thin = z[np.linspace(0, len(z) - 1, RESTART_SAMPLES).round().astype(int)]
-        try:
-            with warnings.catch_warnings(), np.errstate(all="ignore"):
-                warnings.simplefilter("ignore")
-                if self._guess is not None:
-                    x0 = np.array([self._guess.get(n, 0.0) for n in model.param_names])
-                else:
-                    x0 = blind_guess(model, thin)
-                fit = identify(thin, model.structure, x0=x0, noise=self.noise,
-                               max_iter=RESTART_ITERATIONS, warn=False)
-            x = fit.x if np.all(np.isfinite(fit.x)) else None
-        except (IdentificationError, np.linalg.LinAlgError, ValueError):
-            x = None
+        rng = np.random.default_rng([c, len(z)])
+        starts = [self._first_guess(c, thin)[self._layout.param_slots[c]]]
+        starts += [random_start(model.structure, thin, rng) for _ in range(RESTART_STARTS)]
+        best = None
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            for x0 in starts:
+                try:
+                    fit = identify(thin, model.structure, x0=x0, noise=self.noise,
+                                   max_iter=RESTART_ITERATIONS, warn=False)
+                except (IdentificationError, np.linalg.LinAlgError, ValueError):
+                    continue
+                if np.all(np.isfinite(fit.x)) and (best is None or fit.cost < best.cost):
+                    best = fit
         values = self._layout.fixed[c].copy()
-        if x is not None:
-            values[self._layout.param_slots[c]] = x
+        if best is not None:
+            values[self._layout.param_slots[c]] = best.x
         self._relinearize(c, values, fresh=True)
 
     def _relinearize(self, c: int, values: FloatArray, fresh: bool = False) -> None:
