@@ -1,95 +1,642 @@
-"""pygame rendering: the arms, the true object, the estimate as a ghost and the interaction force.
+"""pygame rendering: a frame that explains the scene and the back end's belief.
 
-pygame is imported lazily (the ``render`` extra); only ``pygame.display`` is initialized.
+A frame shows, scaled to fill the picture:
+
+- the two arms, their joints filled when primary (servoed, in the PAS) and hollow when
+  secondary (free), their bases as ground marks;
+- the true object, coloured by its load (green unloaded, red at the damage threshold), with
+  its hidden joints marked and labelled (``J1 R``, ``J2 P``): a sliding joint is drawn with its
+  rail, the stops at both ends of its travel and the slider's carriage;
+- the two grasp frames (``G1`` on arm 1, ``G2`` on arm 2) with their x-axes;
+- the back end's estimate as a dashed ghost in a colour of its own, its joints fitted to the
+  current pose and the chain hung from arm 1's grasp, so that where it misses grasp 2 the
+  estimate is off;
+- a text block: step and time, the partition, the true object, the belief's top structure and
+  its probability, the worst standard deviation, the estimate's error and the load against the
+  damage thresholds, with a load gauge;
+- a one-line legend.
+
+The view is fitted to the scene when an episode starts, with room for the motion to come; it
+widens (never narrows) within an episode if the scene leaves it, so that a video's camera stays
+still.  The frame may show the truth: it is the environment's own picture, not an agent's input.
+
+pygame is imported lazily (the ``render`` extra); only ``pygame.display`` (human mode) and
+``pygame.font`` are initialized.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-SIZE = 600
-"""Window size (pixels)."""
+from ..identification.chain import chain_model, display_name
 
-SCALE = 300.0
-"""Pixels per metre."""
+WIDTH, HEIGHT = 768, 576
+"""Frame size (pixels): 4:3, both multiples of 16 (the macroblock video encoders work in)."""
 
-ORIGIN = (300, 480)
-"""Pixel position of the world origin (between the arm bases)."""
+HEADER = 104
+"""Height (pixels) of the text block above the scene."""
+
+FOOTER = 26
+"""Height (pixels) of the legend strip below the scene."""
+
+PAD = 14
+"""Blank border (pixels) around the scene."""
+
+VIEW_MARGIN = 0.12
+"""Room (m) left around the scene at an episode's start, for the motion to come."""
+
+FONT_SIZE, LABEL_SIZE = 22, 18
+"""Font sizes (pixels) of the text block and of labels."""
+
+LINE_HEIGHT = 23
+"""Distance (pixels) between two lines of the text block."""
+
+GAUGE = (170, 14)
+"""Width and height (pixels) of the load gauge."""
+
+INSET = (340, 216)
+"""Size (pixels) of the object's close-up."""
+
+INSET_MARGIN = (0.03, 0.15)
+"""Room around the object in its close-up: at least 0.03 m, or 15 % of its size."""
+
+INSET_MIN_ZOOM = 1.5
+"""The close-up is drawn only if it magnifies at least this much; else the scene is labelled."""
+
+LABEL_GAP = 16
+"""Distance (pixels) of a label's centre from what it names."""
+
+TRACK_WIDTH = 15
+"""Width (pixels) of a sliding joint's track, drawn under the object."""
+
+SEGMENT_SAMPLES = 12
+"""Points per segment when testing where the close-up would hide the scene."""
+
+DASH, GAP = 9, 6
+"""Dash and gap lengths (pixels) of the ghost's dashed lines."""
+
+ANGLE_LEVER = 0.25
+"""Lever (m/rad) for one error number from lengths and angles, as the environment's reward."""
+
+BACKGROUND = (250, 250, 250)
+PANEL = (236, 239, 244)
+INK = (30, 30, 30)
+MUTED = (110, 110, 120)
+ARM = (60, 90, 160)
+RAIL = (90, 90, 90)
+TRACK = (205, 205, 210)
+GRASP = (20, 20, 20)
+GHOST = (170, 40, 200)
+SAFE, WARN, DAMAGE = (40, 150, 60), (230, 150, 20), (215, 35, 35)
+"""Load colours: unloaded, half the damage threshold, at the threshold."""
+
+ARM_WIDTH, OBJECT_WIDTH, GHOST_WIDTH, RAIL_WIDTH = 10, 9, 3, 2
+"""Line widths (pixels)."""
+
+JOINT_RADIUS, MARK_RADIUS = 6, 5
+"""Radii (pixels) of arm-joint and hidden-joint markers."""
+
+GRASP_SIZE = 9
+"""Half-side (pixels) of a grasp frame's square marker; its x-axis tick is twice as long."""
+
+CARRIAGE = (11, 7)
+"""Half-length and half-width (pixels) of a sliding joint's carriage."""
+
+
+def load_colour(load: float) -> tuple[int, int, int]:
+    """Green at no load, amber at half the damage threshold, red at (and beyond) it."""
+    t = min(1.0, max(0.0, float(load)))
+    a, b, u = (SAFE, WARN, 2 * t) if t < 0.5 else (WARN, DAMAGE, 2 * t - 1)
+    return tuple(int(round(x + (y - x) * u)) for x, y in zip(a, b, strict=True))
+
+
+class View:
+    """World (m, y up) to pixel (y down) mapping with equal scales: the world box ``low`` to
+    ``high`` fitted and centred in the pixel box ``(left, top, width, height)``."""
+
+    def __init__(self, low, high, box: tuple[float, float, float, float]) -> None:
+        self.low, self.high, self.box = np.asarray(low, float), np.asarray(high, float), box
+        left, top, width, height = box
+        span = np.maximum(self.high - self.low, 1e-6)
+        self.scale = min(width / span[0], height / span[1])  # pixels per metre
+        centre = (self.low + self.high) / 2
+        self.origin = (left + width / 2 - self.scale * centre[0],
+                       top + height / 2 + self.scale * centre[1])
+
+    @classmethod
+    def around(cls, points: np.ndarray, margin: float, box) -> View:
+        """The view of ``points`` with ``margin`` (m) on every side."""
+        return cls(points.min(axis=0) - margin, points.max(axis=0) + margin, box)
+
+    def contains(self, points: np.ndarray) -> bool:
+        return bool(np.all(points >= self.low) and np.all(points <= self.high))
+
+    def widened(self, points: np.ndarray, margin: float) -> View:
+        """This view if it holds ``points``, else one holding both, with ``margin`` (m)."""
+        if self.contains(points):
+            return self
+        return View.around(np.vstack([points, self.low, self.high]), margin, self.box)
+
+    def px(self, p) -> tuple[float, float]:
+        return (self.origin[0] + self.scale * float(p[0]),
+                self.origin[1] - self.scale * float(p[1]))
+
+
+def _inset_boxes() -> list[tuple[int, int, int, int]]:
+    """Candidate places (left, top, width, height) of the object's close-up, in preference
+    order: bottom centre (between the arm bases), then the bottom and top corners."""
+    w, h = INSET
+    top, bottom = HEADER + PAD, HEIGHT - FOOTER - PAD - h
+    left, centre, right = PAD, (WIDTH - w) // 2, WIDTH - PAD - w
+    return [(centre, bottom, w, h), (left, bottom, w, h), (right, bottom, w, h),
+            (left, top, w, h), (right, top, w, h), (centre, top, w, h)]
 
 
 class Renderer:
+    """Draws a :class:`~kinexplore.envs.linkage_env.LinkageEnv` (``draw(env)``)."""
+
     def __init__(self, mode: str, fps: int) -> None:
         try:
             import pygame
+            import pygame.gfxdraw
         except ImportError as err:
             raise DependencyNotInstalled(
                 "pygame is not installed; install the render extra: "
                 'pip install "kinexplore[render]"'
             ) from err
-        self.pygame, self.mode, self.fps = pygame, mode, fps
+        self.pygame, self.gfx, self.mode, self.fps = pygame, pygame.gfxdraw, mode, fps
         self.screen = None
         self.clock = None
+        self.fonts = None
+        self.view: View | None = None  # the whole scene
+        self.zoom: View | None = None  # the object's close-up
+        self.inset_box: tuple[int, int, int, int] = _inset_boxes()[0]
+        self.show_inset = False
+        self._world = None  # the world the views were fitted to (a new one is a new episode)
 
-    def _px(self, p) -> tuple[int, int]:
-        return (int(ORIGIN[0] + SCALE * p[0]), int(ORIGIN[1] - SCALE * p[1]))
+    # -- drawing primitives ---------------------------------------------------------------------
+
+    def _line(self, surf, colour, a, b, width: int) -> None:
+        """A straight line of ``width`` pixels with round ends, anti-aliased."""
+        (ax, ay), (bx, by) = a, b
+        if width <= 1:
+            self.pygame.draw.aaline(surf, colour, a, b)
+            return
+        dx, dy = bx - ax, by - ay
+        n = math.hypot(dx, dy)
+        if n > 1e-9:
+            ox, oy = -dy / n * width / 2, dx / n * width / 2
+            poly = [(ax + ox, ay + oy), (bx + ox, by + oy), (bx - ox, by - oy), (ax - ox, ay - oy)]
+            self.gfx.filled_polygon(surf, poly, colour)
+            self.gfx.aapolygon(surf, poly, colour)
+        for x, y in (a, b):
+            self._disc(surf, (x, y), width / 2, colour)
+
+    def _disc(self, surf, c, r: float, fill, outline=None) -> None:
+        x, y, r = int(round(c[0])), int(round(c[1])), max(1, int(round(r)))
+        self.gfx.filled_circle(surf, x, y, r, fill)
+        self.gfx.aacircle(surf, x, y, r, outline or fill)
+        if outline is not None:
+            self.gfx.aacircle(surf, x, y, r - 1, outline)
+
+    def _ring(self, surf, c, r: float, colour) -> None:
+        """An unfilled circle two pixels wide."""
+        x, y, r = int(round(c[0])), int(round(c[1])), max(2, int(round(r)))
+        self.gfx.aacircle(surf, x, y, r, colour)
+        self.gfx.aacircle(surf, x, y, r - 1, colour)
+
+    def _dashed(self, surf, colour, points: Sequence, width: int) -> None:
+        """A dashed polyline; the dash pattern runs on across its corners."""
+        phase = 0.0  # distance (pixels) into the current dash + gap period
+        for a, b in zip(points[:-1], points[1:], strict=True):
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            length = float(np.hypot(*(b - a)))
+            s = 0.0
+            while s < length:
+                in_dash = phase < DASH
+                step = min((DASH - phase) if in_dash else (DASH + GAP - phase), length - s)
+                if in_dash:
+                    u0, u1 = s / length, (s + step) / length
+                    self._line(surf, colour, a + u0 * (b - a), a + u1 * (b - a), width)
+                s += step
+                phase = (phase + step) % (DASH + GAP)
+
+    def _text(self, surf, text: str, pos, colour=INK, small: bool = False,
+              boxed: bool = False) -> int:
+        """Blit ``text`` with its top left at ``pos``; returns its width (pixels)."""
+        if self.fonts is None:
+            return 0
+        img = self.fonts[1 if small else 0].render(text, True, colour)
+        if boxed:  # a light box keeps labels readable over lines
+            box = img.get_rect(topleft=(int(pos[0]), int(pos[1]))).inflate(4, 2)
+            self.pygame.draw.rect(surf, BACKGROUND, box)
+        surf.blit(img, (int(pos[0]), int(pos[1])))
+        return img.get_width()
+
+    # -- frame ----------------------------------------------------------------------------------
+
+    def _setup(self) -> None:
+        pg = self.pygame
+        if self.mode == "human":
+            pg.display.init()
+            self.screen = pg.display.set_mode((WIDTH, HEIGHT))
+            pg.display.set_caption("kinexplore")
+        self.clock = pg.time.Clock()
+        try:
+            pg.font.init()
+            self.fonts = (pg.font.Font(None, FONT_SIZE), pg.font.Font(None, LABEL_SIZE))
+        except (ImportError, NotImplementedError, RuntimeError):  # pygame without its font module
+            self.fonts = None
+
+    def _fit(self, env, truth: dict) -> None:
+        """Fit the views at an episode's start; afterwards only widen them."""
+        scene = np.vstack([truth["points"], env.robot.bases[:, :2]])
+        obj = truth["object_points"]
+        size = float(np.max(obj.max(axis=0) - obj.min(axis=0)))
+        margin = max(INSET_MARGIN[0], INSET_MARGIN[1] * size)
+        if env.world is not self._world or self.view is None:
+            self._world = env.world
+            self.view = View.around(scene, VIEW_MARGIN, (PAD, HEADER + PAD, WIDTH - 2 * PAD,
+                                                         HEIGHT - HEADER - FOOTER - 2 * PAD))
+            self.inset_box = self._place_inset(truth)
+            w, h = self.inset_box[2:]
+            self.zoom = View.around(obj, margin, (PAD // 2, PAD // 2 + LABEL_SIZE,
+                                                  w - PAD, h - PAD - LABEL_SIZE))
+            self.show_inset = self.zoom.scale >= INSET_MIN_ZOOM * self.view.scale
+        else:
+            self.view = self.view.widened(scene, VIEW_MARGIN / 2)
+            self.zoom = self.zoom.widened(obj, margin / 2)
+
+    def _place_inset(self, truth: dict) -> tuple[int, int, int, int]:
+        """The candidate place of the close-up that covers the fewest points of the scene."""
+        pts = np.array([self.view.px(p) for p in _densify(truth["segments"])])
+
+        def covered(box) -> int:
+            left, top, w, h = box
+            inside = ((pts[:, 0] > left - PAD) & (pts[:, 0] < left + w + PAD)
+                      & (pts[:, 1] > top - PAD) & (pts[:, 1] < top + h + PAD))
+            return int(np.sum(inside))
+
+        return min(_inset_boxes(), key=covered)  # the first of the least covered
 
     def draw(self, env):
+        """Draw one frame of ``env`` (the unwrapped environment); an RGB array in rgb_array
+        mode, None in human mode."""
         pg = self.pygame
-        if self.screen is None:
-            if self.mode == "human":
-                pg.display.init()
-                self.screen = pg.display.set_mode((SIZE, SIZE))
-            else:
-                self.screen = pg.Surface((SIZE, SIZE))
-            self.clock = pg.time.Clock()
-        surf = pg.Surface((SIZE, SIZE))
-        surf.fill((250, 250, 250))
-        world = env.world
-        rods = world.world_rods()
-        for k in range(4):  # arm links (their first rod)
-            a, b = rods[k][0]
-            pg.draw.line(surf, (60, 90, 160), self._px(a), self._px(b), 8)
-            pg.draw.circle(surf, (30, 30, 30), self._px(a), 5)
-        load = min(1.0, max(env._peak[0] / env.damage_force, env._peak[1] / env.damage_torque))
-        colour = (int(200 * load) + 40, 120 - int(80 * load), 40)
-        obj = [rods[1][1]] + [r[0] for r in rods[4:]] + ([rods[3][1]] if env.linkage.p else [])
-        for a, b in obj:
-            pg.draw.line(surf, colour, self._px(a), self._px(b), 5)
-        self._ghost(surf, env)
+        if self.clock is None:
+            self._setup()
+        surf = pg.Surface((WIDTH, HEIGHT))
+        surf.fill(BACKGROUND)
+        truth = _truth_geometry(env)
+        ghost = _ghost_geometry(env)
+        self._fit(env, truth)
+        load = _load(env)[0]
+        colour = load_colour(load)
+        self._scene(surf, self.view, env, truth, ghost, colour, labels=not self.show_inset)
+        if self.show_inset:
+            self._inset(surf, env, truth, ghost, colour)
+        self._header(surf, env, load, ghost is not None)
+        self._legend(surf)
         if self.mode == "human":
             self.screen.blit(surf, (0, 0))
             pg.event.pump()
             self.clock.tick(self.fps)
             pg.display.flip()
             return None
-        return np.transpose(np.array(pg.surfarray.pixels3d(surf)), axes=(1, 0, 2)).copy()
+        rgb = np.frombuffer(pg.image.tobytes(surf, "RGB"), np.uint8)
+        return rgb.reshape(HEIGHT, WIDTH, 3).copy()
 
-    def _ghost(self, surf, env) -> None:
-        """The belief's estimate drawn from arm 1's grasp frame, joints fitted to the pose."""
-        belief = env.backend.belief
-        if belief.structure is None:
-            return
-        from ..identification import fit_joints
-        from ..identification.chain import chain_model
-        from .linkage import Linkage, link_frames
+    def _inset(self, surf, env, truth: dict, ghost: dict | None, colour) -> None:
+        """The object's close-up, with its frame drawn in the scene where it looks."""
+        pg = self.pygame
+        left, top, w, h = self.inset_box
+        zoom = self.zoom
+        a, b = self.view.px(zoom.low), self.view.px(zoom.high)
+        pg.draw.rect(surf, MUTED, pg.Rect(min(a[0], b[0]), min(a[1], b[1]), abs(b[0] - a[0]),
+                                          abs(b[1] - a[1])), 1)
+        sub = pg.Surface((w, h))
+        sub.fill(BACKGROUND)
+        self._scene(sub, zoom, env, truth, ghost, colour, labels=True)
+        pg.draw.rect(sub, PANEL, (0, 0, w, LABEL_SIZE + 2))
+        self._text(sub, f"object close-up, x{zoom.scale / self.view.scale:.1f}", (6, 3), MUTED,
+                   small=True)
+        pg.draw.rect(sub, MUTED, (0, 0, w, h), 1)
+        surf.blit(sub, (left, top))
 
-        model = chain_model(belief.structure)
-        x = np.array([belief.estimate[n] for n in model.param_names])
-        z = env.robot.relative_pose(env.world.joint_positions())
-        try:
-            q = fit_joints(belief.structure, x, z[None, :])[0] if model.p else np.zeros(0)
-            limits = tuple((v - 1.0, v + 1.0) for v in q)
-            ghost = Linkage(belief.structure, dict(zip(model.param_names, x, strict=True)),
-                            limits, tuple(q))
-            grasp0 = env.robot.end_effectors(env.world.joint_positions())[0]
-            frames = link_frames(ghost, grasp0, q)
-        except (ValueError, np.linalg.LinAlgError):
+    def _scene(self, surf, view: View, env, truth: dict, ghost: dict | None, colour,
+               labels: bool) -> None:
+        rods = env.world.world_rods()
+        names: list[tuple[str, tuple[float, float], np.ndarray, bool]] = []
+        self._arms(surf, view, env, rods)
+        self._object(surf, view, truth, colour, names)
+        if ghost is not None:
+            self._ghost(surf, view, ghost)
+        self._grasps(surf, view, truth, names)
+        if labels:
+            centre = np.array(view.px(truth["object_points"].mean(axis=0)))
+            self._labels(surf, names, centre)
+
+    def _labels(self, surf, names, centre: np.ndarray) -> None:
+        """Each label beside its point, away from the object's centre, clear of the others.
+
+        ``names`` holds (text, pixel point, hint direction, fixed): a fixed label goes along its
+        hint (a slide's normal), the others away from the centre (along the hint if at it).
+        """
+        if self.fonts is None:
             return
-        for a, b in frames.segments:
-            self.pygame.draw.line(surf, (160, 160, 160), self._px(a), self._px(b), 2)
+        taken: list = []
+        for text, point, hint, fixed in names:
+            p = np.asarray(point, float)
+            away = p - centre
+            if fixed or np.hypot(*away) < 1.0:  # along the hint, on the side away from the centre
+                away = hint if np.dot(hint, away) >= 0 else -hint
+            base = math.atan2(away[1], away[0])
+            w, h = self.fonts[1].size(text)
+            for turn in (0.0, 0.6, -0.6, 1.2, -1.2, 1.8, -1.8, math.pi):
+                a = base + turn
+                cx = p[0] + (LABEL_GAP + w / 2) * math.cos(a)
+                cy = p[1] + (LABEL_GAP + h / 2) * math.sin(a)
+                rect = self.pygame.Rect(int(cx - w / 2), int(cy - h / 2), w, h)
+                if rect.collidelist(taken) < 0:
+                    break
+            taken.append(rect.inflate(4, 2))
+            self._text(surf, text, rect.topleft, small=True, boxed=True)
+
+    def _arms(self, surf, view: View, env, rods) -> None:
+        px = view.px
+        pas = _partition(env).astype(bool)
+        for k in range(2):  # ground marks under the bases
+            x, y = px(env.robot.bases[k][:2])
+            self._line(surf, MUTED, (x - 14, y + 9), (x + 14, y + 9), 3)
+            for i in range(-2, 3):
+                self._line(surf, MUTED, (x + 6 * i, y + 10), (x + 6 * i - 5, y + 16), 1)
+        for k in range(4):  # each arm link's first rod
+            a, b = rods[k][0]
+            self._line(surf, ARM, px(a), px(b), ARM_WIDTH)
+        for k in range(4):  # joint k sits at the start of link k
+            centre = px(rods[k][0][0])
+            if pas[k]:
+                self._disc(surf, centre, JOINT_RADIUS, INK)
+            else:
+                self._disc(surf, centre, JOINT_RADIUS, BACKGROUND, INK)
+
+    def _object(self, surf, view: View, truth: dict, colour, names: list) -> None:
+        """The material coloured by load, sliding joints' tracks under it, joint marks on it."""
+        px = view.px
+        for kind, point, rail, _, _ in truth["joints"]:
+            if kind == "P":  # the track, fixed to the link before the joint, to its far stop
+                self._line(surf, TRACK, px(point), px(rail[1]), TRACK_WIDTH)
+        for a, b in truth["material"]:
+            self._line(surf, colour, px(a), px(b), OBJECT_WIDTH)
+        for j, (kind, point, rail, carriage, axis) in enumerate(truth["joints"]):
+            name = f"J{j + 1} {kind}"
+            normal = np.array([axis[1], axis[0]])  # a slide's normal in pixels (y down)
+            if kind == "R":
+                c = px(point)
+                self._disc(surf, c, MARK_RADIUS + 1, BACKGROUND, colour)
+                self._disc(surf, c, 2, INK)
+                names.append((name, c, np.array([0.0, 1.0]), False))
+                continue
+            lo, hi = (px(p) for p in rail)
+            for stop in (lo, hi):
+                self._stop(surf, stop, axis)
+            self._line(surf, RAIL, px(point), hi, RAIL_WIDTH)
+            self._carriage(surf, px(carriage), axis, colour)
+            self._disc(surf, px(point), 3, RAIL)
+            names.append((name, ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2), normal, True))
+
+    def _stop(self, surf, centre, axis) -> None:
+        """A travel stop: a short bar across the rail."""
+        nx, ny = axis[1], axis[0]
+        h = CARRIAGE[1] + 3
+        self._line(surf, RAIL, (centre[0] - h * nx, centre[1] - h * ny),
+                   (centre[0] + h * nx, centre[1] + h * ny), 3)
+
+    def _carriage(self, surf, centre, axis, colour) -> None:
+        """The slider: a box along the rail at the joint's current travel."""
+        ux, uy = axis[0], -axis[1]
+        nx, ny = -uy, ux
+        (hl, hw), (cx, cy) = CARRIAGE, centre
+        poly = [(cx + s * hl * ux + t * hw * nx, cy + s * hl * uy + t * hw * ny)
+                for s, t in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+        self.gfx.filled_polygon(surf, poly, BACKGROUND)
+        self.pygame.draw.polygon(surf, colour, poly, 3)
+
+    def _grasps(self, surf, view: View, truth: dict, names: list) -> None:
+        for k, pose in enumerate(truth["grasps"]):
+            c = np.array(view.px(pose[:2]))
+            u = np.array([math.cos(pose[2]), -math.sin(pose[2])])
+            n = np.array([-u[1], u[0]])
+            corners = [c + GRASP_SIZE * (s * u + t * n)
+                       for s, t in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+            self.pygame.draw.polygon(surf, GRASP, corners, 2)
+            self._line(surf, GRASP, c, c + 2 * GRASP_SIZE * u, 2)
+            names.append((f"G{k + 1}", c, -n, False))
+
+    def _ghost(self, surf, view: View, ghost: dict) -> None:
+        px = view.px
+        self._dashed(surf, GHOST, [px(p) for p in ghost["skeleton"]], GHOST_WIDTH)
+        r = MARK_RADIUS + 4
+        for kind, point in ghost["joints"]:
+            c = px(point)
+            if kind == "R":
+                self._ring(surf, c, r, GHOST)
+            else:
+                self.pygame.draw.polygon(surf, GHOST, [(c[0], c[1] - r), (c[0] + r, c[1]),
+                                                       (c[0], c[1] + r), (c[0] - r, c[1])], 2)
+        end = px(ghost["end"])
+        for s in (1, -1):  # a cross where the estimate puts grasp 2
+            self._line(surf, GHOST, (end[0] - 7, end[1] - 7 * s), (end[0] + 7, end[1] + 7 * s), 2)
+
+    def _header(self, surf, env, load: float, ghost: bool) -> None:
+        pg = self.pygame
+        pg.draw.rect(surf, PANEL, (0, 0, WIDTH, HEADER))
+        y = 8
+        for text in status_lines(env, ghost):
+            self._text(surf, text, (12, y))
+            y += LINE_HEIGHT
+        gx, gw, gh = WIDTH - GAUGE[0] - 20, *GAUGE  # the load gauge, right of the last line
+        gy = y - LINE_HEIGHT + 1
+        pg.draw.rect(surf, BACKGROUND, (gx, gy, gw, gh))
+        pg.draw.rect(surf, load_colour(load), (gx, gy, int(gw * min(1.0, load)), gh))
+        pg.draw.rect(surf, MUTED, (gx, gy, gw, gh), 1)
+
+    def _legend(self, surf) -> None:
+        pg = self.pygame
+        top = HEIGHT - FOOTER
+        pg.draw.rect(surf, PANEL, (0, top, WIDTH, FOOTER))
+        y = top + FOOTER // 2
+        x = 12
+        items = [
+            ("arm", lambda x: self._line(surf, ARM, (x, y), (x + 22, y), 6)),
+            ("object (colour: load)", lambda x: self._line(surf, SAFE, (x, y), (x + 22, y), 6)),
+            ("estimate (x: its grasp 2)",
+             lambda x: self._dashed(surf, GHOST, [(x, y), (x + 24, y)], 3)),
+            ("slide track and stops",
+             lambda x: self._line(surf, TRACK, (x, y), (x + 22, y), TRACK_WIDTH // 2)),
+            ("G grasp, J hidden joint", lambda x: None),
+        ]
+        for text, icon in items:
+            icon(x)
+            x += 30 + self._text(surf, text, (x + 30, y - LABEL_SIZE // 2 + 2), MUTED,
+                                 small=True) + 16
 
     def close(self) -> None:
         if self.screen is not None and self.mode == "human":
             self.pygame.display.quit()
         self.screen = None
+
+
+# -- geometry (plain numpy, testable without pygame) --------------------------------------------
+
+
+def _truth_geometry(env) -> dict:
+    """The true object at the current configuration (world, m): its material (the physics'
+    rods), joints (kind, point, rail ends, carriage, slide axis), grasp frames, and the points
+    the views must hold."""
+    from .linkage import link_frames
+
+    world, linkage = env.world, env.linkage
+    q = world.object_joints()
+    frames = link_frames(linkage, world.grasp_frames()[0], q)
+    rods = world.world_rods()
+    material = [rods[1][1]] + [r[0] for r in rods[4:]] + ([rods[3][1]] if len(rods[3]) > 1
+                                                           else [])
+    joints, obj = [], [frames.grasps[:, :2], *material]
+    for j in range(linkage.p):
+        point = frames.joint_points[j]
+        axis = frames.slide_axes[j]
+        if np.any(axis):
+            lo, hi = linkage.joint_limits[j]
+            rail = (point + lo * axis, point + hi * axis)
+            joints.append(("P", point, rail, point + q[j] * axis, axis))
+            obj.append(np.array([point, *rail]))
+        else:
+            joints.append(("R", point, None, None, axis))
+            obj.append(point[None, :])
+    segments = [seg for body in rods for seg in body]
+    obj_points = np.vstack(obj)
+    return {"material": material, "joints": joints, "grasps": frames.grasps,
+            "object_points": obj_points, "segments": segments,
+            "points": np.vstack([obj_points, *segments])}
+
+
+def _densify(segments) -> np.ndarray:
+    """``SEGMENT_SAMPLES`` evenly spaced points on each (2, 2) segment."""
+    u = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)[:, None]
+    return np.vstack([a + u * (b - a) for a, b in (np.asarray(s, float) for s in segments)])
+
+
+def ghost_geometry(structure: str, estimate: dict[str, float], robot, arm_q) -> dict | None:
+    """The chain of an estimate hung from arm 1's grasp, its joints fitted to the pose.
+
+    Returns the skeleton (the polyline grasp 1, joint points, slider points, chain end), the
+    joints (kind, world point) and the chain's end (where grasp 2 would be), or None if the
+    joints cannot be fitted.  The skeleton draws every chain in the same way whatever its joint
+    limits: a sliding joint is the segment from its axis' foot to the slider, so a P chain's
+    ghost is as long as its slide's current extension.
+    """
+    from ..identification import fit_joints
+    from .linkage import Linkage, link_frames
+
+    model = chain_model(structure)
+    x = np.array([estimate[n] for n in model.param_names], dtype=float)
+    z = robot.relative_pose(arm_q)
+    try:
+        q = fit_joints(structure, x, z[None, :])[0] if model.p else np.zeros(0)
+        if not np.all(np.isfinite(q)):
+            return None
+        # limits only have to contain q; the skeleton does not use them
+        ghost = Linkage(structure, dict(zip(model.param_names, x, strict=True)),
+                        tuple((v - 1.0, v + 1.0) for v in q), tuple(q))
+        frames = link_frames(ghost, robot.end_effectors(arm_q)[0], q)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    skeleton = [frames.grasps[0][:2]]
+    joints = []
+    for j in range(model.p):
+        kind = "P" if np.any(frames.slide_axes[j]) else "R"
+        joints.append((kind, frames.joint_points[j]))
+        skeleton.append(frames.joint_points[j])
+        if kind == "P":
+            skeleton.append(frames.links[j + 1][:2])
+    skeleton.append(frames.grasps[1][:2])
+    return {"skeleton": np.array(skeleton), "joints": joints, "end": frames.grasps[1][:2]}
+
+
+def _ghost_geometry(env) -> dict | None:
+    belief = env.backend.belief
+    if belief.structure is None:
+        return None
+    return ghost_geometry(belief.structure, belief.estimate, env.robot,
+                          env.world.joint_positions())
+
+
+def status_lines(env, ghost: bool = True) -> list[str]:
+    """The text block: step and time, partition, truth and belief, worst std, error and load.
+
+    ``ghost`` says whether the estimate's ghost could be drawn (its joints fitted).
+    """
+    world, truth, belief = env.world, env.linkage, env.backend.belief
+    step = int(round(world.time / world.config.control_period))
+    pas = _partition(env)
+    lines = [f"step {step}  ({world.time:.2f} s)     partition (PAS): arm 1 {pas[0]} {pas[1]},"
+             f" arm 2 {pas[2]} {pas[3]}   (1 = servoed, joint drawn filled)"]
+    name = f" ({truth.name})" if truth.name else ""
+    if belief.structure is None:
+        lines.append(f"truth: {display_name(truth.structure)}{name}     belief: none yet")
+        lines.append("")
+    else:
+        prob = float(belief.probabilities.get(belief.structure, 0.0))
+        lines.append(f"truth: {display_name(truth.structure)}{name}     belief: "
+                     f"{display_name(belief.structure)}, p = {prob:.2f}"
+                     + ("" if ghost else "   (no ghost: the joints could not be fitted)"))
+        error = _estimate_error(truth, belief)
+        lines.append(f"worst std: {_mm_deg(*_split(belief.std))}     error vs truth: "
+                     + (_mm_deg(*error) if error else "wrong structure"))
+    load, force, torque = _load(env)
+    lines.append(f"load: {load:4.0%}     force {force:6.1f} N of {env.damage_force:.0f}     "
+                 f"torque {torque:5.2f} N m of {env.damage_torque:.0f}")
+    return lines
+
+
+def _partition(env) -> np.ndarray:
+    """The partition in force (4,) int, 1 = primary: the one the last step was taken with."""
+    return np.asarray(getattr(env, "_pas", np.zeros(4)), dtype=int)
+
+
+def _load(env) -> tuple[float, float, float]:
+    """Load (fraction of the damage threshold), force (N) and torque (N m) of the last step."""
+    force, torque = env.world.interaction()
+    return max(force / env.damage_force, torque / env.damage_torque), force, torque
+
+
+def _split(values: dict[str, float]) -> tuple[list[float], list[float]]:
+    lengths = [abs(v) for n, v in values.items() if not n.startswith("theta")]
+    angles = [abs(v) for n, v in values.items() if n.startswith("theta")]
+    return lengths, angles
+
+
+def _mm_deg(lengths: Sequence[float], angles: Sequence[float]) -> str:
+    """The largest length (mm) and angle (deg); ``unbounded`` for an infinite one."""
+    parts = []
+    for values, scale, unit in ((lengths, 1e3, "mm"), (angles, 180 / math.pi, "deg")):
+        if len(values):
+            worst = max(values)
+            parts.append(f"{worst * scale:.3g} {unit}" if math.isfinite(worst)
+                         else f"unbounded ({unit})")
+    return " / ".join(parts) or "-"
+
+
+def _estimate_error(truth, belief) -> tuple[list[float], list[float]] | None:
+    """Per-constant errors (m, rad) split into lengths and angles; None for a wrong structure."""
+    if belief.structure != truth.structure:
+        return None
+    model = chain_model(truth.structure)
+    x = np.array([belief.estimate[n] for n in model.param_names], dtype=float)
+    err = model.parameter_errors(x, truth.x, angle_scale=ANGLE_LEVER)
+    return _split(dict(zip(model.param_names, err, strict=True)))

@@ -150,5 +150,5 @@ def test_rgb_render():
     for _ in range(25):
         env.step({"pas": np.array([1, 1, 1, 0]), "move": np.full(4, 0.4, np.float32)})
     img = env.render()
-    assert img.shape == (600, 600, 3) and img.dtype == np.uint8
+    assert img.shape == (576, 768, 3) and img.dtype == np.uint8
     env.close()
