@@ -35,6 +35,8 @@ def add_parser(sub) -> None:
                    help=f"episodes per agent and environment (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--out", metavar="DIR", help="write episodes.csv, results.json and plots here")
+    p.add_argument("--video", metavar="DIR",
+                   help="record every episode as an mp4 here (needs the render extra)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
@@ -100,11 +102,21 @@ def run(args) -> int:
     env_ids = resolve_envs(args.env)
     env_kwargs = parse_env_kwargs(args.env_kwargs, env_ids)
     agents = resolve_agents(args.agent)
+    if args.video:
+        from gymnasium.error import DependencyNotInstalled
+
+        from ..envs.video import check_video_dependencies
+
+        try:
+            check_video_dependencies()
+        except DependencyNotInstalled as err:
+            raise CliError(f"--video: {err}") from None
+        writable_folder(args.video, "--video")
     from .harness import evaluate, format_table
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json,
-                                 env_kwargs=env_kwargs)
+                                 env_kwargs=env_kwargs, video_dir=args.video)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
     # the results reach stdout first: a folder that fails while being written loses nothing
     print(dump_json(payload) if args.json else format_table(summary), flush=True)

@@ -108,9 +108,18 @@ def belief_answer(env: gym.Env, obs: dict) -> tuple[str | None, dict[str, float]
 
 
 def run_episode(agent, agent_name: str, env_id: str, seed: int,
-                env_kwargs: dict | None = None, max_steps: int | None = None) -> Episode:
-    """Play one seeded episode and score the agent's answer against the hidden truth."""
-    env = gym.make(env_id, **(env_kwargs or {}))
+                env_kwargs: dict | None = None, max_steps: int | None = None,
+                video_dir: str | None = None) -> Episode:
+    """Play one seeded episode and score the agent's answer against the hidden truth.
+
+    With ``video_dir`` the episode is also recorded there as an mp4 (the ``render`` extra).
+    """
+    video = {} if video_dir is None else {"render_mode": "rgb_array"}
+    env = gym.make(env_id, **(env_kwargs or {}), **video)
+    if video_dir is not None:
+        from ..envs.video import wrap_for_video
+
+        env = wrap_for_video(env, video_dir, f"{agent_name}-{env_id}-seed{seed}")
     try:
         return _play(env, agent, agent_name, env_id, seed, max_steps)
     finally:
@@ -230,11 +239,13 @@ def format_table(summary: dict) -> str:
 
 
 def evaluate(agents: dict[str, object], env_ids: list[str], episodes: int, seed: int = 0,
-             progress: bool = True, env_kwargs: dict | None = None):
+             progress: bool = True, env_kwargs: dict | None = None,
+             video_dir: str | None = None):
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=...)`` that receives only the public
-    robot model.  Returns the episodes and their summary.
+    robot model.  With ``video_dir`` every episode is recorded there as an mp4.  Returns the
+    episodes and their summary.
     """
     from tqdm import tqdm
 
@@ -246,7 +257,7 @@ def evaluate(agents: dict[str, object], env_ids: list[str], episodes: int, seed:
         bar.set_postfix_str(f"{name} on {env_id.split('/')[-1]}")
         robot = public_robot(env_id, env_kwargs)
         agent = agents[name](robot, seed=s)
-        results.append(run_episode(agent, name, env_id, s, env_kwargs))
+        results.append(run_episode(agent, name, env_id, s, env_kwargs, video_dir=video_dir))
     return results, summarize(results)
 
 
