@@ -6,7 +6,8 @@ A frame shows, scaled to fill the picture:
   secondary (free), their bases as ground marks;
 - the true object, coloured by its load (green unloaded, red at the damage threshold), with
   its hidden joints marked and labelled (``J1 R``, ``J2 P``): a sliding joint is drawn with its
-  rail, the stops at both ends of its travel and the slider's carriage;
+  track (fixed to the link before it), the stops at both ends of its travel and the slider's
+  carriage;
 - the two grasp frames (``G1`` on arm 1, ``G2`` on arm 2) with their x-axes;
 - the back end's estimate as a dashed ghost in a colour of its own, its joints fitted to the
   current pose and the chain hung from arm 1's grasp, so that where it misses grasp 2 the
@@ -15,6 +16,9 @@ A frame shows, scaled to fill the picture:
   its probability, the worst standard deviation, the estimate's error and the load against the
   damage thresholds, with a load gauge;
 - a one-line legend.
+
+When the object is small in the scene, a close-up of it (labelled, with its magnification) is
+drawn where it hides the least of the scene, and a frame in the scene shows where it looks.
 
 The view is fitted to the scene when an episode starts, with room for the motion to come; it
 widens (never narrows) within an episode if the scene leaves it, so that a video's camera stays
@@ -33,6 +37,7 @@ import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from ..identification.chain import chain_model, display_name
+from .belief import ANGLE_LEVER
 
 WIDTH, HEIGHT = 768, 576
 """Frame size (pixels): 4:3, both multiples of 16 (the macroblock video encoders work in)."""
@@ -79,9 +84,7 @@ SEGMENT_SAMPLES = 12
 DASH, GAP = 9, 6
 """Dash and gap lengths (pixels) of the ghost's dashed lines."""
 
-ANGLE_LEVER = 0.25
-"""Lever (m/rad) for one error number from lengths and angles, as the environment's reward."""
-
+# Colours (RGB).
 BACKGROUND = (250, 250, 250)
 PANEL = (236, 239, 244)
 INK = (30, 30, 30)
@@ -121,7 +124,7 @@ class View:
     def __init__(self, low, high, box: tuple[float, float, float, float]) -> None:
         self.low, self.high, self.box = np.asarray(low, float), np.asarray(high, float), box
         left, top, width, height = box
-        span = np.maximum(self.high - self.low, 1e-6)
+        span = np.maximum(self.high - self.low, 1e-6)  # a micrometre floor: never divide by 0
         self.scale = min(width / span[0], height / span[1])  # pixels per metre
         centre = (self.low + self.high) / 2
         self.origin = (left + width / 2 - self.scale * centre[0],
@@ -142,8 +145,14 @@ class View:
         return View.around(np.vstack([points, self.low, self.high]), margin, self.box)
 
     def px(self, p) -> tuple[float, float]:
+        """The pixel of world point ``p``."""
         return (self.origin[0] + self.scale * float(p[0]),
                 self.origin[1] - self.scale * float(p[1]))
+
+    def world(self, pixel) -> np.ndarray:
+        """The world point at ``pixel`` (the inverse of :meth:`px`)."""
+        return np.array([(pixel[0] - self.origin[0]) / self.scale,
+                         (self.origin[1] - pixel[1]) / self.scale])
 
 
 def _inset_boxes() -> list[tuple[int, int, int, int]]:
@@ -287,7 +296,7 @@ class Renderer:
         """Draw one frame of ``env`` (the unwrapped environment); an RGB array in rgb_array
         mode, None in human mode."""
         pg = self.pygame
-        if self.clock is None:
+        if self.clock is None or (self.mode == "human" and self.screen is None):
             self._setup()
         surf = pg.Surface((WIDTH, HEIGHT))
         surf.fill(BACKGROUND)
@@ -315,7 +324,7 @@ class Renderer:
         pg = self.pygame
         left, top, w, h = self.inset_box
         zoom = self.zoom
-        a, b = self.view.px(zoom.low), self.view.px(zoom.high)
+        a, b = (self.view.px(zoom.world(corner)) for corner in ((0, 0), (w, h)))
         pg.draw.rect(surf, MUTED, pg.Rect(min(a[0], b[0]), min(a[1], b[1]), abs(b[0] - a[0]),
                                           abs(b[1] - a[1])), 1)
         sub = pg.Surface((w, h))

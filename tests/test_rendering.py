@@ -57,6 +57,7 @@ def test_view_maps_points_into_its_box_and_only_widens():
     px = np.array([view.px(p) for p in pts])
     assert np.all(px[:, 0] >= box[0]) and np.all(px[:, 0] <= box[0] + box[2])
     assert np.all(px[:, 1] >= box[1]) and np.all(px[:, 1] <= box[1] + box[3])
+    assert np.allclose(view.world(view.px(pts[2])), pts[2])
     assert view.widened(pts * 0.5, 0.1) is view
     wide = view.widened(pts * 2.0, 0.1)
     assert wide.contains(pts * 2.0) and wide.scale < view.scale
@@ -137,5 +138,8 @@ def test_human_mode_draws_to_a_window():
     env = gym.make("kinexplore/Scissors-v0", render_mode="human", estimator_every=0)
     env.reset(seed=0)
     env.step(HOLD)
+    assert env.render() is None
+    env.close()
+    env.reset(seed=1)  # a window opens again after close()
     assert env.render() is None
     env.close()
