@@ -295,6 +295,8 @@ class Renderer:
     def draw(self, env):
         """Draw one frame of ``env`` (the unwrapped environment); an RGB array in rgb_array
         mode, None in human mode."""
+        if env.world is None:
+            raise RuntimeError("call reset() before render()")
         pg = self.pygame
         if self.clock is None or (self.mode == "human" and self.screen is None):
             self._setup()

@@ -50,6 +50,13 @@ def test_frame_shape_and_view_fills_the_scene_box():
     assert rows.min() < 0.3 * (bottom - top)  # the upper part of the frame is used
 
 
+def test_render_before_reset_says_so():
+    pytest.importorskip("pygame")
+    env = make_env().unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.render()
+
+
 def test_view_maps_points_into_its_box_and_only_widens():
     pts = np.array([[-0.6, 0.0], [0.6, 0.0], [0.1, 0.7]])
     box = (10, 100, 700, 400)
