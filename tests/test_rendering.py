@@ -140,8 +140,9 @@ def test_load_colour_runs_from_safe_to_damage():
     assert rendering.load_colour(7.0) == rendering.DAMAGE
 
 
-def test_human_mode_draws_to_a_window():
+def test_human_mode_draws_to_a_window(monkeypatch):
     pytest.importorskip("pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # a window without a display
     env = gym.make("kinexplore/Scissors-v0", render_mode="human", estimator_every=0)
     env.reset(seed=0)
     env.step(HOLD)
