@@ -48,6 +48,7 @@ def test_record_video(tmp_path, capsys):
     assert str(videos[0]) in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_train_and_evaluate(capsys):
     pytest.importorskip("stable_baselines3")
     run_example("train_and_evaluate", ["--quick"])
