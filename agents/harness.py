@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -109,13 +108,18 @@ def make_agent(factory: AgentFactory, env: gym.Env, seed: int) -> Agent:
 
 def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
                 env_kwargs: dict | None = None, max_steps: int | None = None,
-                wrap: Callable[[gym.Env], gym.Env] | None = None) -> Episode:
+                video_dir: str | None = None) -> Episode:
     """Make the environment once, build the agent from what it makes public, play one seeded
-    episode and score it against the hidden truth.  ``wrap`` may wrap the environment (a video
-    recorder, say) before the episode starts."""
-    env = gym.make(env_id, **(env_kwargs or {}))
-    if wrap is not None:
-        env = wrap(env)
+    episode and score it against the hidden truth.
+
+    With ``video_dir`` the episode is also recorded there as an mp4 (the ``render`` extra).
+    """
+    video = {} if video_dir is None else {"render_mode": "rgb_array"}
+    env = gym.make(env_id, **(env_kwargs or {}), **video)
+    if video_dir is not None:
+        from ..envs.video import wrap_for_video
+
+        env = wrap_for_video(env, video_dir, f"{agent_name}-{env_id}-seed{seed}")
     try:
         return play_episode(env, make_agent(factory, env, seed), agent_name, env_id, seed,
                             max_steps)
@@ -201,20 +205,25 @@ class _Record:
             self.identified_step = self.steps
 
 
-def _run_job(job: tuple[str, AgentFactory, str, int, dict | None, int | None]) -> Episode:
-    """One (agent name, factory, env id, seed, env kwargs, max steps) job: the environment is
-    made once and the agent built from it."""
-    name, factory, env_id, seed, env_kwargs, max_steps = job
-    return run_episode(factory, name, env_id, seed, env_kwargs, max_steps)
+Job = tuple[str, AgentFactory, str, int, "dict | None", "int | None", "str | None"]
+"""(agent name, factory, env id, seed, env kwargs, max steps, video folder)."""
+
+
+def _run_job(job: Job) -> Episode:
+    """One job: the environment is made once and the agent built from it."""
+    name, factory, env_id, seed, env_kwargs, max_steps, video_dir = job
+    return run_episode(factory, name, env_id, seed, env_kwargs, max_steps, video_dir)
 
 
 def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
              seed: int = 0, progress: bool = True, env_kwargs: dict | None = None,
-             max_steps: int | None = None) -> tuple[list[Episode], dict[str, Any]]:
+             max_steps: int | None = None,
+             video_dir: str | None = None) -> tuple[list[Episode], dict[str, Any]]:
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
-    only what the environment makes public.  Returns the episodes and their summary
+    only what the environment makes public.  With ``video_dir`` every episode is recorded there
+    as an mp4.  Returns the episodes and their summary
     (:func:`~kinexplore.agents.summary.summarize`).
     """
     from tqdm import tqdm
@@ -223,8 +232,8 @@ def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
 
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    jobs = [(name, factory, env_id, seed + k, env_kwargs, max_steps) for env_id in env_ids
-            for name, factory in agents.items() for k in range(episodes)]
+    jobs = [(name, factory, env_id, seed + k, env_kwargs, max_steps, video_dir)
+            for env_id in env_ids for name, factory in agents.items() for k in range(episodes)]
     results = []
     bar = tqdm(jobs, desc="evaluate", unit="episode", disable=not progress, leave=False)
     for job in bar:

@@ -326,6 +326,11 @@ class LinkageEnv(gym.Env[Obs, Act]):
             return effort, f"closure angle drift {angle:.3g} rad"
         return effort, ""
 
+    @property
+    def partition(self) -> np.ndarray:
+        """The partition in force (4,) bool, True = primary: the one the last step took."""
+        return self._pas.copy()
+
     def load(self) -> float:
         """The step's load: the larger of its peak force and torque over their thresholds."""
         force, torque = self.world.peak
