@@ -212,7 +212,8 @@ Job = tuple[str, AgentFactory, str, int, "dict | None", "int | None", "str | Non
 def _run_job(job: Job) -> Episode:
     """One job: the environment is made once and the agent built from it."""
     name, factory, env_id, seed, env_kwargs, max_steps, video_dir = job
-    return run_episode(factory, name, env_id, seed, env_kwargs, max_steps, video_dir)
+    return run_episode(factory, name, env_id, seed, env_kwargs=env_kwargs, max_steps=max_steps,
+                       video_dir=video_dir)
 
 
 def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,

@@ -23,9 +23,6 @@ from kinexplore.envs.rendering import status_lines
 
 DOCS_IMAGES = Path(__file__).resolve().parent.parent / "docs" / "images"
 
-REFIT_EVERY = 10
-"""Back-end refit cadence (steps): often, so that a belief exists a few dozen steps in."""
-
 LINKAGE_SEED = 0
 """Seed of the random P and PR linkages (both arms can hold them at episode seed 0)."""
 
@@ -47,7 +44,7 @@ def render_frame(env_id: str, structure: str | None, steps: int, seed: int = 0):
     kwargs = {}
     if structure is not None:
         kwargs["linkage"] = random_linkage(np.random.default_rng(LINKAGE_SEED), (structure,))
-    env = gym.make(env_id, render_mode="rgb_array", estimator_every=REFIT_EVERY, **kwargs)
+    env = gym.make(env_id, render_mode="rgb_array", terminate_on_identified=False, **kwargs)
     try:
         obs, _ = env.reset(seed=seed)
         agent = SCRIPTED_AGENTS["paper-pipeline"](env.unwrapped.robot, seed=seed)

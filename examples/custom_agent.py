@@ -22,7 +22,8 @@ import argparse
 import numpy as np
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.harness import evaluate, format_table
+from kinexplore.agents.harness import evaluate
+from kinexplore.agents.summary import format_table
 
 PERIOD = 100
 """Steps per circle of the arm-1 motion (4 s at 0.04 s a step)."""
@@ -33,16 +34,27 @@ SPEED = 0.6
 
 class CircleAgent:
     """The paper's Example 1 by hand: arm 1's two joints are servoed along a circle in joint
-    space (the primary actuator set), arm 2's joints are free and follow the closed chain."""
+    space (the primary actuator set), arm 2's joints are free and follow the closed chain.
 
-    def __init__(self, robot, seed: int | None = None) -> None:
-        self.robot = robot  # the public model: bases and link lengths (unused here)
+    The agent contract (:class:`kinexplore.baselines.contract.Agent`): ``predict``, ``reset``
+    and ``found_mobility``; the harness builds it with ``CircleAgent(robot, seed=...,
+    candidates=...)`` from what the environment makes public.
+    """
+
+    def __init__(self, robot, seed: int | None = None, candidates=()) -> None:
+        self.robot = robot  # the public model: kinematics, actuation, timing (unused here)
         self.t = 0
+
+    def reset(self) -> None:
+        self.t = 0
+
+    def found_mobility(self) -> int | None:
+        return None  # it does not search for the mobility: the identifier's structure says
 
     def predict(self, observation: dict, state=None, episode_start=None,
                 deterministic: bool = True):
         if episode_start is not None and bool(np.any(episode_start)):
-            self.t = 0  # a new episode (SB3 may pass an array of one flag)
+            self.reset()  # a new episode (SB3 may pass an array of one flag)
         phase = 2 * np.pi * self.t / PERIOD
         self.t += 1
         pas = np.array([1, 1, 0, 0], dtype=np.int8)

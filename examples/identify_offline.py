@@ -32,7 +32,8 @@ from kinexplore.identification import select_structure
 
 def record(env_id: str, steps: int, seed: int = 0) -> np.ndarray:
     """Relative poses (steps + 1, 3) seen along the motion, from measured joint angles."""
-    env = gym.make(env_id, estimator_every=0)  # no online back end: we identify offline
+    # the episode must not end at the online identifier's identification: we identify offline
+    env = gym.make(env_id, terminate_on_identified=False)
     robot = env.unwrapped.robot
     obs, _ = env.reset(seed=seed)
     poses = [robot.relative_pose(obs["joint_pos"])]

@@ -27,9 +27,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=Path("videos"), help="video folder")
     args = parser.parse_args(argv)
 
-    # a short episode (max_episode_steps) and a back end that refits often enough to be seen
-    env = gym.make(args.env, render_mode="rgb_array", max_episode_steps=args.steps,
-                   estimator_every=25)
+    # a short episode (max_episode_steps); it ends sooner if the identifier is confident
+    env = gym.make(args.env, render_mode="rgb_array", max_episode_steps=args.steps)
     env = gym.wrappers.RecordVideo(env, str(args.out), name_prefix=args.env.split("/")[-1],
                                    episode_trigger=lambda episode: True, disable_logger=True)
     agent = SCRIPTED_AGENTS["paper-pipeline"](env.unwrapped.robot, seed=0)

@@ -20,17 +20,15 @@ from __future__ import annotations
 import argparse
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.harness import evaluate, format_table
+from kinexplore.agents.harness import evaluate
 from kinexplore.agents.observation import ObservationScaler
 from kinexplore.agents.policies import make_policy_agent
-from kinexplore.agents.train_env import make_training_env
+from kinexplore.agents.summary import format_table
+from kinexplore.agents.train_env import RewardShaping, make_training_env
 
 ENV_ID = "kinexplore/Scissors-v0"
-ENV_KWARGS = {"estimator_every": 25}
-"""The back end refits every 25 steps (1 s), as in ``kinexplore train``'s default recipe."""
-
-LOG_ERROR_WEIGHT = 1.0
-"""Weight of the log-error reward term, as in ``kinexplore train``'s default recipe."""
+INFORMATION_WEIGHT = 1.0
+"""Weight of the training-only information reward (the observed uncertainty's log drop)."""
 
 ROLLOUT = 128
 """PPO's steps per update (small, so that a short run updates several times)."""
@@ -46,16 +44,17 @@ def main(argv: list[str] | None = None) -> None:
 
     from stable_baselines3 import PPO
 
-    env = make_training_env(ENV_ID, ENV_KWARGS, log_error_weight=LOG_ERROR_WEIGHT)
+    env = make_training_env(ENV_ID, shaping=RewardShaping(information_weight=INFORMATION_WEIGHT))
     model = PPO("MlpPolicy", env, n_steps=ROLLOUT, batch_size=ROLLOUT // 2, seed=0,
                 device="cpu", verbose=0)
     model.learn(total_timesteps=timesteps)
     scaler = ObservationScaler(env.unwrapped.observation_space)  # the Dict space it flattens
     env.close()
 
-    def ppo_agent(robot, seed=None):
-        """A harness factory: the trained policy, scored on the env's published belief."""
-        return make_policy_agent(model, scaler, robot, identification="belief")
+    def ppo_agent(robot, seed=None, candidates=()):
+        """A harness factory: the trained policy (scored, like every agent, on the env's own
+        identification)."""
+        return make_policy_agent(model, scaler)
 
     _, summary = evaluate({"ppo": ppo_agent}, [ENV_ID], episodes, seed=0, progress=False)
     print(f"trained {model.num_timesteps} steps")

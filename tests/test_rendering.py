@@ -15,11 +15,13 @@ HOLD = {"pas": np.array([1, 1, 1, 0]), "move": np.full(4, 0.4, np.float32)}
 
 
 def make_env(structure=None, preset="kinexplore/Scissors-v0", **kwargs):
-    """An rgb_array env without a back end (beliefs are set by the tests)."""
+    """An rgb_array env that does not end at an identification (tests set beliefs with
+    :func:`set_belief`)."""
     if structure is not None:
         kwargs["linkage"] = random_linkage(np.random.default_rng(0), (structure,))
         preset = "kinexplore/Linkage-v0"
-    return gym.make(preset, render_mode="rgb_array", estimator_every=0, **kwargs)
+    return gym.make(preset, render_mode="rgb_array", terminate_on_identified=False,
+                    **kwargs)
 
 
 def belief(structure, estimate, prob=0.9, std=1e-3):
@@ -27,6 +29,11 @@ def belief(structure, estimate, prob=0.9, std=1e-3):
     return SimpleNamespace(structure=structure, estimate=dict(estimate),
                            std={n: std for n in estimate},
                            probabilities={structure: prob})
+
+
+def set_belief(env, stand_in) -> None:
+    """Make the renderer see ``stand_in`` as the identifier's posterior."""
+    env.unwrapped.identifier = SimpleNamespace(posterior=stand_in)
 
 
 def colour_count(img, colour) -> int:
@@ -99,7 +106,7 @@ def test_ghost_drawn_in_its_own_colour_only_with_an_estimate():
         env.step(HOLD)
     assert colour_count(env.render(), rendering.GHOST) == 0  # no belief yet
     truth = env.unwrapped.linkage
-    env.unwrapped.backend.belief = belief("R", truth.params)
+    set_belief(env.unwrapped, belief("R", truth.params))
     assert colour_count(env.render(), rendering.GHOST) > 100
 
 
@@ -124,11 +131,11 @@ def test_status_lines_name_step_partition_belief_std_and_load():
     assert "belief: none yet" in lines[1]
     assert lines[-1].startswith("load:") and "N of 150" in lines[-1]
     est = dict(u.linkage.params, a0=u.linkage.params["a0"] + 2e-3)
-    u.backend.belief = belief("R", est, prob=0.75, std=3e-4)
+    set_belief(u, belief("R", est, prob=0.75, std=3e-4))
     lines = rendering.status_lines(u)
     assert "belief: R, p = 0.75" in lines[1]
     assert "worst std: 0.3 mm" in lines[2] and "error vs truth: 2 mm" in lines[2]
-    u.backend.belief = belief("RR", {"a0": 0.2}, std=np.inf)
+    set_belief(u, belief("RR", {"a0": 0.2}, std=np.inf))
     lines = rendering.status_lines(u)
     assert "unbounded" in lines[2] and "wrong structure" in lines[2]
 
@@ -143,7 +150,7 @@ def test_load_colour_runs_from_safe_to_damage():
 def test_human_mode_draws_to_a_window(monkeypatch):
     pytest.importorskip("pygame")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # a window without a display
-    env = gym.make("kinexplore/Scissors-v0", render_mode="human", estimator_every=0)
+    env = gym.make("kinexplore/Scissors-v0", render_mode="human")
     env.reset(seed=0)
     env.step(HOLD)
     assert env.render() is None

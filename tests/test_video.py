@@ -21,7 +21,8 @@ def needs_video():
 
 def test_record_video_writes_an_mp4(tmp_path):
     needs_video()
-    env = gym.make("kinexplore/Scissors-v0", render_mode="rgb_array", estimator_every=0)
+    env = gym.make("kinexplore/Scissors-v0", render_mode="rgb_array",
+                   terminate_on_identified=False)
     env = wrap_for_video(env, tmp_path, "kinexplore/Scissors-v0 test")
     assert isinstance(env, gym.wrappers.RecordVideo)
     env.reset(seed=0)
@@ -43,9 +44,9 @@ def test_wrap_for_video_needs_rgb_array(tmp_path):
 def test_run_episode_records_the_episode(tmp_path):
     needs_video()
     env_id = "kinexplore/Scissors-v0"
-    agent = SCRIPTED_AGENTS["random"](harness.public_robot(env_id), seed=0)
-    ep = harness.run_episode(agent, "random", env_id, 3, {"estimator_every": 0},
-                             max_steps=SHORT, video_dir=str(tmp_path))
+    ep = harness.run_episode(SCRIPTED_AGENTS["random"], "random", env_id, 3,
+                             {"terminate_on_identified": False}, max_steps=SHORT,
+                             video_dir=str(tmp_path))
     assert ep.steps == SHORT
     assert [v.name for v in tmp_path.glob("*.mp4")] == [
         "random-kinexplore-Scissors-v0-seed3-episode-0.mp4"]
