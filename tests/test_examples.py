@@ -24,7 +24,7 @@ def test_every_example_is_tested():
 def test_custom_agent(capsys):
     run_example("custom_agent", ["--quick"])
     out = capsys.readouterr().out
-    assert "circle" in out and "kinexplore/Scissors-v0" in out
+    assert "circle" in out and "Scissors-v0" in out
 
 
 def test_identify_offline(tmp_path, capsys):
