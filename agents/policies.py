@@ -87,7 +87,7 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
         agent = IdentifyingPolicyAgent(policy, scaler, robot)
     else:
         agent = PolicyAgent(policy, scaler)
-    return ShieldedAgent(agent) if shielded else agent
+    return ShieldedAgent(agent, robot) if shielded else agent
 
 
 def load_model(path: str | Path, algo: str | None = None):

@@ -2,12 +2,12 @@
 safety rules applied to whatever action a policy proposes.
 
 A policy rewarded for swinging the object's joint widely learns to press it into its unknown
-limit, where two servos at their 10 N m saturation break the object (issue 5's runs).  The
-scripted explorers never do, because they back off when a primary joint strains
-(:data:`~kinexplore.baselines.motion.BACKOFF_EFFORT`) and brake when a compliant joint whips
+limit, where two servos at their torque saturation break the object (issue 5's runs).  The
+scripted explorers never do, because they back off when a primary joint strains (the robot's
+``actuation.strain_effort``) and brake when a compliant joint whips
 (:func:`~kinexplore.baselines.motion.govern`).  The shield gives a learned agent the same
 reflexes: it *releases* (makes secondary, so it exerts no torque) each primary joint whose
-measured effort is over the back-off level unless the policy is already moving it away from
+measured effort is over the strain effort unless the policy is already moving it away from
 its strain, then applies the brake.  Releasing rather than stopping matters: a stopped servo
 keeps its reference up to ``max_lag`` ahead of a blocked joint and holds its full torque.
 
@@ -21,26 +21,30 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from ..baselines.motion import BACKOFF_EFFORT, govern
-
-STRAIN_EFFORT = BACKOFF_EFFORT
-"""|effort| (N m) of a primary joint above which the shield releases it (the scripted
-agents' back-off level)."""
+from ..baselines.motion import govern
+from ..identification.kinematics import Actuation, DualArmRobot
 
 
-def shield(action: dict[str, np.ndarray], obs: dict) -> dict[str, np.ndarray]:
-    """The Dict action with strained primary joints released, then braked by ``govern``."""
+def shield(action: dict[str, np.ndarray], obs: dict,
+           actuation: Actuation) -> dict[str, np.ndarray]:
+    """The Dict action with strained primary joints (|effort| above the arms'
+    ``actuation.strain_effort``) released, then braked by ``govern``."""
     pas = np.asarray(action["pas"]).astype(bool)
     move = np.asarray(action["move"], dtype=np.float32)
     effort = np.asarray(obs["joint_effort"], dtype=float)
     backing_off = move * effort < 0.0
-    strained = pas & (np.abs(effort) > STRAIN_EFFORT) & ~backing_off
+    strained = pas & (np.abs(effort) > actuation.strain_effort) & ~backing_off
     released = {"pas": (pas & ~strained).astype(np.int8), "move": move}
     return govern(released, obs)
 
 
 class ShieldedActions(gym.Wrapper):
-    """Dict-action wrapper: every action passes :func:`shield` with the latest observation."""
+    """Dict-action wrapper: every action passes :func:`shield` with the latest observation
+    and the wrapped environment's actuation (``env.unwrapped.robot.actuation``)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.actuation: Actuation = env.unwrapped.robot.actuation
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
@@ -48,7 +52,7 @@ class ShieldedActions(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        result = self.env.step(shield(action, self._obs))
+        result = self.env.step(shield(action, self._obs, self.actuation))
         self._obs = result[0]
         return result
 
@@ -56,10 +60,12 @@ class ShieldedActions(gym.Wrapper):
 class ShieldedAgent:
     """Any agent (SB3's ``predict``) with its actions passed through :func:`shield`: the same
     reflexes on a scripted agent, to tell what the shield does from what a policy learned.
-    Everything else (``report``, ``reset``, ...) is the agent's own."""
+    ``robot`` is the public model the agent was built from (its actuation sets the strain
+    effort).  Everything else (``report``, ``reset``, ...) is the agent's own."""
 
-    def __init__(self, agent) -> None:
+    def __init__(self, agent, robot: DualArmRobot) -> None:
         self._agent = agent
+        self._actuation = robot.actuation
 
     def __getattr__(self, name):
         return getattr(self._agent, name)
@@ -70,15 +76,16 @@ class ShieldedAgent:
                                             deterministic=deterministic)
         if np.ndim(observation["joint_pos"]) == 2:  # a batch of one, as SB3's VecEnv gives
             one = shield({k: np.asarray(v).reshape(-1) for k, v in action.items()},
-                         {k: np.asarray(v)[0] for k, v in observation.items()})
+                         {k: np.asarray(v)[0] for k, v in observation.items()},
+                         self._actuation)
             return {k: v[None] for k, v in one.items()}, state
-        return shield(action, observation), state
+        return shield(action, observation, self._actuation), state
 
 
 def shielded_factory(factory):
     """An agent factory (``factory(robot, seed=None)``) whose agents are shielded."""
 
     def make(robot, seed=None):
-        return ShieldedAgent(factory(robot, seed=seed))
+        return ShieldedAgent(factory(robot, seed=seed), robot)
 
     return make

@@ -27,7 +27,7 @@ class MobilitySearchAgent(ScriptedAgent):
 
     def reset(self) -> None:
         super().reset()
-        self.search = MobilitySearch(**self._search_options)
+        self.search = MobilitySearch(self.robot.actuation, **self._search_options)
         self.explorer = None
         self.exploration_start: int | None = None  # step at which the search ended
 

@@ -26,7 +26,7 @@ from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
 from ..identification.method2 import fit_joints
 from .estimator import Estimator
-from .motion import CONTROL_PERIOD, MAX_SPEED, Backoff, pas_mask
+from .motion import Backoff, pas_mask
 from .trajectories import PaperTrajectory
 
 HORIZON = 10
@@ -98,7 +98,7 @@ class InformationSeeker:
         # The paper pipeline's own path for this mobility (line for two joints, else circle).
         self.warmup = PaperTrajectory(robot, mobility, self.joints,
                                       kind="line" if mobility >= 3 else "circle")
-        self.backoff = Backoff()
+        self.backoff = Backoff(robot.actuation.strain_effort)
         self.move = np.zeros(4)
         self.left = 0
         self.follow_paper = False
@@ -173,7 +173,8 @@ class InformationSeeker:
         b = b[0]  # (3, p)
         primary = self.pas.astype(bool)
         lhs = np.hstack([jz[:, ~primary], -b])
-        span = HORIZON * CONTROL_PERIOD * MAX_SPEED  # rad of PAS travel for a full-speed move
+        actuation = self.robot.actuation
+        span = HORIZON * actuation.control_period * actuation.max_speed  # rad at full speed
         best, best_gain = None, -np.inf
         for move in [paper, *self._candidates()]:
             dq_pas = move[primary] * span

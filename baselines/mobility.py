@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .motion import BACKOFF_EFFORT, CONTROL_PERIOD, MAX_SPEED, PAS_CHOICES, pas_mask
+from ..identification.kinematics import Actuation
+from .motion import PAS_CHOICES, pas_mask
 
 PROBE_PATTERN = np.array([1.0, -0.6, -0.8, 0.4])
 """Relative speeds of the probed joints: generic on purpose.  A symmetric pattern such as
@@ -65,8 +66,12 @@ def _level_verdict(verdicts: list[str]) -> str:
 
 @dataclass
 class MobilitySearch:
-    """A sub-policy: ``act(obs)`` returns actions until :attr:`result` is set."""
+    """A sub-policy: ``act(obs)`` returns actions until :attr:`result` is set.
 
+    ``actuation`` is the robot's (``robot.actuation``): probes are timed by its speed and
+    control period and end early above its strain effort."""
+
+    actuation: Actuation
     settle_steps: int = 10
     hold_steps: int = 30
     drift_threshold: float = 0.01  # rad
@@ -147,8 +152,9 @@ class MobilitySearch:
                 self._last_obs = obs
                 return TestRecord(m, joints, drift, float("nan"), 0.0, "under")
         # Probe: +A, back through 0 to -A, back to 0 (both directions, a joint limit blocks one).
-        steps = max(int(round(self.probe_amplitude / (self.probe_speed * MAX_SPEED
-                                                      * CONTROL_PERIOD))), 1)
+        act = self.actuation
+        steps = max(int(round(self.probe_amplitude / (self.probe_speed * act.max_speed
+                                                      * act.control_period))), 1)
         signs = PROBE_PATTERN
         base = np.asarray(obs["joint_pos"], dtype=float)
         best_plus = best_minus = 0.0
@@ -163,7 +169,7 @@ class MobilitySearch:
                          / signs[primary])  # in units of the commanded displacement
                 best_plus = max(best_plus, float(np.min(shift)))
                 best_minus = max(best_minus, float(np.min(-shift)))
-                if effort > BACKOFF_EFFORT:  # back off: this direction strains the chain
+                if effort > act.strain_effort:  # back off: this direction strains the chain
                     break
         travel = max(best_plus, best_minus) / self.probe_amplitude
         # Bring the primary joints back to where the probe started (closed loop), then compare:
@@ -174,7 +180,7 @@ class MobilitySearch:
             error = np.where(primary, base - q, 0.0)
             if np.max(np.abs(error)) < self.return_tolerance:
                 break
-            step = MAX_SPEED * CONTROL_PERIOD
+            step = act.max_speed * act.control_period
             obs = yield (pas, np.clip(error / step, -self.probe_speed, self.probe_speed))
         for _ in range(self.settle_steps // 2):
             obs = yield (pas, still)

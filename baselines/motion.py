@@ -1,8 +1,9 @@
 """Motion primitives for scripted agents: PAS choices, Cartesian tracking, force back-off.
 
 Agents command normalized joint velocities (a move of 1 is the arm's top joint speed).  The
-arm's top speed is a property of the public robot (``max_speed``, rad/s); the Cartesian paths
-of the paper's examples are tracked in closed loop with the public forward kinematics.
+arms' top speed, control period and strain level are properties of the public robot
+(``robot.actuation``); the Cartesian paths of the paper's examples are tracked in closed loop
+with the public forward kinematics.
 """
 
 from __future__ import annotations
@@ -11,12 +12,6 @@ import numpy as np
 
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray
-
-MAX_SPEED = 0.5
-"""Joint speed (rad/s) of a move of 1: the default arms' actuator limit."""
-
-CONTROL_PERIOD = 0.04
-"""Seconds per environment step (the default environments' control period)."""
 
 PAS_CHOICES: dict[int, tuple[tuple[int, ...], ...]] = {
     # joints: 0 = arm 1 q1, 1 = arm 1 q2, 2 = arm 2 q1, 3 = arm 2 q2
@@ -28,11 +23,6 @@ PAS_CHOICES: dict[int, tuple[tuple[int, ...], ...]] = {
 """Primary actuator sets tried for each mobility, preferred first: for m = 2 arm 1 leads and
 arm 2 complies (Example 1); for m = 3 arm 1 leads and arm 2's proximal joint is held
 (Example 2)."""
-
-BACKOFF_EFFORT = 6.0
-"""|effort| (N m) of a primary joint above which a scripted move reverses: the chain has hit
-a joint limit or is being over-constrained (a fraction of the default 10 N m actuator limit)."""
-
 
 MAX_SECONDARY_RATE = 0.8
 """rad/s: a compliant (secondary) arm joint swinging faster than this means the chain is near
@@ -62,6 +52,7 @@ class CartesianTracker:
 
     def __init__(self, robot: DualArmRobot, gain: float = 4.0) -> None:
         self.arm = robot.arms[0]
+        self.max_speed = robot.actuation.max_speed  # rad/s of a move of 1
         self.gain = gain  # 1/s: position error corrected per second
 
     def move(self, q_arm1: FloatArray, target_xy: FloatArray, velocity_xy: FloatArray):
@@ -70,13 +61,14 @@ class CartesianTracker:
         jac = self.arm.jacobian(q_arm1)[:2, :]
         want = np.asarray(velocity_xy) + self.gain * (np.asarray(target_xy) - tip)
         qdot = np.linalg.lstsq(jac, want, rcond=1e-3)[0]
-        return qdot / MAX_SPEED
+        return qdot / self.max_speed
 
 
 class Backoff:
-    """Reverses a scripted motion when a primary joint strains against the chain."""
+    """Reverses a scripted motion when a primary joint strains against the chain: its
+    |effort| exceeds ``threshold`` (N m; the robot's ``actuation.strain_effort``)."""
 
-    def __init__(self, threshold: float = BACKOFF_EFFORT, cooldown: int = 15) -> None:
+    def __init__(self, threshold: float, cooldown: int = 15) -> None:
         self.threshold = threshold
         self.cooldown = cooldown
         self.sign = 1.0

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..identification.kinematics import DualArmRobot
-from .motion import CONTROL_PERIOD, Backoff, CartesianTracker, pas_mask
+from .motion import Backoff, CartesianTracker, pas_mask
 
 SWING = 0.6
 """Normalized speed of a joint-space swing (a fraction of the top joint speed)."""
@@ -41,7 +41,8 @@ class PaperTrajectory:
         self.tracker = CartesianTracker(robot)
         self.radius = radius  # m: circle radius, or the line's half-length
         self.omega = 2 * np.pi / period  # rad/s
-        self.backoff = Backoff()
+        self.backoff = Backoff(robot.actuation.strain_effort)
+        self.control_period = robot.actuation.control_period  # s
         self.phase = 0.0
         self.centre: np.ndarray | None = None
         self.robot = robot
@@ -50,7 +51,7 @@ class PaperTrajectory:
         q = np.asarray(obs["joint_pos"], dtype=float)
         sign_before = self.backoff.sign
         direction = self.backoff.update(obs, self.pas)
-        self.phase += direction * self.omega * CONTROL_PERIOD
+        self.phase += direction * self.omega * self.control_period
         move = np.zeros(4)
         if self.cartesian:
             tip = self.robot.arms[0].forward(q[:2])[:2]

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import kinexplore.envs  # noqa: F401 - registers the environments
-from kinexplore.agents.harness import evaluate, run_episode
+from kinexplore.agents.harness import evaluate, public_robot, run_episode
 from kinexplore.agents.scores import episode_scores
 from kinexplore.agents.shield import ShieldedAgent, shielded_factory
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
@@ -51,7 +51,9 @@ def push(pas, move, shielded: bool, seed: int = 0) -> dict:
     """One harness episode of a steady push: its damage step (None if never; damage ends the
     episode) and peak torque."""
     agent = SteadyPush(pas, move)
-    episode = run_episode(ShieldedAgent(agent) if shielded else agent, "push", ENV_ID, seed)
+    if shielded:
+        agent = ShieldedAgent(agent, public_robot(ENV_ID))
+    episode = run_episode(agent, "push", ENV_ID, seed)
     return {"pas": list(pas), "move": list(move), "shielded": shielded,
             "damaged_at": episode.steps if episode.damaged else None, "steps": episode.steps,
             "peak_torque_nm": episode.peak_torque}

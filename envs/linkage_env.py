@@ -12,7 +12,7 @@ from ..identification.chain import DEFAULT_CANDIDATES, chain_model, parse_struct
 from ..identification.kinematics import DualArmRobot
 from .belief import ERROR_CAP, Backend, Belief, estimate_error
 from .linkage import PRESETS, Linkage, random_linkage
-from .robot import ArmPhysics, default_robot
+from .robot import ArmPhysics, default_robot, with_actuation
 from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
@@ -171,7 +171,7 @@ class LinkageEnv(gym.Env):
         self.damage_force, self.damage_torque = float(damage_force), float(damage_torque)
         self.vision_noise = vision_noise
         self.world_config, self.physics = world, physics
-        self.robot = robot or default_robot()
+        self.robot = with_actuation(robot or default_robot(), physics, world.control_period)
         self.weights = dict(accuracy=accuracy_weight, force=force_weight, time=time_cost,
                             damage=damage_penalty)
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance

@@ -1,17 +1,21 @@
 """The public robot: two planar 2-link arms, their kinematics and their physical properties.
 
 The kinematic model (:class:`~kinexplore.identification.kinematics.DualArmRobot`) is public
-information an agent may read (``env.unwrapped.robot``).  :class:`ArmPhysics` adds what only the
-simulator needs: link masses, actuator gains and limits.
+information an agent may read (``env.unwrapped.robot``), with the arms'
+:class:`~kinexplore.identification.kinematics.Actuation` (top speed, control period, torque
+limit) that :func:`with_actuation` copies from the simulator's settings.  :class:`ArmPhysics`
+adds what only the simulator needs: link masses, servo gains and lag.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..identification.kinematics import DualArmRobot, PlanarArm
+from ..identification.kinematics import Actuation, DualArmRobot, PlanarArm
+
+_DEFAULT_ACTUATION = Actuation()
 
 ARM_SPACING = 1.2
 """Distance (m) between the two arm bases, which both face +y."""
@@ -46,6 +50,16 @@ class ArmPhysics:
     link_mass: float = 1.0
     stiffness: float = 300.0
     damping: float = 10.0
-    torque_limit: float = 10.0
-    max_speed: float = 0.5
+    torque_limit: float = _DEFAULT_ACTUATION.torque_limit
+    max_speed: float = _DEFAULT_ACTUATION.max_speed
     max_lag: float = 0.25
+
+
+def with_actuation(robot: DualArmRobot, physics: ArmPhysics,
+                   control_period: float) -> DualArmRobot:
+    """``robot`` carrying the actuation of ``physics`` at ``control_period`` (s per step): the
+    public model an environment hands to agents, so that they scale their commands to the
+    arms actually simulated."""
+    actuation = Actuation(max_speed=physics.max_speed, control_period=control_period,
+                          torque_limit=physics.torque_limit)
+    return replace(robot, actuation=actuation)

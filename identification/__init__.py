@@ -10,7 +10,7 @@ Quick start::
 
 from .api import METHODS, identify
 from .chain import DEFAULT_CANDIDATES, STRUCTURES, ChainModel, chain_model, display_name
-from .kinematics import DualArmRobot, PlanarArm, relative_pose
+from .kinematics import Actuation, DualArmRobot, PlanarArm, relative_pose
 from .method1 import fit_method1, method1_online
 from .method2 import fit_joints, fit_method2
 from .noise import NoiseModel
@@ -20,7 +20,7 @@ from .uncertainty import IdentifiabilityWarning, cramer_rao_bound
 from .validation import IdentificationError
 
 __all__ = [
-    "METHODS", "STRUCTURES", "DEFAULT_CANDIDATES", "ChainModel", "DualArmRobot",
+    "METHODS", "STRUCTURES", "DEFAULT_CANDIDATES", "Actuation", "ChainModel", "DualArmRobot",
     "IdentifiabilityWarning", "IdentificationError", "IdentificationResult", "NoiseModel",
     "PlanarArm", "SelectionResult", "chain_model", "cramer_rao_bound", "display_name",
     "fit_joints", "fit_method1", "fit_method2", "identify", "method1_online", "relative_pose",

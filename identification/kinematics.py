@@ -2,11 +2,14 @@
 
 The end-effector frame sits at the tip of the last link with its x-axis along that link.  Joint
 angles are relative (each measured from the previous link), as the arms' encoders report them.
+The model also carries the arms' :class:`Actuation` (top joint speed, control period, torque
+limit): what an agent needs to scale its commands, read from the same public model.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -84,9 +87,47 @@ class PlanarArm:
         return np.stack([q1, q2], axis=-1)
 
 
+STRAIN_FRACTION = 0.6
+"""Fraction of the torque limit above which a primary joint is taken to strain against the
+chain (a joint limit of the object, or an over-constrained closure): well below saturation, so
+a strained joint is noticed before two servos at their limit can break the object."""
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """The arms' drives and control loop as an agent may know them (the same for every joint).
+
+    The environment fills this from its own physics and time step when it builds its public
+    robot (``env.unwrapped.robot.actuation``); the defaults are the default environments'.
+
+    Attributes
+    ----------
+    max_speed : joint speed (rad/s) commanded by a normalized move of +-1.
+    control_period : seconds per environment step.
+    torque_limit : actuator torque saturation (N m).
+    """
+
+    max_speed: float = 0.5
+    control_period: float = 0.04
+    torque_limit: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "control_period", "torque_limit"):
+            value = getattr(self, name)
+            if not (isinstance(value, Real) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+    @property
+    def strain_effort(self) -> float:
+        """|effort| (N m) of a primary joint above which it strains: ``STRAIN_FRACTION`` of
+        the torque limit."""
+        return STRAIN_FRACTION * self.torque_limit
+
+
 @dataclass(frozen=True)
 class DualArmRobot:
-    """The public robot model: two planar arms; arm 1's end effector is the reference frame."""
+    """The public robot model: two planar arms (arm 1's end effector is the reference frame)
+    and their actuation."""
 
     arms: tuple[PlanarArm, PlanarArm] = field(
         default_factory=lambda: (
@@ -94,6 +135,7 @@ class DualArmRobot:
             PlanarArm((2.0, 0.0, 0.0), (1.0, 1.0)),
         )
     )
+    actuation: Actuation = field(default_factory=Actuation)
 
     @property
     def bases(self) -> FloatArray:
@@ -129,4 +171,4 @@ def relative_pose(arm1: PlanarArm, q1: ArrayLike, arm2: PlanarArm, q2: ArrayLike
     return relative(arm1.forward(q1), arm2.forward(q2))
 
 
-__all__ = ["PlanarArm", "DualArmRobot", "relative_pose", "compose"]
+__all__ = ["Actuation", "PlanarArm", "DualArmRobot", "relative_pose", "compose"]

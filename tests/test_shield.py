@@ -7,11 +7,14 @@ import numpy as np
 
 import kinexplore.envs  # noqa: F401 - registers the environments
 from kinexplore.agents.harness import public_robot, run_episode
-from kinexplore.agents.shield import STRAIN_EFFORT, ShieldedActions, ShieldedAgent, shield
+from kinexplore.agents.shield import ShieldedActions, ShieldedAgent, shield
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.motion import MAX_SECONDARY_RATE
+from kinexplore.identification.kinematics import Actuation
 
 SCISSORS = "kinexplore/Scissors-v0"
+ARMS = Actuation()
+STRAIN_EFFORT = ARMS.strain_effort  # N m
 
 
 def observation(effort=(0.0, 0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0, 0.0)) -> dict:
@@ -25,7 +28,8 @@ def action(pas, move) -> dict:
 
 def test_a_primary_joint_pushing_into_its_strain_is_released():
     strained = STRAIN_EFFORT + 1.0  # N m
-    out = shield(action([1, 1, 0, 0], [0.5, 0.5, 0.0, 0.0]), observation([strained, 1, 0, 0]))
+    out = shield(action([1, 1, 0, 0], [0.5, 0.5, 0.0, 0.0]), observation([strained, 1, 0, 0]),
+                 ARMS)
     np.testing.assert_array_equal(out["pas"], [0, 1, 0, 0])
     np.testing.assert_allclose(out["move"], [0.5, 0.5, 0.0, 0.0])
 
@@ -33,14 +37,14 @@ def test_a_primary_joint_pushing_into_its_strain_is_released():
 def test_a_strained_joint_backing_off_and_an_easy_one_stay_primary():
     strained = STRAIN_EFFORT + 1.0
     proposed = action([1, 1, 0, 0], [-0.5, 0.2, 0.0, 0.0])  # joint 0 moves against its effort
-    out = shield(proposed, observation([strained, STRAIN_EFFORT - 1.0, 0, 0]))
+    out = shield(proposed, observation([strained, STRAIN_EFFORT - 1.0, 0, 0]), ARMS)
     np.testing.assert_array_equal(out["pas"], proposed["pas"])
     np.testing.assert_allclose(out["move"], proposed["move"])
 
 
 def test_a_whipping_secondary_joint_brakes_every_joint():
     out = shield(action([1, 1, 0, 0], [0.5, 0.5, 0.0, 0.0]),
-                 observation(velocity=[0, 0, 2 * MAX_SECONDARY_RATE, 0]))
+                 observation(velocity=[0, 0, 2 * MAX_SECONDARY_RATE, 0]), ARMS)
     np.testing.assert_array_equal(out["pas"], [1, 1, 1, 1])
     np.testing.assert_allclose(out["move"], 0.0)
 
@@ -55,11 +59,12 @@ class Pusher:
 def test_the_shielded_agent_passes_every_action_through_the_shield():
     env = gym.make(SCISSORS)
     obs, _ = env.reset(seed=0)
-    agent = ShieldedAgent(Pusher())
+    robot = env.unwrapped.robot
+    agent = ShieldedAgent(Pusher(), robot)
     released = 0
     for _ in range(200):
         out, _ = agent.predict(obs)
-        expected = shield(Pusher().predict(obs)[0], obs)
+        expected = shield(Pusher().predict(obs)[0], obs, robot.actuation)
         np.testing.assert_array_equal(out["pas"], expected["pas"])
         released += int(out["pas"].sum() < 2)
         obs, *_ = env.step(out)
@@ -70,7 +75,7 @@ def test_the_shielded_agent_passes_every_action_through_the_shield():
 def test_the_shielded_agent_keeps_the_wrapped_agents_answer():
     robot = public_robot(SCISSORS)
     inner = SCRIPTED_AGENTS["random"](robot, seed=1)
-    agent = ShieldedAgent(inner)
+    agent = ShieldedAgent(inner, robot)
     episode = run_episode(agent, "random-shielded", SCISSORS, seed=0, max_steps=120)
     assert agent.report() == inner.report()
     assert episode.found_structure == inner.report().structure
@@ -80,7 +85,7 @@ def test_batched_observations_get_batched_actions():
     env = gym.make(SCISSORS)
     obs, _ = env.reset(seed=0)
     batch = {k: np.asarray(v)[None] for k, v in obs.items()}
-    out, _ = ShieldedAgent(Pusher()).predict(batch)
+    out, _ = ShieldedAgent(Pusher(), env.unwrapped.robot).predict(batch)
     assert out["pas"].shape == (1, 4) and out["move"].shape == (1, 4)
     env.close()
 
@@ -104,10 +109,22 @@ def test_the_training_wrapper_forwards_the_shielded_action():
     expected = []
     for _ in range(150):
         proposed = Pusher().predict(obs)[0]
-        expected.append(shield(proposed, obs))
+        expected.append(shield(proposed, obs, ARMS))
         obs, *_ = env.step(proposed)
     env.close()
     for got, want in zip(recorder.received, expected, strict=True):
         np.testing.assert_array_equal(got["pas"], want["pas"])
         np.testing.assert_allclose(got["move"], want["move"])
     assert any(a["pas"].sum() < 2 for a in recorder.received)  # the shield did act
+
+
+def test_the_strain_effort_follows_the_simulated_torque_limit():
+    """A stronger arm strains later: the shield reads the level from the env's robot, so an
+    effort that is a strain on the default arms is not one on arms of twice the torque."""
+    strong = Actuation(torque_limit=2 * ARMS.torque_limit)
+    effort = 0.5 * (ARMS.strain_effort + strong.strain_effort)  # N m: between the two levels
+    proposed = action([1, 1, 0, 0], [0.5, 0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(shield(proposed, observation([effort, 0, 0, 0]), ARMS)["pas"],
+                                  [0, 1, 0, 0])
+    np.testing.assert_array_equal(shield(proposed, observation([effort, 0, 0, 0]), strong)["pas"],
+                                  proposed["pas"])
