@@ -238,7 +238,9 @@ def make_training_env(env_id: str, env_kwargs: dict | None = None,
                       load_penalty_start: float = 0.5,
                       excursion_weight: float = 0.0,
                       shield: bool = False) -> gym.Env:
-    """Box(8) actions (through the safety :mod:`~kinexplore.agents.shield` if ``shield``),
+    """The stable-baselines3 environment, for training and for evaluating a trained model.
+
+    Box(8) actions (through the safety :mod:`~kinexplore.agents.shield` if ``shield``),
     flat observations scaled to [-1, 1], optional log-error, information-gain, high-load and
     excursion reward terms (the observation is the same whatever the reward)."""
     env = gym.make(env_id, **(env_kwargs or {}))

@@ -1,4 +1,8 @@
-"""Wrappers giving stable-baselines3 spaces it supports (SB3 has no Dict actions)."""
+"""The Box action stable-baselines3 supports (SB3 has no Dict actions).
+
+The environment SB3 trains and evaluates on is
+:func:`kinexplore.agents.train_env.make_training_env`, which adds this wrapper, the flat
+scaled observation and the training-only reward terms."""
 
 from __future__ import annotations
 
@@ -27,10 +31,3 @@ def box_to_dict(action) -> dict[str, np.ndarray]:
         raise ValueError(f"expected 8 action values, got {a.size}")
     return {"pas": (a[:4] > 0).astype(np.int8), "move": a[4:].astype(np.float32)}
 
-
-def make_sb3_env(env_id: str = "kinexplore/Linkage-v0", flatten: bool = True, **kwargs) -> gym.Env:
-    """``gym.make(env_id)`` with a Box action and (by default) a flat Box observation."""
-    env = BoxActionWrapper(gym.make(env_id, **kwargs))
-    if flatten:
-        env = gym.wrappers.FlattenObservation(env)
-    return env

@@ -12,7 +12,6 @@ from gymnasium.utils.env_checker import check_env
 
 import kinexplore.envs  # noqa: F401  (registers the ids)
 from kinexplore.envs import ENV_IDS
-from kinexplore.envs.wrappers import make_sb3_env
 
 FAST = {"estimator_every": 20}
 
@@ -28,11 +27,12 @@ def test_gymnasium_check_env_without_warnings(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_sb3_check_env_without_warnings(env_id):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    for flatten in (True, False):
-        env = make_sb3_env(env_id, flatten=flatten, **FAST)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            sb3_checker.check_env(env, warn=True)
+    from kinexplore.agents.train_env import make_training_env
+
+    env = make_training_env(env_id, FAST)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(env, warn=True)
 
 
 def _rollout(env_id, seed, steps=60, **kwargs):
