@@ -6,6 +6,12 @@ import sys
 
 from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_train
 from .cli_common import CliError, Parser
+from .optional import MissingTrainExtra
+from .train_config import ConfigError
+
+USER_ERRORS = (CliError, ConfigError, MissingTrainExtra)
+"""What the commands report as one line with exit code 2: the CLI's own input errors and the
+library's errors about what the user asked for (any other exception is a bug: a traceback)."""
 
 
 def build_parser() -> Parser:
@@ -29,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except CliError as err:
+    except USER_ERRORS as err:
         sys.stderr.write(f"kinexplore {args.command}: error: {err}\n")
         return 2
 

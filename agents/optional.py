@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from .cli_common import CliError
-
 INSTALL_HINT = 'pip install "kinexplore[train]"'
 
 
-class MissingTrainExtra(CliError, ImportError):
-    """stable-baselines3 or torch is not installed (the ``train`` extra)."""
+class MissingTrainExtra(ImportError):
+    """stable-baselines3 or torch is not installed (the ``train`` extra); the command line
+    reports it as one line."""
 
 
 def require_sb3() -> ModuleType:

@@ -10,10 +10,10 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from .cli_common import CliError, dump_json
+from .cli_common import dump_json
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
-from .train_config import TrainConfig
+from .train_config import ConfigError, TrainConfig
 from .train_env import make_training_env
 
 MODEL_NAME = "model.zip"
@@ -61,7 +61,7 @@ def build_model(config: TrainConfig, venv, tb_dir: Path, resume: str | Path | No
                     device="cpu", verbose=0, **config.algo_kwargs())
     resume = Path(resume)
     if not resume.is_file():
-        raise CliError(f"no such checkpoint: {resume}")
+        raise ConfigError(f"no such checkpoint: {resume}")
     model = algo.load(str(resume), env=venv, device="cpu", tensorboard_log=str(tb_dir))
     buffer = replay_buffer_of(resume)
     if buffer is not None and hasattr(model, "load_replay_buffer"):
@@ -98,7 +98,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
         model = build_model(config, venv, out / "tensorboard", resume)
         done = int(model.num_timesteps)
         if done >= config.timesteps:
-            raise CliError(f"the checkpoint has {done} steps already; --timesteps "
+            raise ConfigError(f"the checkpoint has {done} steps already; --timesteps "
                            f"{config.timesteps} leaves nothing to train")
         scaler = ObservationScaler(rebuild_dict_space(record["observation"]))
         callbacks = CallbackList([

@@ -8,8 +8,6 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .cli_common import CliError
-
 ALGOS = ("ppo", "sac")
 VEC_ENVS = ("dummy", "subproc")
 IDENTIFICATION = ("own", "belief")
@@ -22,6 +20,11 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
             "batch_size": 256, "gamma": 0.99, "tau": 0.005, "train_freq": 1,
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
+
+
+class ConfigError(ValueError):
+    """A training configuration that cannot be used: an unreadable file, an unknown key, a
+    value out of range, or a checkpoint that does not fit the run."""
 
 
 @dataclass
@@ -52,21 +55,21 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         if self.algo not in ALGOS:
-            raise CliError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
+            raise ConfigError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
         if self.vec_env not in VEC_ENVS:
-            raise CliError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
+            raise ConfigError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
         if self.identification not in IDENTIFICATION:
-            raise CliError(f"identification must be one of {', '.join(IDENTIFICATION)}")
+            raise ConfigError(f"identification must be one of {', '.join(IDENTIFICATION)}")
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
-                raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         if min(self.log_error_weight, self.information_weight, self.load_penalty_weight,
                self.excursion_weight) < 0:
-            raise CliError("reward weights must be non-negative")
+            raise ConfigError("reward weights must be non-negative")
         if not 0.0 <= self.load_penalty_start < 1.0:
-            raise CliError("load_penalty_start must be in [0, 1)")
+            raise ConfigError("load_penalty_start must be in [0, 1)")
         if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
-            raise CliError("seeds and eval_episodes must be non-negative")
+            raise ConfigError("seeds and eval_episodes must be non-negative")
         return self
 
     def algo_kwargs(self) -> dict[str, Any]:
@@ -86,14 +89,14 @@ def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConf
         try:
             values = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as err:
-            raise CliError(f"cannot read config {path}: {err}") from err
+            raise ConfigError(f"cannot read config {path}: {err}") from err
         if not isinstance(values, dict):
-            raise CliError(f"config {path} must hold a JSON object")
+            raise ConfigError(f"config {path} must hold a JSON object")
         values = {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
     known = {f.name for f in fields(TrainConfig)}
     unknown = sorted(set(values) - known)
     if unknown:
-        raise CliError(f"unknown config keys: {', '.join(unknown)}")
+        raise ConfigError(f"unknown config keys: {', '.join(unknown)}")
     values.update({k: v for k, v in overrides.items() if v is not None})
     return TrainConfig(**values).validate()
 

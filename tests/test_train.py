@@ -307,7 +307,7 @@ def test_bad_config_is_a_one_line_error(tmp_path, capsys):
     bad.write_text(json.dumps({"learning_rate": 1.0}))
     assert cli.main(["train", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "unknown config keys: learning_rate" in capsys.readouterr().err
-    with pytest.raises(Exception, match="algo must be one of"):
+    with pytest.raises(ValueError, match="algo must be one of"):
         load_config(None, {"algo": "dqn"})
 
 
