@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
@@ -44,7 +45,7 @@ class MobilitySearchAgent(ScriptedAgent):
 
     def make_explorer(self, mobility: int, joints: tuple[int, ...]):
         pas = pas_mask(joints)
-        return lambda obs: make_action(pas, np.zeros(4))
+        return lambda obs: make_action(pas, np.zeros(N_JOINTS))
 
 
 class PaperCircleAgent(MobilitySearchAgent):

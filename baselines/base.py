@@ -12,10 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from .estimator import AgentEstimate, Estimator
-
-N_JOINTS = 4
 
 
 @dataclass

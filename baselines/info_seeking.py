@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification import chain_model
 from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
@@ -58,10 +59,10 @@ design started from estimates still several mm off and chased their errors.)"""
 
 
 def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """dz/dq_arm (3, 4) of the relative pose, by central differences on the public model."""
-    jac = np.empty((3, 4))
-    for k in range(4):
-        dq = np.zeros(4)
+    """dz/dq_arm (3, N_JOINTS) of the relative pose, by central differences on the public model."""
+    jac = np.empty((3, N_JOINTS))
+    for k in range(N_JOINTS):
+        dq = np.zeros(N_JOINTS)
         dq[k] = eps
         d = robot.relative_pose(q + dq) - robot.relative_pose(q - dq)
         d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
@@ -99,11 +100,11 @@ class InformationSeeker:
         self.warmup = PaperTrajectory(robot, mobility, self.joints,
                                       kind="line" if mobility >= 3 else "circle")
         self.backoff = Backoff(robot.actuation.strain_effort)
-        self.move = np.zeros(4)
+        self.move = np.zeros(N_JOINTS)
         self.left = 0
         self.follow_paper = False
         self.paper_scale = 1.0
-        self.command = np.zeros(4)
+        self.command = np.zeros(N_JOINTS)
         # (object joints where a move strained, direction of that move in object joints)
         self.blocked: list[tuple[np.ndarray, np.ndarray]] = []
         self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
@@ -149,7 +150,7 @@ class InformationSeeker:
         k = len(self.joints)
         dirs = self.rng.normal(size=(N_CANDIDATES, k))
         dirs *= MAX_MOVE / np.max(np.abs(dirs), axis=1, keepdims=True)
-        moves = np.zeros((N_CANDIDATES, 4))
+        moves = np.zeros((N_CANDIDATES, N_JOINTS))
         moves[:, list(self.joints)] = dirs
         return moves
 

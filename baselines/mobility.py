@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import Actuation
 from .motion import PAS_CHOICES, pas_mask
 
@@ -112,7 +113,7 @@ class MobilitySearch:
 
     # A generator that yields actions and receives the observation that followed each.
     def _tests(self):
-        obs = yield (pas_mask((0,)), np.zeros(4))  # first action: hold the shoulder
+        obs = yield (pas_mask((0,)), np.zeros(N_JOINTS))  # first action: hold the shoulder
         for m in range(1, MAX_MOBILITY + 2):
             verdicts = []
             for joints in PAS_CHOICES[m][: self.choices_per_mobility]:
@@ -137,7 +138,7 @@ class MobilitySearch:
     def _test(self, m: int, joints: tuple[int, ...], obs: dict):
         pas = pas_mask(joints)
         primary = pas.astype(bool)
-        still = np.zeros(4)
+        still = np.zeros(N_JOINTS)
         for _ in range(self.settle_steps):
             obs = yield (pas, still)
         start = np.asarray(obs["joint_pos"], dtype=float)

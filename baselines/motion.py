@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray
 
 PAS_CHOICES: dict[int, tuple[tuple[int, ...], ...]] = {
-    # joints: 0 = arm 1 q1, 1 = arm 1 q2, 2 = arm 2 q1, 3 = arm 2 q2
+    # joints by index in JOINT_NAMES: 0 = arm 1 q1, 1 = arm 1 q2, 2 = arm 2 q1, 3 = arm 2 q2
     1: ((0,), (2,), (1,)),
     2: ((0, 1), (2, 3), (0, 2)),
     3: ((0, 1, 2), (0, 2, 3), (0, 1, 3)),
@@ -42,7 +43,7 @@ def govern(action: dict[str, np.ndarray], obs: dict) -> dict[str, np.ndarray]:
 
 
 def pas_mask(joints: tuple[int, ...]) -> np.ndarray:
-    mask = np.zeros(4, dtype=np.int8)
+    mask = np.zeros(N_JOINTS, dtype=np.int8)
     mask[list(joints)] = 1
     return mask
 

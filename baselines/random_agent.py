@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import N_JOINTS, ScriptedAgent, make_action
+from ..constants import N_JOINTS
+from .base import ScriptedAgent, make_action
 
 HOLD_STEPS = (10, 40)
 """A random partition is kept for a random number of steps in this range."""

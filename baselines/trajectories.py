@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from .motion import Backoff, CartesianTracker, pas_mask
 
@@ -52,7 +53,7 @@ class PaperTrajectory:
         sign_before = self.backoff.sign
         direction = self.backoff.update(obs, self.pas)
         self.phase += direction * self.omega * self.control_period
-        move = np.zeros(4)
+        move = np.zeros(N_JOINTS)
         if self.cartesian:
             tip = self.robot.arms[0].forward(q[:2])[:2]
             if self.centre is None or direction != sign_before:

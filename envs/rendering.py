@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
+from ..constants import N_JOINTS
+
 SIZE = 600
 """Window size (pixels)."""
 
@@ -47,7 +49,7 @@ class Renderer:
         surf.fill((250, 250, 250))
         world = env.world
         rods = world.world_rods()
-        for k in range(4):  # arm links (their first rod)
+        for k in range(N_JOINTS):  # arm links, one per joint (their first rod)
             a, b = rods[k][0]
             pg.draw.line(surf, (60, 90, 160), self._px(a), self._px(b), 8)
             pg.draw.circle(surf, (30, 30, 30), self._px(a), 5)

@@ -7,9 +7,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .belief import PARAM_SLOTS, Belief
+from ..constants import N_JOINTS, PARAM_SLOTS
+from .belief import Belief
 
-N_JOINTS = 4
 """Actuated joints: two per arm."""
 
 MAX_JOINT_SPEED = 10.0

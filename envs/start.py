@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray, wrap_angle
 from .linkage import Linkage
@@ -62,7 +63,7 @@ def solve_start(
     best, best_margin = None, -1.0
     for _ in range(attempts):
         obj_q = nominal + jitter * (highs - lows) * rng.uniform(-0.5, 0.5, size=linkage.p)
-        start = preferred + rng.normal(0.0, 0.6, size=4)
+        start = preferred + rng.normal(0.0, 0.6, size=N_JOINTS)
 
         def residual(q, obj_q=obj_q):
             return np.concatenate(
@@ -97,9 +98,9 @@ def _closure_jacobian(robot: DualArmRobot, arm_q: FloatArray) -> FloatArray:
     """d(T1^-1 T2)/d(arm joints), 3x4, by finite differences (only used to polish)."""
     eps = 1e-7
     base = robot.relative_pose(arm_q)
-    jac = np.empty((3, 4))
-    for k in range(4):
-        dq = np.zeros(4)
+    jac = np.empty((3, N_JOINTS))
+    for k in range(N_JOINTS):
+        dq = np.zeros(N_JOINTS)
         dq[k] = eps
         d = robot.relative_pose(arm_q + dq) - base
         d[2] = wrap_angle(d[2])

@@ -10,6 +10,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..constants import N_JOINTS
+
+BOX_SIZE = 2 * N_JOINTS
+"""Values of the Box action: a PAS flag, then a move, for every joint."""
+
 
 class BoxActionWrapper(gym.ActionWrapper):
     """Action ``Box(-1, 1, (8,))``: the first four values > 0 select PAS joints, the last four
@@ -17,7 +22,7 @@ class BoxActionWrapper(gym.ActionWrapper):
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        self.action_space = spaces.Box(-1.0, 1.0, (8,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (BOX_SIZE,), np.float32)
 
     def action(self, action):
         return box_to_dict(action)
@@ -27,7 +32,7 @@ def box_to_dict(action) -> dict[str, np.ndarray]:
     """The environments' Dict action from a Box(8) one: values > 0 in the first four select
     PAS joints, the last four are the moves."""
     a = np.asarray(action, dtype=float).reshape(-1)
-    if a.size != 8:
-        raise ValueError(f"expected 8 action values, got {a.size}")
-    return {"pas": (a[:4] > 0).astype(np.int8), "move": a[4:].astype(np.float32)}
+    if a.size != BOX_SIZE:
+        raise ValueError(f"expected {BOX_SIZE} action values, got {a.size}")
+    return {"pas": (a[:N_JOINTS] > 0).astype(np.int8), "move": a[N_JOINTS:].astype(np.float32)}
 

@@ -45,6 +45,11 @@ def test_identification_imports_nothing_of_ours_upstream():
             assert f"from ..{upper}" not in text and f"kinexplore.{upper}" not in text, path
 
 
+def test_the_shared_constants_import_nothing_of_ours():
+    text = (ROOT / "constants.py").read_text()
+    assert "from ." not in text and "import kinexplore" not in text
+
+
 def test_generic_names_are_not_top_level_packages():
     text = (ROOT / "pyproject.toml").read_text()
     packages = re.search(r"packages = \[(.*?)\]", text, re.S).group(1)
