@@ -50,13 +50,12 @@ def run(args) -> int:
     path = train(config, args.out, resume=args.resume,
                  progress=not args.no_progress and not args.json)
     evaluations = read_evaluations(args.out)
+    last = evaluations[-1] if evaluations else None
     summary = {"model": str(path), "config": str(path.with_name("config.json")),
-               "timesteps": config.timesteps, "last_evaluation": evaluations[-1]
-               if evaluations else None}
+               "timesteps": config.timesteps, "last_evaluation": last}
     if args.json:
         print(dump_json(summary))
     else:
-        last = summary["last_evaluation"]
         if last:
             print(f"last evaluation at {last['timesteps']} steps: median final error "
                   f"{last['median_final_error_mm']:.4g} mm, structure right "

@@ -83,6 +83,7 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
     """``identification``: ``"own"`` (the agent's estimator) or ``"belief"`` (the env's);
     ``shielded``: behind the safety :class:`~kinexplore.agents.shield.ShieldedAgent` (as the
     policy was trained)."""
+    agent: PolicyAgent
     if identification == "own":
         agent = IdentifyingPolicyAgent(policy, scaler, robot)
     else:

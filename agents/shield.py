@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..baselines.motion import govern
+from ..envs.robot import robot_of
 from ..identification.kinematics import Actuation, DualArmRobot
 
 
@@ -44,7 +45,7 @@ class ShieldedActions(gym.Wrapper):
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        self.actuation: Actuation = env.unwrapped.robot.actuation
+        self.actuation = robot_of(env).actuation
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)

@@ -3,6 +3,8 @@ random exploration as the floor."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..constants import N_JOINTS
@@ -11,6 +13,9 @@ from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
 from .motion import govern, pas_mask
 from .trajectories import PaperTrajectory
+
+Explorer = Callable[[dict], dict[str, np.ndarray]]
+"""The exploration sub-policy after the mobility search: one observation -> one action."""
 
 
 class MobilitySearchAgent(ScriptedAgent):
@@ -29,7 +34,7 @@ class MobilitySearchAgent(ScriptedAgent):
     def reset(self) -> None:
         super().reset()
         self.search = MobilitySearch(self.robot.actuation, **self._search_options)
-        self.explorer = None
+        self.explorer: Explorer | None = None
         self.exploration_start: int | None = None  # step at which the search ended
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
@@ -37,13 +42,16 @@ class MobilitySearchAgent(ScriptedAgent):
             action = self.search.act(obs)
             if action is not None:
                 return action
-        if self.mobility is None:
-            self.mobility = self.search.result
+        if self.explorer is None:
+            mobility, pas = self.search.result, self.search.pas
+            if mobility is None or pas is None:  # pragma: no cover - the search sets both
+                raise RuntimeError("the mobility search ended without a mobility")
+            self.mobility = mobility
             self.exploration_start = self.steps
-            self.explorer = self.make_explorer(self.mobility, self.search.pas)
+            self.explorer = self.make_explorer(mobility, pas)
         return govern(self.explorer(obs), obs)
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         pas = pas_mask(joints)
         return lambda obs: make_action(pas, np.zeros(N_JOINTS))
 
@@ -54,7 +62,7 @@ class PaperCircleAgent(MobilitySearchAgent):
     name = "paper-circle"
     kind = "circle"
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         return PaperTrajectory(self.robot, mobility, joints, kind=self.kind).act
 
 
@@ -73,7 +81,7 @@ class PaperPipelineAgent(PaperCircleAgent):
 
     name = "paper-pipeline"
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         kind = "line" if mobility >= 3 else "circle"
         return PaperTrajectory(self.robot, mobility, joints, kind=kind).act
 
@@ -84,7 +92,7 @@ class InformationSeekingAgent(MobilitySearchAgent):
 
     name = "info-seeking"
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         from .info_seeking import InformationSeeker
 
         return InformationSeeker(self.robot, mobility, joints, self.estimator, self.rng).act

@@ -93,7 +93,7 @@ class MobilitySearch:
 
     def __post_init__(self) -> None:
         self._plan = self._tests()
-        self._action = None
+        self._action: tuple[np.ndarray, np.ndarray] | None = None
         self._feedback = None
 
     @property

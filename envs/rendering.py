@@ -5,6 +5,8 @@ pygame is imported lazily (the ``render`` extra); only ``pygame.display`` is ini
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
@@ -30,8 +32,8 @@ class Renderer:
                 'pip install "kinexplore[render]"'
             ) from err
         self.pygame, self.mode, self.fps = pygame, mode, fps
-        self.screen = None
-        self.clock = None
+        self.screen: Any = None  # a pygame Surface (pygame is untyped), made at the first draw
+        self.clock: Any = None
 
     def _px(self, p) -> tuple[int, int]:
         return (int(ORIGIN[0] + SCALE * p[0]), int(ORIGIN[1] - SCALE * p[1]))

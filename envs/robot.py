@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import gymnasium as gym
 import numpy as np
 
 from ..identification.kinematics import Actuation, DualArmRobot, PlanarArm
@@ -53,6 +54,15 @@ class ArmPhysics:
     torque_limit: float = _DEFAULT_ACTUATION.torque_limit
     max_speed: float = _DEFAULT_ACTUATION.max_speed
     max_lag: float = 0.25
+
+
+def robot_of(env: gym.Env) -> DualArmRobot:
+    """The public robot model of a linkage environment, through any wrappers
+    (``env.unwrapped.robot``); TypeError if ``env`` has none."""
+    robot = getattr(env.unwrapped, "robot", None)
+    if not isinstance(robot, DualArmRobot):
+        raise TypeError(f"{env} has no public robot model (env.unwrapped.robot)")
+    return robot
 
 
 def with_actuation(robot: DualArmRobot, physics: ArmPhysics,

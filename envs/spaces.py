@@ -10,8 +10,6 @@ from gymnasium import spaces
 from ..constants import N_JOINTS, PARAM_SLOTS
 from .belief import Belief
 
-"""Actuated joints: two per arm."""
-
 MAX_JOINT_SPEED = 10.0
 """Bound (rad/s) of the observed joint velocities (faster readings are clipped)."""
 
@@ -66,6 +64,22 @@ def parse_action(action: Any) -> tuple[np.ndarray, np.ndarray]:
     return pas > 0.5, np.clip(move, -1.0, 1.0)
 
 
+def dict_space(space: spaces.Space) -> spaces.Dict:
+    """``space`` as the Dict it must be (an environment's observation space); TypeError if
+    it is not one."""
+    if not isinstance(space, spaces.Dict):
+        raise TypeError(f"expected a Dict observation space, got {type(space).__name__}")
+    return space
+
+
+def dict_box(space: spaces.Dict, key: str) -> spaces.Box:
+    """The Box ``space[key]``; TypeError if that entry is not a Box."""
+    entry = space[key]
+    if not isinstance(entry, spaces.Box):
+        raise TypeError(f"observation entry {key!r} must be a Box, got {type(entry).__name__}")
+    return entry
+
+
 BOX_KEYS = ("joint_pos", "joint_vel", "joint_effort", "structure_probs", "estimate", "std",
             "residual")
 
@@ -76,12 +90,12 @@ class ObservationBuilder:
     def __init__(self, space: spaces.Dict, candidates: tuple[str, ...]) -> None:
         self.space = space
         self.candidates = candidates
-        self.low = np.concatenate([space[k].low for k in BOX_KEYS]).astype(np.float32)
-        self.high = np.concatenate([space[k].high for k in BOX_KEYS]).astype(np.float32)
-        sizes = [space[k].shape[0] for k in BOX_KEYS]
-        self.splits = np.cumsum(sizes)[:-1]
-        self._belief_id = None
-        self._belief_part = None
+        boxes = [dict_box(space, k) for k in BOX_KEYS]
+        self.low = np.concatenate([b.low for b in boxes]).astype(np.float32)
+        self.high = np.concatenate([b.high for b in boxes]).astype(np.float32)
+        self.splits = np.cumsum([b.shape[0] for b in boxes])[:-1]
+        self._belief_id: Belief | None = None
+        self._belief_part = np.empty(0)
 
     def _belief_values(self, belief: Belief) -> np.ndarray:
         if self._belief_id is not belief:  # the belief changes only at a refit

@@ -244,17 +244,19 @@ class ChainModel:
             j += 1
         return self.wrap(x), q
 
-    def canonical(self, x: ArrayLike, q: ArrayLike | None = None):
+    def canonical(self, x: ArrayLike,
+                  q: ArrayLike | None = None) -> tuple[FloatArray, FloatArray | None]:
         """Canonical form of (x, q): constant lengths >= 0, constant angles in (-pi, pi]."""
-        x = np.array(x, dtype=float)
+        y = np.array(x, dtype=float)
         for name in self.param_names:
-            if name.startswith("a") and x[self.param_names.index(name)] < 0:
-                x, q = self.flip(x, q, name)
-        x = self.wrap(x)
-        if q is not None:
-            q = np.array(q, dtype=float)
-            q[:, self.angle_joints] = wrap_angle(q[:, self.angle_joints])
-        return x, q
+            if name.startswith("a") and y[self.param_names.index(name)] < 0:
+                y, q = self.flip(y, q, name)
+        y = self.wrap(y)
+        if q is None:
+            return y, None
+        qs = np.array(q, dtype=float)
+        qs[:, self.angle_joints] = wrap_angle(qs[:, self.angle_joints])
+        return y, qs
 
     def equivalent_forms(self, x: ArrayLike) -> list[FloatArray]:
         """Every sign-flip variant of x describing the same chain (including x itself)."""
@@ -277,13 +279,15 @@ class ChainModel:
         """
         truth = np.asarray(truth, dtype=float)
         mask = self.angle_params
-        best, best_score = None, np.inf
+        best: FloatArray | None = None
+        best_score = np.inf
         for form in self.equivalent_forms(estimate):
             err = np.abs(form - truth)
             err[mask] = np.abs(wrap_angle(form[mask] - truth[mask]))
             score = np.sum((err * np.where(mask, angle_scale, 1.0)) ** 2)
             if score < best_score:
                 best, best_score = err, score
+        assert best is not None  # equivalent_forms always holds the estimate itself
         return best
 
 

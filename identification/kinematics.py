@@ -114,7 +114,7 @@ class Actuation:
     def __post_init__(self) -> None:
         for name in ("max_speed", "control_period", "torque_limit"):
             value = getattr(self, name)
-            if not (isinstance(value, Real) and np.isfinite(value) and value > 0):
+            if not (isinstance(value, Real) and np.isfinite(float(value)) and float(value) > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
 
     @property

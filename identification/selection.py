@@ -109,7 +109,7 @@ def select_structure(
     weights = {s: np.exp(-0.5 * (b - best_bic)) for s, b in bic.items()}
     total = sum(weights.values())
     probabilities = {s: float(w / total) for s, w in weights.items()}
-    structure = min(bic, key=bic.get)
+    structure = min(bic, key=lambda s: bic[s])
     return SelectionResult(structure, results[structure], results, bic, probabilities, skipped)
 
 

@@ -80,11 +80,11 @@ def cramer_rao_bound(
     reduced (Schur-complement) information, the best any unbiased estimator can do.
     """
     model = chain_model(structure)
-    noise = NoiseModel.parse(noise)
-    if noise is None:
+    parsed = NoiseModel.parse(noise)
+    if parsed is None:
         raise ValueError("the Cramer-Rao bound needs a noise model")
     x, q = model._prepare(x_true, q_true)
     _, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
-    w = noise.weights()
+    w = parsed.weights()
     info = reduced_information(a * w[None, :, None], b * w[None, :, None])
     return covariance_from_information(info, model.param_names, 1.0)

@@ -23,6 +23,7 @@ def play(agent_name: str, env_id: str, seed: int):
     return agent, run_episode(agent, agent_name, env_id, seed)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("env_id", "mobility"), [("kinexplore/Scissors-v0", 2),
                                                   ("kinexplore/Glasses-v0", 3)])
 def test_mobility_search_on_the_presets(env_id, mobility):
@@ -31,6 +32,7 @@ def test_mobility_search_on_the_presets(env_id, mobility):
         assert ep.found_mobility == mobility == ep.true_mobility
 
 
+@pytest.mark.slow
 def test_mobility_search_on_random_linkages():
     right = 0
     seeds = range(200, 206)
@@ -41,6 +43,7 @@ def test_mobility_search_on_random_linkages():
     assert right == len(seeds)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["kinexplore/Scissors-v0", "kinexplore/Glasses-v0"])
 def test_paper_pipeline_identifies_the_examples(env_id):
     _, ep = play("paper-pipeline", env_id, 3)
@@ -75,6 +78,7 @@ def _reachable(root, depth: int = 6):
     return seen.values()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SCRIPTED_AGENTS))
 def test_no_agent_can_reach_the_hidden_truth(name):
     """After a whole episode nothing reachable from the agent is the linkage, the world, the
@@ -105,6 +109,7 @@ def test_predict_accepts_a_batch_of_one_like_sb3():
     env.close()
 
 
+@pytest.mark.slow
 def test_evaluate_json_schema(capsys, tmp_path):
     code = main(["evaluate", "--agent", "paper-pipeline", "--agent", "random", "--env",
                  "kinexplore/Scissors-v0", "--episodes", "1", "--json", "--out",

@@ -16,6 +16,7 @@ from kinexplore.envs import ENV_IDS
 FAST = {"estimator_every": 20}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_gymnasium_check_env_without_warnings(env_id):
     env = gym.make(env_id, **FAST)
@@ -118,6 +119,7 @@ def test_out_of_range_moves_are_clipped():
     assert np.array_equal(runs[0], runs[1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_long_random_run_stays_in_space(env_id):
     env = gym.make(env_id, **FAST)

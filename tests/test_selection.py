@@ -6,6 +6,7 @@ from kinexplore.identification import STRUCTURES, select_structure
 from conftest import random_params, sample_chain
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("structure", ["", "R", "P", "RR", "RP", "PR"])
 def test_auto_picks_the_true_structure(structure):
     rng = np.random.default_rng(99)

@@ -38,6 +38,7 @@ def trained(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_training_writes_model_config_logs_checkpoints(trained):
     assert (trained / "model.zip").is_file()
     saved = json.loads((trained / "config.json").read_text())
@@ -52,6 +53,7 @@ def test_training_writes_model_config_logs_checkpoints(trained):
     assert (trained / "best_model.zip").is_file() and evals[0].get("saved_best")
 
 
+@pytest.mark.slow
 def test_loaded_model_is_scored_by_the_harness(trained):
     factory = learned_agent_factory(trained / "model.zip")
     episodes, summary = evaluate({"ppo": factory}, [SCISSORS], episodes=1, seed=7,
@@ -62,6 +64,7 @@ def test_loaded_model_is_scored_by_the_harness(trained):
     assert summary["rows"][0]["episodes"] == 1
 
 
+@pytest.mark.slow
 def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
     code = cli.main(["evaluate", "--agent", str(trained / "model.zip"), "--env", SCISSORS,
                      "--episodes", "1", "--json"])
@@ -70,6 +73,7 @@ def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
     assert payload["episodes"][0]["agent"] == trained.name
 
 
+@pytest.mark.slow
 def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
     code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
@@ -311,6 +315,7 @@ def test_bad_config_is_a_one_line_error(tmp_path, capsys):
         load_config(None, {"algo": "dqn"})
 
 
+@pytest.mark.slow
 def test_sac_trains_saves_and_loads(tmp_path):
     config = tmp_path / "sac.json"
     config.write_text(json.dumps({"eval_episodes": 0, "hyperparameters": {
