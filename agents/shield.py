@@ -18,6 +18,9 @@ learned.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, SupportsFloat
+
 import gymnasium as gym
 import numpy as np
 
@@ -47,12 +50,13 @@ class ShieldedActions(gym.Wrapper):
         super().__init__(env)
         self.actuation = robot_of(env).actuation
 
-    def reset(self, **kwargs):
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._obs = obs
         return obs, info
 
-    def step(self, action):
+    def step(self, action: dict[str, np.ndarray]
+             ) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         result = self.env.step(shield(action, self._obs, self.actuation))
         self._obs = result[0]
         return result
@@ -64,14 +68,16 @@ class ShieldedAgent:
     ``robot`` is the public model the agent was built from (its actuation sets the strain
     effort).  Everything else (``report``, ``reset``, ...) is the agent's own."""
 
-    def __init__(self, agent, robot: DualArmRobot) -> None:
+    def __init__(self, agent: Any, robot: DualArmRobot) -> None:
         self._agent = agent
         self._actuation = robot.actuation
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._agent, name)
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(self, observation: dict[str, np.ndarray], state: Any = None,
+                episode_start: Any = None,
+                deterministic: bool = True) -> tuple[dict[str, np.ndarray], Any]:
         action, state = self._agent.predict(observation, state=state,
                                             episode_start=episode_start,
                                             deterministic=deterministic)
@@ -83,10 +89,11 @@ class ShieldedAgent:
         return shield(action, observation, self._actuation), state
 
 
-def shielded_factory(factory):
+def shielded_factory(factory: Callable[..., Any]
+                     ) -> Callable[[DualArmRobot, int | None], ShieldedAgent]:
     """An agent factory (``factory(robot, seed=None)``) whose agents are shielded."""
 
-    def make(robot, seed=None):
+    def make(robot: DualArmRobot, seed: int | None = None) -> ShieldedAgent:
         return ShieldedAgent(factory(robot, seed=seed), robot)
 
     return make

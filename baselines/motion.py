@@ -56,7 +56,8 @@ class CartesianTracker:
         self.max_speed = robot.actuation.max_speed  # rad/s of a move of 1
         self.gain = gain  # 1/s: position error corrected per second
 
-    def move(self, q_arm1: FloatArray, target_xy: FloatArray, velocity_xy: FloatArray):
+    def move(self, q_arm1: FloatArray, target_xy: FloatArray,
+             velocity_xy: FloatArray) -> np.ndarray:
         """Normalized joint moves (2,) for arm 1 to follow target with feed-forward velocity."""
         tip = self.arm.forward(q_arm1)[:2]
         jac = self.arm.jacobian(q_arm1)[:2, :]

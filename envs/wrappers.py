@@ -9,6 +9,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
 from ..constants import N_JOINTS
 
@@ -24,11 +25,11 @@ class BoxActionWrapper(gym.ActionWrapper):
         super().__init__(env)
         self.action_space = spaces.Box(-1.0, 1.0, (BOX_SIZE,), np.float32)
 
-    def action(self, action):
+    def action(self, action: ArrayLike) -> dict[str, np.ndarray]:
         return box_to_dict(action)
 
 
-def box_to_dict(action) -> dict[str, np.ndarray]:
+def box_to_dict(action: ArrayLike) -> dict[str, np.ndarray]:
     """The environments' Dict action from a Box(8) one: values > 0 in the first four select
     PAS joints, the last four are the moves."""
     a = np.asarray(action, dtype=float).reshape(-1)
