@@ -61,13 +61,12 @@ def run(args) -> int:
     except (RunFolderError, ModelFileError) as err:
         raise CliError(str(err)) from err
     evaluations = read_evaluations(args.out)
+    last = evaluations[-1] if evaluations else None
     summary = {"model": str(path), "config": str(path.with_name("config.json")),
-               "timesteps": config.timesteps, "last_evaluation": evaluations[-1]
-               if evaluations else None}
+               "timesteps": config.timesteps, "last_evaluation": last}
     if args.json:
         print(dump_json(summary))
     else:
-        last = summary["last_evaluation"]
         if last:
             print(f"last evaluation at {last['timesteps']} steps: success "
                   f"{last['success_rate']:.0%}, median steps to success "

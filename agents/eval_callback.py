@@ -68,7 +68,7 @@ class HarnessEvalCallback(BaseCallback):
         model = self.model
 
         def factory(robot, seed=None, candidates=()):
-            return make_policy_agent(model, self.scaler, self.shield)
+            return make_policy_agent(model, self.scaler, robot, self.shield)
 
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,
                                progress=False, env_kwargs=self.env_kwargs)

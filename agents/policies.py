@@ -48,12 +48,12 @@ class PolicyAgent:
         return box_to_dict(np.asarray(action).reshape(-1)), state
 
 
-def make_policy_agent(policy: Any, scaler: ObservationScaler,
+def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobot,
                       shielded: bool = False) -> PolicyAgent | ShieldedAgent:
     """``shielded``: behind the safety :class:`~kinexplore.agents.shield.ShieldedAgent` (as the
-    policy was trained)."""
+    policy was trained), whose strain level is ``robot``'s."""
     agent = PolicyAgent(policy, scaler)
-    return ShieldedAgent(agent) if shielded else agent
+    return ShieldedAgent(agent, robot) if shielded else agent
 
 
 class ModelFileError(ValueError):
@@ -126,6 +126,6 @@ def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent | Shiel
                 candidates: tuple[str, ...] = ()) -> PolicyAgent | ShieldedAgent:
         if seed is not None:
             model.set_random_seed(int(seed))
-        return make_policy_agent(model, scaler, shielded)
+        return make_policy_agent(model, scaler, robot, shielded)
 
     return factory

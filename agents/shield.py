@@ -2,12 +2,12 @@
 safety rules applied to whatever action a policy proposes.
 
 A policy rewarded for swinging the object's joint widely learns to press it into its unknown
-limit, where two servos at their 10 N m saturation break the object (issue 5's runs).  The
-scripted explorers never do, because they back off when a primary joint strains
-(:data:`~kinexplore.baselines.motion.BACKOFF_EFFORT`) and brake when a compliant joint whips
+limit, where two servos at their torque saturation break the object (issue 5's runs).  The
+scripted explorers never do, because they back off when a primary joint strains (the robot's
+``actuation.strain_effort``) and brake when a compliant joint whips
 (:func:`~kinexplore.baselines.motion.govern`).  The shield gives a learned agent the same
 reflexes: it *releases* (makes secondary, so it exerts no torque) each primary joint whose
-measured effort is over the back-off level unless the policy is already moving it away from
+measured effort is over the strain effort unless the policy is already moving it away from
 its strain, then applies the brake.  Releasing rather than stopping matters: a stopped servo
 keeps its reference up to ``max_lag`` ahead of a blocked joint and holds its full torque.
 
@@ -18,51 +18,60 @@ learned.
 
 from __future__ import annotations
 
+from typing import Any, SupportsFloat
+
 import gymnasium as gym
 import numpy as np
 
 from ..baselines.contract import Agent, AgentFactory
-from ..baselines.motion import BACKOFF_EFFORT, govern
+from ..baselines.motion import govern
+from ..envs.robot import robot_of
 from ..identification.chain import DEFAULT_CANDIDATES
-from ..identification.kinematics import DualArmRobot
-
-STRAIN_EFFORT = BACKOFF_EFFORT
-"""|effort| (N m) of a primary joint above which the shield releases it (the scripted
-agents' back-off level)."""
+from ..identification.kinematics import Actuation, DualArmRobot
 
 
-def shield(action: dict[str, np.ndarray], obs: dict) -> dict[str, np.ndarray]:
-    """The Dict action with strained primary joints released, then braked by ``govern``."""
+def shield(action: dict[str, np.ndarray], obs: dict,
+           actuation: Actuation) -> dict[str, np.ndarray]:
+    """The Dict action with strained primary joints (|effort| above the arms'
+    ``actuation.strain_effort``) released, then braked by ``govern``."""
     pas = np.asarray(action["pas"]).astype(bool)
     move = np.asarray(action["move"], dtype=np.float32)
     effort = np.asarray(obs["joint_effort"], dtype=float)
     backing_off = move * effort < 0.0
-    strained = pas & (np.abs(effort) > STRAIN_EFFORT) & ~backing_off
+    strained = pas & (np.abs(effort) > actuation.strain_effort) & ~backing_off
     released = {"pas": (pas & ~strained).astype(np.int8), "move": move}
     return govern(released, obs)
 
 
 class ShieldedActions(gym.Wrapper):
-    """Dict-action wrapper: every action passes :func:`shield` with the latest observation."""
+    """Dict-action wrapper: every action passes :func:`shield` with the latest observation
+    and the wrapped environment's actuation (``env.unwrapped.robot.actuation``)."""
 
-    def reset(self, **kwargs):
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.actuation = robot_of(env).actuation
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._obs = obs
         return obs, info
 
-    def step(self, action):
-        result = self.env.step(shield(action, self._obs))
+    def step(self, action: dict[str, np.ndarray]
+             ) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        result = self.env.step(shield(action, self._obs, self.actuation))
         self._obs = result[0]
         return result
 
 
 class ShieldedAgent:
     """Any agent with its actions passed through :func:`shield`: the same reflexes on a
-    scripted agent, to tell what the shield does from what a policy learned.  ``reset`` and
-    ``found_mobility`` are the agent's own."""
+    scripted agent, to tell what the shield does from what a policy learned.  ``robot`` is the
+    public model the agent was built from (its actuation sets the strain effort); ``reset``
+    and ``found_mobility`` are the agent's own."""
 
-    def __init__(self, agent: Agent) -> None:
+    def __init__(self, agent: Agent, robot: DualArmRobot) -> None:
         self.agent = agent
+        self._actuation = robot.actuation
 
     def reset(self) -> None:
         self.agent.reset()
@@ -70,15 +79,18 @@ class ShieldedAgent:
     def found_mobility(self) -> int | None:
         return self.agent.found_mobility()
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(self, observation: dict[str, np.ndarray], state: Any = None,
+                episode_start: Any = None,
+                deterministic: bool = True) -> tuple[dict[str, np.ndarray], Any]:
         action, state = self.agent.predict(observation, state=state,
                                             episode_start=episode_start,
                                             deterministic=deterministic)
         if np.ndim(observation["joint_pos"]) == 2:  # a batch of one, as SB3's VecEnv gives
             one = shield({k: np.asarray(v).reshape(-1) for k, v in action.items()},
-                         {k: np.asarray(v)[0] for k, v in observation.items()})
+                         {k: np.asarray(v)[0] for k, v in observation.items()},
+                         self._actuation)
             return {k: v[None] for k, v in one.items()}, state
-        return shield(action, observation), state
+        return shield(action, observation, self._actuation), state
 
 
 class shielded_factory:  # noqa: N801  (used like a function)
@@ -89,4 +101,4 @@ class shielded_factory:  # noqa: N801  (used like a function)
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
                  candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> ShieldedAgent:
-        return ShieldedAgent(self.factory(robot, seed=seed, candidates=candidates))
+        return ShieldedAgent(self.factory(robot, seed=seed, candidates=candidates), robot)

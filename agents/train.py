@@ -12,11 +12,11 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from .cli_common import CliError, dump_json, writable_folder
+from .cli_common import dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
 from .policies import check_model_file
-from .train_config import TrainConfig
+from .train_config import ConfigError, TrainConfig
 from .train_env import make_training_env
 
 MODEL_NAME = "model.zip"
@@ -160,7 +160,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
         model = build_model(config, venv, out / TENSORBOARD_DIR, resume)
         done = int(model.num_timesteps)
         if done >= config.timesteps:
-            raise CliError(f"the checkpoint has {done} steps already; --timesteps "
+            raise ConfigError(f"the checkpoint has {done} steps already; --timesteps "
                            f"{config.timesteps} leaves nothing to train")
         (out / CONFIG_NAME).write_text(dump_json(record) + "\n")
         best = continue_log(out, done) if resume is not None else math.inf

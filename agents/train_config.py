@@ -9,7 +9,6 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .cli_common import CliError
 from .train_env import RewardShaping
 
 if TYPE_CHECKING:
@@ -26,6 +25,11 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
             "batch_size": 256, "gamma": 0.99, "tau": 0.005, "train_freq": 1,
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
+
+
+class ConfigError(ValueError):
+    """A training configuration that cannot be used: an unreadable file, an unknown key, a
+    value out of range, or a checkpoint that does not fit the run."""
 
 
 @dataclass
@@ -58,18 +62,18 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         if self.algo not in ALGOS:
-            raise CliError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
+            raise ConfigError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
         if self.vec_env not in VEC_ENVS:
-            raise CliError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
+            raise ConfigError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
-                raise CliError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         try:
             self.shaping()
         except ValueError as err:
-            raise CliError(str(err)) from err
+            raise ConfigError(str(err)) from err
         if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
-            raise CliError("seeds and eval_episodes must be non-negative")
+            raise ConfigError("seeds and eval_episodes must be non-negative")
         return self
 
     def shaping(self) -> RewardShaping:
@@ -105,7 +109,7 @@ def resolve_recipe(name_or_path: str | Path) -> Path | Traversable:
         return path
     name = path.name[:-len(RECIPE_SUFFIX)] if path.name.endswith(RECIPE_SUFFIX) else path.name
     if name not in recipe_names():
-        raise CliError(f"no config file {name_or_path} and no shipped recipe of that name; "
+        raise ConfigError(f"no config file {name_or_path} and no shipped recipe of that name; "
                        f"shipped recipes: {', '.join(recipe_names())}")
     return resources.files(__package__) / "configs" / f"{name}{RECIPE_SUFFIX}"
 
@@ -118,14 +122,14 @@ def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConf
         try:
             values = json.loads(resolve_recipe(path).read_text())
         except (OSError, json.JSONDecodeError) as err:
-            raise CliError(f"cannot read config {path}: {err}") from err
+            raise ConfigError(f"cannot read config {path}: {err}") from err
         if not isinstance(values, dict):
-            raise CliError(f"config {path} must hold a JSON object")
+            raise ConfigError(f"config {path} must hold a JSON object")
         values = {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
     known = {f.name for f in fields(TrainConfig)}
     unknown = sorted(set(values) - known)
     if unknown:
-        raise CliError(f"unknown config keys: {', '.join(unknown)}")
+        raise ConfigError(f"unknown config keys: {', '.join(unknown)}")
     values.update({k: v for k, v in overrides.items() if v is not None})
     return TrainConfig(**values).validate()
 

@@ -184,7 +184,8 @@ class RewardShaping:
 
 def make_training_env(env_id: str, env_kwargs: dict | None = None, *,
                       shaping: RewardShaping | None = None) -> gym.Env:
-    """The environment a policy trains and is scored on: Box(8) actions (through the safety
+    """The stable-baselines3 environment a policy trains and is scored on (the package's one
+    SB3 builder): Box(8) actions (through the safety
     :mod:`~kinexplore.agents.shield` if ``shaping.shield``), flat observations scaled to
     [-1, 1], and the optional training-only reward terms of ``shaping`` (the observation is the
     same whatever the reward)."""

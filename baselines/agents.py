@@ -3,14 +3,20 @@ random exploration as the floor."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification.chain import DEFAULT_CANDIDATES
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
 from .mobility import MobilitySearch
 from .motion import govern, pas_mask
 from .trajectories import PaperTrajectory
+
+Explorer = Callable[[dict], dict[str, np.ndarray]]
+"""The exploration sub-policy after the mobility search: one observation -> one action."""
 
 
 class MobilitySearchAgent(ScriptedAgent):
@@ -29,8 +35,8 @@ class MobilitySearchAgent(ScriptedAgent):
 
     def reset(self) -> None:
         super().reset()
-        self.search = MobilitySearch(**self._search_options)
-        self.explorer = None
+        self.search = MobilitySearch(self.robot.actuation, **self._search_options)
+        self.explorer: Explorer | None = None
         self.exploration_start: int | None = None  # step at which the search ended
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
@@ -38,15 +44,18 @@ class MobilitySearchAgent(ScriptedAgent):
             action = self.search.act(obs)
             if action is not None:
                 return action
-        if self.mobility is None:
-            self.mobility = self.search.result
+        if self.explorer is None:
+            mobility, pas = self.search.result, self.search.pas
+            if mobility is None or pas is None:  # pragma: no cover - the search sets both
+                raise RuntimeError("the mobility search ended without a mobility")
+            self.mobility = mobility
             self.exploration_start = self.steps
-            self.explorer = self.make_explorer(self.mobility, self.search.pas)
+            self.explorer = self.make_explorer(mobility, pas)
         return govern(self.explorer(obs), obs)
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         pas = pas_mask(joints)
-        return lambda obs: make_action(pas, np.zeros(4))
+        return lambda obs: make_action(pas, np.zeros(N_JOINTS))
 
 
 class PaperCircleAgent(MobilitySearchAgent):
@@ -55,7 +64,7 @@ class PaperCircleAgent(MobilitySearchAgent):
     name = "paper-circle"
     kind = "circle"
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         return PaperTrajectory(self.robot, mobility, joints, kind=self.kind).act
 
 
@@ -74,7 +83,7 @@ class PaperPipelineAgent(PaperCircleAgent):
 
     name = "paper-pipeline"
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         kind = "line" if mobility >= 3 else "circle"
         return PaperTrajectory(self.robot, mobility, joints, kind=kind).act
 
@@ -88,7 +97,7 @@ class InformationSeekingAgent(MobilitySearchAgent):
     def observe(self, obs: dict) -> None:
         self.samples.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]):
+    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
         from .info_seeking import InformationSeeker
 
         return InformationSeeker(self.robot, mobility, joints, self.samples, self.belief,

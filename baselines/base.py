@@ -16,13 +16,12 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import N_JOINTS, PARAM_SLOTS
 from ..identification.chain import DEFAULT_CANDIDATES, chain_model
 from ..identification.kinematics import DualArmRobot
-from ..identification.online import PARAM_SLOTS, PoseSamples
+from ..identification.online import PoseSamples
 from ..identification.se2 import FloatArray
 from .contract import Action, Observation
-
-N_JOINTS = 4
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..identification import chain_model
 from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
@@ -30,7 +31,7 @@ from ..identification.method2 import fit_joints
 from ..identification.online import PoseSamples
 from ..identification.scoring import pose_information, tolerances
 from .base import ObservedBelief
-from .motion import CONTROL_PERIOD, MAX_SPEED, Backoff, pas_mask
+from .motion import Backoff, pas_mask
 from .trajectories import PaperTrajectory
 
 HORIZON = 10
@@ -60,10 +61,10 @@ design started from estimates still several mm off and chased their errors.)"""
 
 
 def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """dz/dq_arm (3, 4) of the relative pose, by central differences on the public model."""
-    jac = np.empty((3, 4))
-    for k in range(4):
-        dq = np.zeros(4)
+    """dz/dq_arm (3, N_JOINTS) of the relative pose, by central differences on the public model."""
+    jac = np.empty((3, N_JOINTS))
+    for k in range(N_JOINTS):
+        dq = np.zeros(N_JOINTS)
         dq[k] = eps
         d = robot.relative_pose(q + dq) - robot.relative_pose(q - dq)
         d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
@@ -97,12 +98,12 @@ class InformationSeeker:
         # The paper pipeline's own path for this mobility (line for two joints, else circle).
         self.warmup = PaperTrajectory(robot, mobility, self.joints,
                                       kind="line" if mobility >= 3 else "circle")
-        self.backoff = Backoff()
-        self.move = np.zeros(4)
+        self.backoff = Backoff(robot.actuation.strain_effort)
+        self.move = np.zeros(N_JOINTS)
         self.left = 0
         self.follow_paper = False
         self.paper_scale = 1.0
-        self.command = np.zeros(4)
+        self.command = np.zeros(N_JOINTS)
         # (object joints where a move strained, direction of that move in object joints)
         self.blocked: list[tuple[np.ndarray, np.ndarray]] = []
         self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
@@ -150,7 +151,7 @@ class InformationSeeker:
         k = len(self.joints)
         dirs = self.rng.normal(size=(N_CANDIDATES, k))
         dirs *= MAX_MOVE / np.max(np.abs(dirs), axis=1, keepdims=True)
-        moves = np.zeros((N_CANDIDATES, 4))
+        moves = np.zeros((N_CANDIDATES, N_JOINTS))
         moves[:, list(self.joints)] = dirs
         return moves
 
@@ -174,7 +175,8 @@ class InformationSeeker:
         b = b[0]  # (3, p)
         primary = self.pas.astype(bool)
         lhs = np.hstack([jz[:, ~primary], -b])
-        span = HORIZON * CONTROL_PERIOD * MAX_SPEED  # rad of PAS travel for a full-speed move
+        actuation = self.robot.actuation
+        span = HORIZON * actuation.control_period * actuation.max_speed  # rad at full speed
         best, best_gain = None, -np.inf
         for move in [paper, *self._candidates()]:
             dq_pas = move[primary] * span

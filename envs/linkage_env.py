@@ -9,12 +9,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..constants import PARAM_SLOTS
 from ..identification.chain import DEFAULT_CANDIDATES, parse_structure
 from ..identification.kinematics import DualArmRobot
-from ..identification.online import PARAM_SLOTS, OnlineIdentifier
+from ..identification.online import OnlineIdentifier
 from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
 from .linkage import PRESETS, Linkage, random_linkage
-from .robot import ArmPhysics, default_robot
+from .robot import ArmPhysics, default_robot, with_actuation
 from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
@@ -212,7 +213,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
             raise ValueError(f"vision_noise must be (m, rad) >= 0, got {vision_noise}")
         self.vision_noise = vision_noise
         self.world_config, self.physics = world, physics
-        self.robot = robot or default_robot()
+        self.robot = with_actuation(robot or default_robot(), physics, world.control_period)
         self.terminate_on_identified = bool(terminate_on_identified)
         self.weights = dict(accuracy=accuracy_weight, force=force_weight, time=time_cost,
                             damage=damage_penalty, success=success_bonus,

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     def ppo_agent(robot, seed=None, candidates=()):
         """A harness factory: the trained policy (scored, like every agent, on the env's own
         identification)."""
-        return make_policy_agent(model, scaler)
+        return make_policy_agent(model, scaler, robot)
 
     _, summary = evaluate({"ppo": ppo_agent}, [ENV_ID], episodes, seed=0, progress=False)
     print(f"trained {model.num_timesteps} steps")

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..constants import PARAM_SLOTS
 from .api import identify, random_start
 from .block_solver import batched_inverse
 from .chain import CONST, FIXED, ChainModel, chain_model
@@ -44,9 +45,6 @@ from .method2 import fit_joints
 from .scoring import ANGLE_LEVER, POSITION_TOLERANCE, PRIOR_STD, is_confident
 from .se2 import FloatArray, wrap_angle
 from .validation import IdentificationError
-
-PARAM_SLOTS: tuple[str, ...] = ("a0", "a1", "a2", "theta0", "theta1", "theta2", "theta3")
-"""Every constant any structure can have, in the order of an estimate's slots."""
 
 SYMBOLS: tuple[str, ...] = ("theta0", "a0", "theta1", "a1", "theta2", "a2", "theta3")
 """The padded chain's symbols, in chain order."""

@@ -149,7 +149,7 @@ def test_belief_improves_and_reward_terms_sum():
 
 
 def test_vision_reading_fills_every_slot_and_is_never_observed():
-    from kinexplore.identification.online import PARAM_SLOTS
+    from kinexplore.constants import PARAM_SLOTS
 
     for linkage in ("scissors", "glasses"):
         env = LinkageEnv(linkage, vision_noise=(0.01, 2 * DEG))
