@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.harness import POSITION_TOLERANCE, public_robot, run_episode
+from kinexplore.agents.cli import main
+from kinexplore.agents.harness import run_episode
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.mobility import MobilitySearch
 from kinexplore.baselines.motion import CartesianTracker
@@ -16,11 +17,18 @@ from kinexplore.envs.world import WorldConfig
 from kinexplore.identification.kinematics import STRAIN_FRACTION, Actuation
 
 SCISSORS = "kinexplore/Scissors-v0"
-ANGLE_TOLERANCE = np.radians(0.5)  # rad
 DEFAULT = ArmPhysics()
 FAST = {"physics": ArmPhysics(max_speed=2 * DEFAULT.max_speed),
         "world": WorldConfig(dt=0.008, substeps=5)}
 """Arms twice as fast, simulated in 5 substeps of 8 ms (the same 40 ms control period)."""
+
+
+def public_robot(env_id: str, env_kwargs: dict | None = None):
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        return env.unwrapped.robot
+    finally:
+        env.close()
 
 
 def test_the_env_publishes_the_actuation_it_simulates():
@@ -86,11 +94,21 @@ def test_the_mobility_probe_covers_the_same_angle_on_faster_arms():
 
 @pytest.mark.slow
 def test_the_paper_pipeline_succeeds_on_faster_arms_with_another_time_step():
-    seed = 0
-    agent = SCRIPTED_AGENTS["paper-pipeline"](public_robot(SCISSORS, FAST), seed=seed)
-    episode = run_episode(agent, "paper-pipeline", SCISSORS, seed, env_kwargs=FAST)
+    episode = run_episode(SCRIPTED_AGENTS["paper-pipeline"], "paper-pipeline", SCISSORS, 0,
+                          env_kwargs=FAST)
+    assert episode.success and not episode.false_identification
     assert episode.found_mobility == episode.true_mobility == 2
-    assert episode.found_structure == episode.true_structure
     assert not episode.damaged and episode.physics_failure == ""
-    assert episode.worst_length_error <= POSITION_TOLERANCE
-    assert episode.worst_angle_error <= ANGLE_TOLERANCE
+
+
+@pytest.mark.slow
+def test_the_doubled_speed_and_time_step_go_through_env_kwargs(capsys):
+    import json
+
+    kwargs = {"physics": {"max_speed": 2 * DEFAULT.max_speed},
+              "world": {"dt": 0.008, "substeps": 5}}
+    code = main(["evaluate", "--agent", "paper-pipeline", "--env", SCISSORS, "--episodes", "1",
+                 "--json", "--env-kwargs", json.dumps(kwargs)])
+    assert code == 0
+    (episode,) = json.loads(capsys.readouterr().out)["episodes"]
+    assert episode["success"] and episode["found_mobility"] == 2
