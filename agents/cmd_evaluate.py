@@ -30,6 +30,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="write episodes.csv, results.json and plots here")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    from .parallel import add_execution_arguments
+
+    add_execution_arguments(p, "episodes")
     p.set_defaults(func=run)
 
 
@@ -71,6 +74,9 @@ def run(args) -> int:
         raise CliError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed < 0:
         raise CliError(f"--seed must be non-negative, got {args.seed}")
+    from .parallel import check_execution
+
+    check_execution(args.workers, args.backend, args.address)
     agents = resolve_agents(args.agent)
     env_ids = resolve_envs(args.env)
     out_dir = Path(args.out) if args.out else None
@@ -79,7 +85,9 @@ def run(args) -> int:
     from .harness import evaluate, format_table
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
-                                 progress=not args.no_progress and not args.json)
+                                 progress=not args.no_progress and not args.json,
+                                 workers=args.workers, backend=args.backend,
+                                 address=args.address)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
     if out_dir is not None:
         write_outputs(out_dir, episodes, payload)

@@ -230,24 +230,32 @@ def format_table(summary: dict) -> str:
 
 
 def evaluate(agents: dict[str, object], env_ids: list[str], episodes: int, seed: int = 0,
-             progress: bool = True, env_kwargs: dict | None = None):
+             progress: bool = True, env_kwargs: dict | None = None, *, workers: int = 1,
+             backend: str = "local", address: str | None = None):
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=...)`` that receives only the public
-    robot model.  Returns the episodes and their summary.
+    robot model.  ``workers``, ``backend`` and ``address`` choose how the episodes run (see
+    :func:`~kinexplore.agents.parallel.run_jobs`; the parallel backends need picklable
+    factories); every backend gives the same episodes in the same order.  Returns the episodes
+    and their summary.
     """
-    from tqdm import tqdm
+    from .parallel import run_jobs
 
-    jobs = [(name, env_id, seed + k) for env_id in env_ids for name in agents
-            for k in range(episodes)]
-    results = []
-    bar = tqdm(jobs, desc="evaluate", unit="episode", disable=not progress, leave=False)
-    for name, env_id, s in bar:
-        bar.set_postfix_str(f"{name} on {env_id.split('/')[-1]}")
-        robot = public_robot(env_id, env_kwargs)
-        agent = agents[name](robot, seed=s)
-        results.append(run_episode(agent, name, env_id, s, env_kwargs))
+    jobs = [(name, agents[name], env_id, seed + k, env_kwargs) for env_id in env_ids
+            for name in agents for k in range(episodes)]
+    results = run_jobs(_run_job, jobs, workers=workers, backend=backend, address=address,
+                       progress=progress, desc="evaluate",
+                       describe=lambda job: f"{job[0]} on {job[2].split('/')[-1]}")
     return results, summarize(results)
+
+
+def _run_job(job: tuple) -> Episode:
+    """One evaluation job ``(name, factory, env_id, seed, env_kwargs)``: build the agent from
+    the public robot model and play its episode."""
+    name, factory, env_id, s, env_kwargs = job
+    agent = factory(public_robot(env_id, env_kwargs), seed=s)
+    return run_episode(agent, name, env_id, s, env_kwargs)
 
 
 def public_robot(env_id: str, env_kwargs: dict | None = None) -> DualArmRobot:

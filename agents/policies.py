@@ -11,7 +11,7 @@ harness scores the environment's published belief.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -104,34 +104,67 @@ def load_model(path: str | Path, algo: str | None = None):
 
 
 def learned_agent_factory(path: str | Path,
-                          identification: str | None = None
-                          ) -> Callable[..., PolicyAgent | ShieldedAgent]:
+                          identification: str | None = None) -> LearnedAgentFactory:
     """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
 
-    The model is loaded once, at the first call; the observation layout and (unless
+    The model is loaded at the first call; the observation layout and (unless
     ``identification`` overrides it) the identification mode come from the ``config.json``
-    saved beside the model.
+    saved beside the model.  The factory pickles without its loaded model, so parallel
+    evaluation ships the path and every worker process loads the model once.
     """
-    require_sb3()
-    config = read_saved_config(path)
-    if config is None or "observation" not in config:
-        raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
-                         "models must come from `kinexplore train`")
-    scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
-    mode = identification or config.get("identification", "own")
-    shielded = bool(config.get("shield", False))
-    cache: dict[str, Any] = {}
+    return LearnedAgentFactory(path, identification)
 
-    def factory(robot: DualArmRobot, seed: int | None = None) -> PolicyAgent | ShieldedAgent:
-        if "model" not in cache:
-            model = load_model(path, config.get("algo"))
-            if model.observation_space.shape != scaler.space.shape:
-                raise ValueError(f"{path}: the model expects observations of shape "
+
+class LearnedAgentFactory:
+    """The factory :func:`learned_agent_factory` returns (a class, so that it pickles)."""
+
+    def __init__(self, path: str | Path, identification: str | None = None) -> None:
+        require_sb3()
+        config = read_saved_config(path)
+        if config is None or "observation" not in config:
+            raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
+                             "models must come from `kinexplore train`")
+        self.path = str(path)
+        self.config = config
+        self.scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+        self.mode = identification or config.get("identification", "own")
+        self.shielded = bool(config.get("shield", False))
+        self._model: Any = None
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_model"] = None  # reloaded from the path where the factory is unpickled
+        return state
+
+    def model(self):
+        """The loaded model (loaded and checked against the config on first use)."""
+        if self._model is None:
+            model = _load_cached(self.path, self.config.get("algo"))
+            if model.observation_space.shape != self.scaler.space.shape:
+                raise ValueError(f"{self.path}: the model expects observations of shape "
                                  f"{model.observation_space.shape}, the config describes "
-                                 f"{scaler.space.shape}")
-            cache["model"] = model
-        if seed is not None:
-            cache["model"].set_random_seed(int(seed))
-        return make_policy_agent(cache["model"], scaler, robot, mode, shielded)
+                                 f"{self.scaler.space.shape}")
+            self._model = model
+        return self._model
 
-    return factory
+    def __call__(self, robot: DualArmRobot,
+                 seed: int | None = None) -> PolicyAgent | ShieldedAgent:
+        model = self.model()
+        if seed is not None:
+            model.set_random_seed(int(seed))
+        return make_policy_agent(model, self.scaler, robot, self.mode, self.shielded)
+
+
+MODELS_KEPT = 8
+"""Loaded models a process keeps (a few MB each): a worker process that plays many episodes of
+one model reads it once."""
+
+
+def _load_cached(path: str, algo: str | None):
+    return _load_version(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, algo)
+
+
+@functools.lru_cache(maxsize=MODELS_KEPT)
+def _load_version(path: str, mtime_ns: int, algo: str | None):
+    """``load_model``, once per file version (``mtime_ns`` keys a rewritten file anew)."""
+    return load_model(path, algo)

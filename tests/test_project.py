@@ -19,6 +19,8 @@ def test_readme_opens_with_the_two_setup_commands():
     main_job, tests = readme_commands()[:2]
     assert "kinexplore evaluate" in main_job and main_job.startswith("python3 -m venv")
     assert "pytest" in tests and "torch==2.13.0" in tests
+    extras = re.search(r'pip install -e "\.\[(.+?)\]"', tests).group(1).split(",")
+    assert {"render", "train", "distributed", "test"} <= set(extras)  # every extra's tests run
 
 
 def test_ci_runs_the_readme_test_command_verbatim():

@@ -62,6 +62,26 @@ def test_loaded_model_is_scored_by_the_harness(trained):
     assert summary["rows"][0]["episodes"] == 1
 
 
+def test_learned_factory_pickles_and_plays_the_serial_episodes_in_two_workers(trained):
+    import pickle
+
+    from kinexplore.agents.harness import public_robot
+
+    factory = learned_agent_factory(trained / "model.zip")
+    factory(public_robot(SCISSORS), seed=0)  # loads the model
+    assert factory._model is not None
+    copy = pickle.loads(pickle.dumps(factory))
+    assert copy._model is None and copy.path == factory.path  # the model is not shipped
+    short = {"max_episode_steps": 20}
+    serial, _ = evaluate({"ppo": factory}, [SCISSORS], 2, seed=5, progress=False,
+                         env_kwargs=short)
+    parallel, _ = evaluate({"ppo": factory}, [SCISSORS], 2, seed=5, progress=False,
+                           env_kwargs=short, workers=2)
+    for a, b in zip(serial, parallel, strict=True):
+        assert {**a.public(), "wall_time": 0} == {**b.public(), "wall_time": 0}
+        assert a.trace == b.trace and a.force_trace == b.force_trace
+
+
 def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
     code = cli.main(["evaluate", "--agent", str(trained / "model.zip"), "--env", SCISSORS,
                      "--episodes", "1", "--json"])

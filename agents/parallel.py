@@ -1,0 +1,166 @@
+"""Map a function over independent jobs: in this process, in local processes, or on Ray.
+
+:func:`run_jobs` is the one place where the harness (and anything else that runs many
+independent seeded jobs) chooses how to execute them.  Every backend returns the results in job
+order, so a parallel run produces the same list as a serial one whenever each job is seeded by
+its own arguments.
+
+* ``backend="local", workers=1``: a plain loop in this process (nothing is pickled).
+* ``backend="local", workers=N``: ``N`` worker processes of the standard library's
+  :class:`concurrent.futures.ProcessPoolExecutor`, started with the ``spawn`` method (a forked
+  child would inherit the threads of torch or of the physics engine in whatever state they were).
+* ``backend="ray"``: one Ray task per job (one CPU each) on the cluster at ``address``, or on a
+  local Ray started for the call when there is none; needs the ``distributed`` extra.  A Ray
+  that is already initialized in this process is used as it is.
+
+``fn`` must be a top-level function and the jobs plain picklable values (tuples of names,
+numbers, classes or picklable objects) for the two parallel backends.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any, TypeVar
+
+from .cli_common import CliError
+
+BACKENDS = ("local", "ray")
+START_METHOD = "spawn"
+"""Start method of the local worker processes (see the module docstring for why not fork)."""
+RAY_TASK_CPUS = 1
+"""CPUs Ray reserves for one job: episodes and training runs are single-threaded Python loops."""
+DISTRIBUTED_HINT = 'pip install "kinexplore[distributed]"'
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+
+class MissingDistributedExtra(CliError, ImportError):
+    """Ray is not installed (the ``distributed`` extra)."""
+
+
+def require_ray():
+    """Import and return ``ray``; :class:`MissingDistributedExtra` if it is missing."""
+    try:
+        import ray
+    except ImportError as err:
+        raise MissingDistributedExtra(
+            f"--backend ray needs the distributed extra (ray is not installed): "
+            f"{DISTRIBUTED_HINT}") from err
+    return ray
+
+
+def check_execution(workers: int, backend: str, address: str | None) -> None:
+    """Raise :class:`~kinexplore.agents.cli_common.CliError` for options that do not fit."""
+    if backend not in BACKENDS:
+        raise CliError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise CliError(f"workers must be a positive whole number, got {workers!r}")
+    if backend == "ray" and workers != 1:
+        raise CliError("workers is for the local backend; on Ray every job is a task and the "
+                       "cluster's CPUs set how many run at once")
+    if address is not None and backend != "ray":
+        raise CliError("an address is only for --backend ray")
+
+
+def add_execution_arguments(parser, what: str) -> None:
+    """Add ``--workers``, ``--backend`` and ``--address`` to a command's ``parser`` (``what``
+    names its jobs in the help); check them with :func:`check_execution`."""
+    parser.add_argument("--workers", type=int, default=1, metavar="N",
+                        help=f"run the {what} in N local processes (default 1: in this "
+                        "process); the results are a serial run's, in the same order")
+    parser.add_argument("--backend", default="local", choices=BACKENDS,
+                        help="local (default) or ray: one Ray task per job on a Ray cluster "
+                        "(needs the distributed extra)")
+    parser.add_argument("--address", metavar="ADDR",
+                        help="the Ray cluster of --backend ray (default: a local Ray started "
+                        "for the command)")
+
+
+def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
+             backend: str = "local", address: str | None = None, progress: bool = True,
+             desc: str = "jobs", describe: Callable[[J], str] | None = None) -> list[R]:
+    """``[fn(job) for job in jobs]``, executed as ``workers`` and ``backend`` say.
+
+    ``progress`` shows a tqdm bar over finished jobs (``desc`` its label; ``describe(job)``, if
+    given, names the job last started in a serial run or last finished in a parallel one).  The
+    first job that raises stops the run and its exception propagates.
+    """
+    check_execution(workers, backend, address)
+    jobs = list(jobs)
+    from tqdm import tqdm
+
+    with tqdm(total=len(jobs), desc=desc, unit="job", disable=not progress,
+              leave=False) as bar:
+        def advance(job: J) -> None:
+            if describe is not None:
+                bar.set_postfix_str(describe(job))
+            bar.update()
+
+        if backend == "ray":
+            return _ray(fn, jobs, address, advance)
+        if workers == 1 or len(jobs) <= 1:
+            results = []
+            for job in jobs:
+                if describe is not None:
+                    bar.set_postfix_str(describe(job))
+                results.append(fn(job))
+                bar.update()
+            return results
+        return _processes(fn, jobs, min(workers, len(jobs)), advance)
+
+
+def _processes(fn: Callable[[J], R], jobs: list[J], workers: int,
+               advance: Callable[[J], None]) -> list[R]:
+    context = multiprocessing.get_context(START_METHOD)
+    results: list[Any] = [None] * len(jobs)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        index = {pool.submit(fn, job): k for k, job in enumerate(jobs)}
+        pending = set(index)
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    k = index[future]
+                    results[k] = future.result()
+                    advance(jobs[k])
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+    return results
+
+
+def _ray(fn: Callable[[J], R], jobs: list[J], address: str | None,
+         advance: Callable[[J], None]) -> list[R]:
+    ray = require_ray()
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=RAY_TASK_CPUS)(_apply)
+        fn_ref = ray.put(fn)  # shipped once, not with every job
+        refs = [task.remote(fn_ref, job) for job in jobs]
+        index = {ref: k for k, ref in enumerate(refs)}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    ray.get(ref)  # raise the job's own error as soon as it fails
+                    advance(jobs[index[ref]])
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref)
+            raise
+        return ray.get(refs)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _apply(fn: Callable[[J], R], job: J) -> R:
+    """One Ray task (Ray wraps Python functions only; ``fn`` may be any picklable callable)."""
+    return fn(job)
