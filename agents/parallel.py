@@ -19,9 +19,7 @@ numbers, classes or picklable objects) for the two parallel backends.
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
 from .cli_common import CliError
@@ -114,6 +112,9 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
 
 def _processes(fn: Callable[[J], R], jobs: list[J], workers: int,
                advance: Callable[[J], None]) -> list[R]:
+    import multiprocessing  # here, not at the top: the command line starts without them
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
     context = multiprocessing.get_context(START_METHOD)
     results: list[Any] = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:

@@ -1,19 +1,69 @@
-"""Registers the environments with Gymnasium (run on ``import kinexplore``)."""
+"""Registers the environments with Gymnasium, without importing Gymnasium before it is used.
+
+``import kinexplore`` calls :func:`register_when_gymnasium_loads`: if Gymnasium is already
+imported the environments are registered at once, otherwise the moment Gymnasium's import
+finishes.  So ``import kinexplore; import gymnasium as gym; gym.make("kinexplore/Scissors-v0")``
+works, while the commands that need no environment (``kinexplore identify``, ``kinexplore
+reproduce``) never load Gymnasium.
+"""
 
 from __future__ import annotations
 
-from gymnasium.envs.registration import register, registry
+import importlib.util
+import sys
 
 ENTRY_POINT = "kinexplore.envs.linkage_env:LinkageEnv"
 MAX_EPISODE_STEPS = 500
 """Default episode length: 500 steps of 0.04 s (20 s)."""
 
 ENV_IDS = ("kinexplore/Scissors-v0", "kinexplore/Glasses-v0", "kinexplore/Linkage-v0")
+GYMNASIUM = "gymnasium"
 
 
 def register_envs() -> None:
     """Register Scissors-v0 (Example 1), Glasses-v0 (Example 2) and Linkage-v0 (random)."""
+    from gymnasium.envs.registration import register, registry
+
     for env_id, linkage in zip(ENV_IDS, ("scissors", "glasses", "random"), strict=True):
         if env_id not in registry:
             register(id=env_id, entry_point=ENTRY_POINT, kwargs={"linkage": linkage},
                      max_episode_steps=MAX_EPISODE_STEPS)
+
+
+def register_when_gymnasium_loads() -> None:
+    """:func:`register_envs` now if Gymnasium is imported, else right after its import."""
+    if GYMNASIUM in sys.modules:
+        register_envs()
+    elif not any(isinstance(finder, _AfterGymnasium) for finder in sys.meta_path):
+        sys.meta_path.insert(0, _AfterGymnasium())
+
+
+class _AfterGymnasium:
+    """A one-shot import hook: finds Gymnasium as Python would, and has its loader register
+    our environments once Gymnasium's package has run (before any caller can use it)."""
+
+    def find_spec(self, fullname: str, path=None, target=None):
+        if fullname != GYMNASIUM:
+            return None
+        sys.meta_path.remove(self)  # once only; the regular finders answer the lookup below
+        spec = importlib.util.find_spec(GYMNASIUM)
+        if spec is not None and spec.loader is not None:
+            spec.loader = _RegisteringLoader(spec.loader)
+        return spec
+
+
+class _RegisteringLoader:
+    """Gymnasium's own loader, plus :func:`register_envs` after the package has executed."""
+
+    def __init__(self, loader) -> None:
+        self._loader = loader
+
+    def create_module(self, spec):
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module) -> None:
+        self._loader.exec_module(module)
+        register_envs()
+
+    def __getattr__(self, name: str):  # resources, source and code queries: the real loader's
+        return getattr(self._loader, name)

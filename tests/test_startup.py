@@ -1,0 +1,85 @@
+"""Start-up: the commands that need no environment load neither Gymnasium nor the physics, and
+the environments are still registered for every user of Gymnasium."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import sample_chain
+
+HEAVY = ("gymnasium", "pymunk")
+
+
+def imported_modules(argv: list[str]) -> set[str]:
+    """Every module the Python process ``argv`` imports (from ``-X importtime``'s report)."""
+    proc = subprocess.run([sys.executable, "-X", "importtime", *argv], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    names = set()
+    for line in proc.stderr.splitlines():
+        if line.startswith("import time:") and line.count("|") == 2:
+            names.add(line.rsplit("|", 1)[1].strip())
+    assert "kinexplore" in names  # the report was read
+    return names
+
+
+def top_level(names: set[str]) -> set[str]:
+    return {n.split(".")[0] for n in names}
+
+
+@pytest.fixture
+def rr_csv(tmp_path, rng):
+    z, _ = sample_chain("RR", [0.2, 0.3, 0.2, 0.0, np.pi], 500, rng)
+    path = tmp_path / "rr.csv"
+    np.savetxt(path, z, delimiter=",", header="x,y,phi", comments="")
+    return str(path)
+
+
+def test_identify_loads_neither_gymnasium_nor_pymunk(rr_csv):
+    names = imported_modules(["-m", "kinexplore.agents.cli", "identify", rr_csv, "--structure",
+                              "RR", "--json"])
+    assert not top_level(names) & set(HEAVY)
+
+
+def test_reproduce_loads_neither_gymnasium_nor_pymunk():
+    names = imported_modules(["-m", "kinexplore.agents.cli", "reproduce", "--json"])
+    assert not top_level(names) & set(HEAVY)
+
+
+def test_making_an_environment_does_load_them():
+    # the checks above can fail: a process that makes an environment shows both
+    names = imported_modules(["-c", "import kinexplore, gymnasium as gym; "
+                              "gym.make('kinexplore/Scissors-v0').reset(seed=0)"])
+    assert set(HEAVY) <= top_level(names)
+
+
+@pytest.mark.parametrize("code", [
+    # the README's order: kinexplore first, Gymnasium after
+    "import kinexplore, sys; assert 'gymnasium' not in sys.modules; import gymnasium as gym",
+    # Gymnasium first
+    "import gymnasium as gym; import kinexplore",
+    # a submodule of Gymnasium's first
+    "import kinexplore; from gymnasium.envs.registration import registry; "
+    "import gymnasium as gym",
+    # Gymnasium's module:id form, nothing of ours imported before
+    "import gymnasium as gym; gym.make('kinexplore:kinexplore/Glasses-v0')",
+])
+def test_environments_are_registered_whatever_the_import_order(code):
+    check = ("; ids = ('kinexplore/Scissors-v0', 'kinexplore/Glasses-v0', "
+             "'kinexplore/Linkage-v0'); assert all(i in gym.registry for i in ids); "
+             "env = gym.make('kinexplore/Scissors-v0'); env.reset(seed=0); "
+             "assert env.spec.max_episode_steps == 500")
+    proc = subprocess.run([sys.executable, "-c", code + check], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_gymnasium_resources_still_load_through_the_hook():
+    code = ("import kinexplore, importlib.resources, gymnasium; "
+            "assert importlib.resources.files('gymnasium').joinpath('__init__.py').is_file(); "
+            "assert gymnasium.__spec__.name == 'gymnasium'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
