@@ -31,6 +31,41 @@ def machine() -> dict:
             "cpus": __import__("os").cpu_count()}
 
 
+def stamp(*packages: str) -> dict:
+    """Where a record comes from: the commit (and whether the tree had changes), the UTC date,
+    and :func:`machine` with the versions of ``packages`` added."""
+    import subprocess
+    from datetime import datetime, timezone
+    from importlib.metadata import PackageNotFoundError, version
+
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        proc = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True)
+        return proc.stdout.strip() if proc.returncode == 0 else "unknown"
+
+    versions = {}
+    for name in packages:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return {"commit": git("rev-parse", "HEAD"), "uncommitted_changes": bool(git("status",
+            "--porcelain", "--untracked-files=no")),
+            "date_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            **machine(), **versions}
+
+
+def stamp_line(record: dict) -> str:
+    """One line of text for a :func:`stamp`."""
+    dirty = " (with uncommitted changes)" if record["uncommitted_changes"] else ""
+    versions = ", ".join(f"{k} {v}" for k, v in record.items()
+                         if k not in ("commit", "uncommitted_changes", "date_utc", "machine",
+                                      "cpus"))
+    return (f"commit {record['commit'][:12]}{dirty}, {record['date_utc']}, "
+            f"{record['cpus']} CPUs ({record['machine']}); {versions}")
+
+
 def save(name: str, payload: dict, text: str) -> None:
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
