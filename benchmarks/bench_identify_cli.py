@@ -6,6 +6,8 @@ Run: python benchmarks/bench_identify_cli.py [--samples 50000] [--repeats 5]
   subprocess, wall time (process start, imports, CSV reading, fit, output);
 * its start-up alone: ``python -m kinexplore.agents.cli identify --help`` the same way, and the
   modules the command imports (it must load neither Gymnasium nor pymunk);
+* the same command in a process that imports Gymnasium first, as ``import kinexplore`` did
+  before the environments were registered on Gymnasium's import: what that costs;
 * scipy: ``least_squares(method="trf", jac_sparsity=..., x_scale="jac")`` on the same residuals
   and the same blind starting point, in this process (the baseline of
   ``bench_method2_scaling.py``, imported from it), solve time only.
@@ -61,10 +63,15 @@ def main() -> None:
         load = os.getloadavg()[0]
         t_cmd = min(timed(command) for _ in range(args.repeats))
         t_start = min(timed([*cli, "--help"]) for _ in range(args.repeats))
+        with_gym = [sys.executable, "-c", "import sys, runpy, gymnasium; sys.argv[1:] = "
+                    f"{command[3:]!r}; runpy.run_module('kinexplore.agents.cli', "
+                    "run_name='__main__')"]
+        t_gym = min(timed(with_gym) for _ in range(args.repeats))
         loaded = imported(command[1:])
     t_scipy = min(scipy_trf(z)[1] for _ in range(SCIPY_REPEATS))
     record = {"stamp": stamp("gymnasium", "pymunk"), "load_average_1min_at_start": load,
               "samples": args.samples, "command_s": t_cmd, "command_startup_s": t_start,
+              "command_with_gymnasium_s": t_gym,
               "scipy_trf_solve_s": t_scipy, "speedup": t_scipy / t_cmd, "goal": GOAL,
               "command_imports": loaded}
     text = "\n".join([
@@ -72,9 +79,10 @@ def main() -> None:
         f"least_squares TRF + jac_sparsity, one run",
         stamp_line(record["stamp"]),
         f"load average (1 min) at start: {load:.2f}",
-        f"  whole command, best of {args.repeats}       {t_cmd:7.3f} s "
-        f"(of it start-up, `identify --help`: {t_start:.3f} s)",
-        f"  scipy's TRF solve alone, best of {SCIPY_REPEATS} {t_scipy:7.3f} s",
+        f"  {'whole command, best of ' + str(args.repeats):<42} {t_cmd:7.3f} s "
+        f"(start-up alone, `identify --help`: {t_start:.3f} s)",
+        f"  {'the same with Gymnasium imported first':<42} {t_gym:7.3f} s",
+        f"  {'scipy TRF solve alone, best of ' + str(SCIPY_REPEATS):<42} {t_scipy:7.3f} s",
         f"  speed-up {t_scipy / t_cmd:.1f}x (goal {GOAL:.0f}x)",
         f"  of {', '.join(WATCHED)} the command imports: {', '.join(loaded) or 'none'}",
     ])
