@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_train
+from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_sweep, cmd_train
 from .cli_common import CliError, Parser
 
 
@@ -13,7 +13,7 @@ def build_parser() -> Parser:
         prog="kinexplore",
         description="Explore unknown planar linkages with two robot arms "
         "(Kumar, Yun, Bajcsy 1989): score exploration agents, identify linkages from recorded "
-        "poses, reproduce the paper's tables, train learned explorers.",
+        "poses, reproduce the paper's tables, train learned explorers and sweep their recipes.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
@@ -21,6 +21,7 @@ def build_parser() -> Parser:
     cmd_reproduce.add_parser(sub)
     cmd_identify.add_parser(sub)
     cmd_train.add_parser(sub)
+    cmd_sweep.add_parser(sub)
     return parser
 
 

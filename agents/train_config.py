@@ -81,21 +81,32 @@ class TrainConfig:
 
 def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConfig:
     """Defaults, then the JSON file's keys, then the non-None ``overrides``."""
-    values: dict[str, Any] = {}
-    if path is not None:
-        try:
-            values = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise CliError(f"cannot read config {path}: {err}") from err
-        if not isinstance(values, dict):
-            raise CliError(f"config {path} must hold a JSON object")
-        values = {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
+    return config_from_values(read_config_file(path) if path is not None else {}, overrides)
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """A JSON recipe's keys (``_comment``-style keys left out); a clear error if unreadable."""
+    try:
+        values = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise CliError(f"cannot read config {path}: {err}") from err
+    if not isinstance(values, dict):
+        raise CliError(f"config {path} must hold a JSON object")
+    return {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
+
+
+def config_from_values(values: dict[str, Any], overrides: dict[str, Any]) -> TrainConfig:
+    """Defaults, then ``values`` (a recipe's keys, checked by name), then the non-None
+    ``overrides``."""
     known = {f.name for f in fields(TrainConfig)}
     unknown = sorted(set(values) - known)
     if unknown:
         raise CliError(f"unknown config keys: {', '.join(unknown)}")
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    return TrainConfig(**values).validate()
+    values = {**values, **{k: v for k, v in overrides.items() if v is not None}}
+    try:
+        return TrainConfig(**values).validate()
+    except TypeError as err:  # a value of the wrong kind, e.g. a string where a number goes
+        raise CliError(f"bad config value: {err}") from err
 
 
 def read_saved_config(model_path: str | Path) -> dict[str, Any] | None:

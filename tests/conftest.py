@@ -26,3 +26,16 @@ def random_params(structure, rng):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+RAY_CPUS = 2
+"""CPUs of the tests' local Ray: the 2 cores the parallel goals are stated for."""
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray for one test module, shut down after it (skipped without the extra)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=RAY_CPUS, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()

@@ -19,14 +19,6 @@ the chain and fit it, short enough for a test."""
 AGENTS = {name: SCRIPTED_AGENTS[name] for name in ("paper-pipeline", "random")}
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
-
-
 def records(episodes) -> list[dict]:
     """Everything an episode records except its wall time."""
     out = []
