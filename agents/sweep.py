@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import trim_mean
 
 from .cli_common import CliError, dump_json
 from .train_config import config_from_values, read_config_file
@@ -41,8 +42,9 @@ periodic evaluation during training plays from ``eval_seed`` (1000 by default), 
 SCORE_NAME = "score.json"
 SWEEP_NAME = "sweep.json"
 BOOTSTRAP_REPS = 2000
-"""Bootstrap resamples of the confidence intervals (rliable's default is 50,000; 2000 puts the
-95 % interval's ends within about 1 % of their converged values at these sample sizes)."""
+"""Bootstrap resamples of the confidence intervals: with 3 runs x 20 episodes the ends of the 95 %
+interval then move by about 1.5 % of its width from one bootstrap seed to another (0.3 % with
+rliable's default of 50,000, at 25 times the cost)."""
 CONFIDENCE = 0.95
 IQM_CUT = 0.25
 """Share trimmed at each end for the interquartile mean."""
@@ -201,8 +203,6 @@ def aggregate(runs: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
 
 def iqm(scores: np.ndarray) -> float:
     """Interquartile mean of every score (rliable's ``aggregate_iqm``)."""
-    from scipy.stats import trim_mean
-
     return float(trim_mean(np.asarray(scores, dtype=float), IQM_CUT, axis=None))
 
 
@@ -214,8 +214,6 @@ def iqm_interval(scores: np.ndarray, rng: np.random.Generator,
     runs, tasks = scores.shape
     rows = rng.integers(0, runs, size=(reps, runs, tasks))
     resampled = scores[rows, np.arange(tasks)]  # reps x runs x tasks
-    from scipy.stats import trim_mean
-
     stats = trim_mean(resampled.reshape(reps, -1), IQM_CUT, axis=1)
     tail = (1.0 - CONFIDENCE) / 2.0
     return float(np.quantile(stats, tail)), float(np.quantile(stats, 1.0 - tail))
