@@ -12,6 +12,7 @@ harness scores the environment's published belief.
 from __future__ import annotations
 
 import functools
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -90,9 +91,34 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
     return ShieldedAgent(agent) if shielded else agent
 
 
+class ModelFileError(ValueError):
+    """A model file that cannot be used: missing, not an SB3 zip, or without its config."""
+
+
+SB3_ZIP_MEMBER = "data"
+"""The member every stable-baselines3 model zip holds (its JSON-serialized attributes)."""
+
+
+def check_model_file(path: str | Path) -> Path:
+    """``path`` as a readable stable-baselines3 zip, else :class:`ModelFileError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"no such model file: {path}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.namelist()
+    except (zipfile.BadZipFile, OSError) as err:
+        raise ModelFileError(f"{path} is not a readable zip file ({err})") from err
+    if SB3_ZIP_MEMBER not in members:
+        raise ModelFileError(f"{path} is a zip but not a stable-baselines3 model (no "
+                             f"'{SB3_ZIP_MEMBER}' member)")
+    return path
+
+
 def load_model(path: str | Path, algo: str | None = None):
     """Load a saved SB3 model (PPO or SAC; ``algo`` from its config, else tried in turn)."""
     sb3 = require_sb3()
+    path = check_model_file(path)
     names = [algo.upper()] if algo else list(ALGO_CLASSES)
     errors = []
     for name in names:
@@ -100,17 +126,18 @@ def load_model(path: str | Path, algo: str | None = None):
             return getattr(sb3, name).load(str(path), device="cpu")
         except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
             errors.append(f"{name}: {err}")
-    raise ValueError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
+    raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
 def learned_agent_factory(path: str | Path,
                           identification: str | None = None) -> LearnedAgentFactory:
     """A harness factory ``f(robot, seed=...)`` for the model saved at ``path``.
 
-    The model is loaded at the first call; the observation layout and (unless
-    ``identification`` overrides it) the identification mode come from the ``config.json``
-    saved beside the model.  The factory pickles without its loaded model, so parallel
-    evaluation ships the path and every worker process loads the model once.
+    The model is loaded here, once, so that a bad file is reported before any episode runs
+    (:class:`ModelFileError`); the observation layout and (unless ``identification``
+    overrides it) the identification mode come from the ``config.json`` saved beside the model.
+    The factory pickles without its loaded model, so parallel evaluation ships the path and
+    every worker process loads the model once.
     """
     return LearnedAgentFactory(path, identification)
 
@@ -120,16 +147,25 @@ class LearnedAgentFactory:
 
     def __init__(self, path: str | Path, identification: str | None = None) -> None:
         require_sb3()
-        config = read_saved_config(path)
-        if config is None or "observation" not in config:
-            raise ValueError(f"no config.json with an 'observation' entry beside {path}: "
-                             "models must come from `kinexplore train`")
+        path = check_model_file(path)
+        try:
+            config = read_saved_config(path)
+        except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
+            raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
+        if not isinstance(config, dict) or "observation" not in config:
+            raise ModelFileError(f"no config.json with an 'observation' entry beside {path}: "
+                                 "models must come from `kinexplore train`")
+        try:
+            self.scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+        except (KeyError, TypeError, ValueError) as err:
+            raise ModelFileError(f"the config.json beside {path} has an unreadable "
+                                 f"'observation' entry ({err})") from err
         self.path = str(path)
         self.config = config
-        self.scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
         self.mode = identification or config.get("identification", "own")
         self.shielded = bool(config.get("shield", False))
         self._model: Any = None
+        self.model()  # a bad model is reported now, before any episode
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -141,9 +177,9 @@ class LearnedAgentFactory:
         if self._model is None:
             model = _load_cached(self.path, self.config.get("algo"))
             if model.observation_space.shape != self.scaler.space.shape:
-                raise ValueError(f"{self.path}: the model expects observations of shape "
-                                 f"{model.observation_space.shape}, the config describes "
-                                 f"{self.scaler.space.shape}")
+                raise ModelFileError(f"{self.path}: the model expects observations of shape "
+                                     f"{model.observation_space.shape}, the config describes "
+                                     f"{self.scaler.space.shape}")
             self._model = model
         return self._model
 

@@ -12,7 +12,8 @@ other key is optional (defaults below).  Each run trains with the
 recipe and its training seed into ``OUT/NAME/seed_S`` (:func:`~kinexplore.agents.train.train`),
 then plays ``episodes`` harness episodes from ``eval_seed`` on and writes ``score.json`` there.
 A run whose ``score.json`` exists is not run again, so an interrupted sweep resumes where it
-stopped; a run whose model exists is only scored.
+stopped; a run whose model exists is only scored, and one interrupted while training is trained
+again from the start.
 
 The aggregate of a config is the interquartile mean (IQM, the 25 % trimmed mean, as rliable
 defines it) of every run's per-episode final error, with a stratified bootstrap confidence
@@ -48,7 +49,6 @@ rliable's default of 50,000, at 25 times the cost)."""
 CONFIDENCE = 0.95
 IQM_CUT = 0.25
 """Share trimmed at each end for the interquartile mean."""
-RECIPES = Path(__file__).resolve().parent / "configs"
 SWEEP_KEYS = ("configs", "train_seeds", "episodes", "eval_seed", "eval_env_kwargs")
 
 
@@ -105,11 +105,11 @@ def _whole(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _find_recipe(folder: Path, name: str) -> Path:
-    for candidate in (folder / name, RECIPES / name):
-        if candidate.is_file():
-            return candidate
-    raise CliError(f"no recipe {name!r} beside the sweep file or in the shipped recipes")
+def _find_recipe(folder: Path, name: str) -> Path | str:
+    """A recipe file named in a sweep file: beside it, else as ``kinexplore train --config``
+    finds it (a path from the working folder or a shipped recipe's name)."""
+    beside = folder / name
+    return beside if beside.is_file() else name
 
 
 def run_sweep(sweep: Sweep, out: str | Path, *, workers: int = 1, backend: str = "local",
@@ -172,8 +172,8 @@ def train_and_score(job: tuple) -> dict[str, Any]:
     folder = Path(folder)
     config = config_from_values(recipe, {"seed": seed})
     model = folder / MODEL_NAME
-    if not model.is_file():
-        train(config, folder, progress=False)
+    if not model.is_file():  # not trained, or interrupted while training: start it over
+        train(config, folder, progress=False, force=True)
     played, _ = evaluate({name: learned_agent_factory(model)}, [config.env], episodes,
                          eval_seed, progress=False, env_kwargs=eval_env_kwargs)
     score = {"setup": run_setup(job), "final_error_mm": [final_error_mm(e) for e in played],

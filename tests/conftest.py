@@ -28,6 +28,13 @@ def rng():
     return np.random.default_rng(12345)
 
 
+def one_line_error(captured) -> str:
+    """The single line a command-line error prints on stderr (``captured`` from capsys)."""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in captured.err, lines
+    return lines[0]
+
+
 RAY_CPUS = 2
 """CPUs of the tests' local Ray: the 2 cores the parallel goals are stated for."""
 

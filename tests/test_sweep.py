@@ -69,10 +69,15 @@ def test_sweep_resumes_without_redoing_finished_runs(swept, capsys):
     model = out / "tiny" / "seed_1" / "model.zip"
     stamp = model.stat().st_mtime_ns
     (out / "tiny" / "seed_1" / SCORE_NAME).unlink()  # as if interrupted while scoring
+    training = out / "tiny-wide" / "seed_0"
+    for name in (SCORE_NAME, "model.zip"):  # as if interrupted while training
+        (training / name).unlink()
+    assert (training / "config.json").is_file()  # a partial run's folder is not empty
     again = run(argv, capsys)
-    assert again["runs_done_before"] == 3
+    assert again["runs_done_before"] == 2
     assert model.stat().st_mtime_ns == stamp  # the model was kept, only scored again
-    assert again["configs"] == before["configs"]  # the same episodes score the same
+    assert (training / "model.zip").is_file()  # trained again from the start
+    assert again["configs"] == before["configs"]  # seeded runs: the same scores
 
 
 def test_sweep_refuses_to_mix_settings_in_one_folder(swept, capsys):
@@ -89,7 +94,7 @@ def test_sweep_refuses_to_mix_settings_in_one_folder(swept, capsys):
 @pytest.mark.parametrize("content, message", [
     ({}, "'configs' must map"),
     ({"configs": {"a": {"learning_rat": 1}}}, "unknown config keys: learning_rat"),
-    ({"configs": {"a": "missing.json"}}, "no recipe 'missing.json'"),
+    ({"configs": {"a": "missing.json"}}, "no shipped recipe of that name"),
     ({"configs": {"a/b": {}}}, "cannot name a folder"),
     ({"configs": {"a": {}}, "train_seeds": [1, 1]}, "must differ"),
     ({"configs": {"a": {}}, "episodes": 0}, "episodes must be"),
@@ -104,9 +109,10 @@ def test_bad_sweep_files_are_one_line_errors(tmp_path, content, message):
 
 def test_shipped_recipes_are_found_by_name(tmp_path):
     path = tmp_path / "sweep.json"
-    path.write_text(json.dumps({"configs": {"ppo": "scissors_ppo.json"}}))
+    path.write_text(json.dumps({"configs": {"ppo": "scissors_ppo.json", "named": "scissors_ppo"}}))
     sweep = read_sweep(path, train_seeds=[4])
     assert sweep.train_seeds == (4,) and sweep.configs["ppo"]["algo"] == "ppo"
+    assert sweep.configs["named"] == sweep.configs["ppo"]
 
 
 def test_bad_train_seeds_on_the_command_line(tmp_path, capsys):
