@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import sys
 import warnings
 from collections.abc import Sequence
@@ -91,8 +92,26 @@ def read_poses(path: str, columns: tuple[str, ...] = HEADER) -> np.ndarray:
     index = [header.index(c) for c in columns]
     if len(lines) == 1:
         raise CliError(f"{name} has no samples")
-    data = np.empty((len(lines) - 1, len(columns)))
-    for row, (number, line) in enumerate(lines[1:]):
+    body = lines[1:]
+    # every row at once with numpy's CSV parser when all cells are numbers; otherwise (or if
+    # anything is amiss) row by row, which names the first bad line
+    try:
+        table = np.loadtxt(io.StringIO("\n".join(line for _, line in body)), delimiter=",",
+                           quotechar='"', ndmin=2, dtype=float)
+    except ValueError:
+        table = None
+    if table is not None and table.shape == (len(body), len(header)):
+        data = table[:, index]
+        if np.all(np.isfinite(data)):
+            return data
+    return _rows_one_by_one(name, body, header, index)
+
+
+def _rows_one_by_one(name: str, body: list[tuple[int, str]], header: list[str],
+                     index: list[int]) -> np.ndarray:
+    """The sample rows read line by line; a one-line error naming the first bad one."""
+    data = np.empty((len(body), len(index)))
+    for row, (number, line) in enumerate(body):
         cells = _cells(line)
         if len(cells) != len(header):
             raise CliError(f"{name}:{number}: expected {len(header)} values, got {len(cells)}")

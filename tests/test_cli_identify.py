@@ -56,6 +56,15 @@ def test_a_logged_csv_reads_as_the_plain_one(tmp_path, poses):
     np.testing.assert_array_equal(read_poses(str(plain)), poses)
 
 
+def test_an_all_numeric_logged_csv_reads_as_the_plain_one(tmp_path, poses):
+    # numbers only (numpy's parser at once), with quotes, a spare column and another order
+    lines = ["# recorded", 't,"phi",x,y']
+    lines += [f'{k},"{phi!r}",{x!r},{y!r}' for k, (x, y, phi) in enumerate(poses.tolist())]
+    path = tmp_path / "numeric.csv"
+    path.write_text("\n".join(lines) + "\n")
+    np.testing.assert_array_equal(read_poses(str(path)), poses)
+
+
 def test_columns_flag_names_the_pose_columns(tmp_path, poses, capsys):
     path = tmp_path / "named.csv"
     path.write_bytes(logged_csv(poses, names=("px", "py", "yaw")).encode("utf-8"))
