@@ -6,6 +6,12 @@ time of ``--workers 2`` includes starting its processes; Ray's start is timed on
 left out of its evaluation time (a cluster is started once for many evaluations).  The episodes
 of the three runs are compared record by record (all but ``wall_time``).
 
+A control in the same run, before the evaluations and after them: a pure-Python loop of fixed
+length, twice in this process and once in each of 2 worker processes (started beforehand).  Its
+ratio is what the machine gives two processes at that moment: near 2 on 2 idle cores, near 1
+when other sessions hold the cores (with the kernel's autogroup scheduling CPU time is shared
+between sessions first), and it bounds the evaluation's ratios.
+
 Usage::
 
     python benchmarks/bench_parallel.py [--episodes 4] [--max-steps N] [--no-ray]
@@ -29,6 +35,36 @@ ENV_ID = "kinexplore/Scissors-v0"
 AGENTS = ("paper-pipeline", "random")
 WORKERS = 2
 """Local worker processes: the 2 cores of the machine the goal (>= 1.5x) is stated for."""
+
+
+CONTROL_LOOP = 20_000_000
+"""Iterations of the control loop (a few seconds of one core)."""
+
+
+def burn(n: int) -> float:
+    """The control's job: ``n`` iterations of integer arithmetic (one core, no memory)."""
+    total = 0
+    for i in range(n):
+        total += i * i
+    return float(total)
+
+
+def control() -> tuple[float, float]:
+    """Wall time of the control loop ``WORKERS`` times serially, and once in each of
+    ``WORKERS`` processes (their start-up excluded: a first tiny job starts them)."""
+    t0 = time.perf_counter()
+    for _ in range(WORKERS):
+        burn(CONTROL_LOOP)
+    t_serial = time.perf_counter() - t0
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(burn, [1] * WORKERS))
+        t0 = time.perf_counter()
+        list(pool.map(burn, [CONTROL_LOOP] * WORKERS))
+        t_pool = time.perf_counter() - t0
+    return t_serial, t_pool
 
 
 def records(episodes) -> list[dict]:
@@ -59,6 +95,9 @@ def main() -> None:
     record = {"stamp": stamp("gymnasium", "pymunk", "ray"), "load_average_1min_at_start":
               os.getloadavg()[0], "env": ENV_ID, "agents": list(agents),
               "episodes_per_agent": args.episodes, "max_steps": args.max_steps}
+    c_serial, c_pool = control()
+    record.update({"control_before": {"serial_s": c_serial, "workers_s": c_pool,
+                                      "speedup": c_serial / c_pool}})
     serial, t_serial = timed(**common)
     local, t_local = timed(**common, workers=WORKERS)
     record.update({"serial_s": t_serial, "workers": WORKERS, "workers_s": t_local,
@@ -69,6 +108,9 @@ def main() -> None:
              f"steps), one run",
              stamp_line(record["stamp"]),
              f"load average (1 min) at start: {record['load_average_1min_at_start']:.2f}",
+             f"control before (pure-Python loop, {WORKERS} jobs): serial {c_serial:.1f} s, "
+             f"{WORKERS} processes {c_pool:.1f} s: {c_serial / c_pool:.2f}x (what the machine "
+             f"gave {WORKERS} processes)",
              f"  serial                  {t_serial:7.1f} s",
              f"  --workers {WORKERS}             {t_local:7.1f} s  {t_serial / t_local:5.2f}x  "
              f"same episodes: {record['workers_same_episodes']}"]
@@ -88,6 +130,11 @@ def main() -> None:
         lines.append(f"  --backend ray ({WORKERS} CPUs) {t_ray:7.1f} s  {t_serial / t_ray:5.2f}x  "
                      f"same episodes: {record['ray_same_episodes']}  (Ray's start, "
                      f"{t_start:.1f} s, not counted)")
+    c_serial, c_pool = control()
+    record["control_after"] = {"serial_s": c_serial, "workers_s": c_pool,
+                               "speedup": c_serial / c_pool}
+    lines.append(f"control after: serial {c_serial:.1f} s, {WORKERS} processes {c_pool:.1f} s: "
+                 f"{c_serial / c_pool:.2f}x")
     save("parallel", record, "\n".join(lines))
 
 
