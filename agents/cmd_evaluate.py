@@ -42,6 +42,9 @@ def add_parser(sub) -> None:
                    help="record every episode as an mp4 here (needs the render extra)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    from .parallel import add_execution_arguments
+
+    add_execution_arguments(p, "episodes")
     p.set_defaults(func=run)
 
 
@@ -101,6 +104,9 @@ def run(args) -> int:
         raise CliError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed < 0:
         raise CliError(f"--seed must be non-negative, got {args.seed}")
+    from .parallel import check_execution
+
+    check_execution(args.workers, args.backend, args.address)
     out_dir = writable_folder(args.out) if args.out else None
     env_ids = resolve_envs(args.env)
     env_kwargs = parse_env_kwargs(args.env_kwargs, env_ids)
@@ -120,7 +126,9 @@ def run(args) -> int:
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json,
-                                 env_kwargs=env_kwargs, video_dir=args.video)
+                                 env_kwargs=env_kwargs, video_dir=args.video,
+                                 workers=args.workers, backend=args.backend,
+                                 address=args.address)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
     # the results reach stdout first: a folder that fails while being written loses nothing
     print(dump_json(payload) if args.json else format_table(summary), flush=True)

@@ -218,28 +218,28 @@ def _run_job(job: Job) -> Episode:
 
 def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
              seed: int = 0, progress: bool = True, env_kwargs: dict | None = None,
-             max_steps: int | None = None,
-             video_dir: str | None = None) -> tuple[list[Episode], dict[str, Any]]:
+             max_steps: int | None = None, video_dir: str | None = None, *, workers: int = 1,
+             backend: str = "local",
+             address: str | None = None) -> tuple[list[Episode], dict[str, Any]]:
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
     only what the environment makes public.  With ``video_dir`` every episode is recorded there
-    as an mp4.  Returns the episodes and their summary
-    (:func:`~kinexplore.agents.summary.summarize`).
+    as an mp4.  ``workers``, ``backend`` and ``address`` choose how the episodes run (see
+    :func:`~kinexplore.agents.parallel.run_jobs`; the parallel backends need picklable
+    factories); every backend gives the same episodes in the same order.  Returns the episodes
+    and their summary (:func:`~kinexplore.agents.summary.summarize`).
     """
-    from tqdm import tqdm
-
+    from .parallel import run_jobs
     from .summary import summarize
 
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     jobs = [(name, factory, env_id, seed + k, env_kwargs, max_steps, video_dir)
             for env_id in env_ids for name, factory in agents.items() for k in range(episodes)]
-    results = []
-    bar = tqdm(jobs, desc="evaluate", unit="episode", disable=not progress, leave=False)
-    for job in bar:
-        bar.set_postfix_str(f"{job[0]} on {job[2].split('/')[-1]}")
-        results.append(_run_job(job))
+    results = run_jobs(_run_job, jobs, workers=workers, backend=backend, address=address,
+                       progress=progress, desc="evaluate",
+                       describe=lambda job: f"{job[0]} on {job[2].split('/')[-1]}")
     return results, summarize(results)
 
 

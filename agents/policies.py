@@ -8,8 +8,8 @@ Like every agent it is scored on the environment's own identification.
 
 from __future__ import annotations
 
+import functools
 import zipfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -94,38 +94,76 @@ def load_model(path: str | Path, algo: str | None = None):
     raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
-def learned_agent_factory(path: str | Path) -> Callable[..., PolicyAgent | ShieldedAgent]:
+def learned_agent_factory(path: str | Path) -> LearnedAgentFactory:
     """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``.
 
     The model is loaded here, once, so that a bad file is reported before any episode runs
     (:class:`ModelFileError`); the observation layout and the shield come from the
     ``config.json`` saved beside the model.
+    The factory pickles without its loaded model, so parallel evaluation ships the path and
+    every worker process loads the model once.
     """
-    require_sb3()
-    path = check_model_file(path)
-    try:
-        config = read_saved_config(path)
-    except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
-        raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
-    if not isinstance(config, dict) or "observation" not in config:
-        raise ModelFileError(f"no config.json with an 'observation' entry beside {path}: "
-                             "models must come from `kinexplore train`")
-    try:
-        scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
-    except (KeyError, TypeError, ValueError) as err:
-        raise ModelFileError(f"the config.json beside {path} has an unreadable 'observation' "
-                             f"entry ({err})") from err
-    shielded = bool(config.get("shield", False))
-    model = load_model(path, config.get("algo"))
-    if model.observation_space.shape != scaler.space.shape:
-        raise ModelFileError(f"{path}: the model expects observations of shape "
-                             f"{model.observation_space.shape}, the config describes "
-                             f"{scaler.space.shape}")
+    return LearnedAgentFactory(path)
 
-    def factory(robot: DualArmRobot, seed: int | None = None,
-                candidates: tuple[str, ...] = ()) -> PolicyAgent | ShieldedAgent:
+
+class LearnedAgentFactory:
+    """The factory :func:`learned_agent_factory` returns (a class, so that it pickles)."""
+
+    def __init__(self, path: str | Path) -> None:
+        require_sb3()
+        path = check_model_file(path)
+        try:
+            config = read_saved_config(path)
+        except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
+            raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
+        if not isinstance(config, dict) or "observation" not in config:
+            raise ModelFileError(f"no config.json with an 'observation' entry beside {path}: "
+                                 "models must come from `kinexplore train`")
+        try:
+            self.scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
+        except (KeyError, TypeError, ValueError) as err:
+            raise ModelFileError(f"the config.json beside {path} has an unreadable "
+                                 f"'observation' entry ({err})") from err
+        self.path = str(path)
+        self.config = config
+        self.shielded = bool(config.get("shield", False))
+        self._model: Any = None
+        self.model()  # a bad model is reported now, before any episode
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_model"] = None  # reloaded from the path where the factory is unpickled
+        return state
+
+    def model(self):
+        """The loaded model (loaded and checked against the config on first use)."""
+        if self._model is None:
+            model = _load_cached(self.path, self.config.get("algo"))
+            if model.observation_space.shape != self.scaler.space.shape:
+                raise ModelFileError(f"{self.path}: the model expects observations of shape "
+                                     f"{model.observation_space.shape}, the config describes "
+                                     f"{self.scaler.space.shape}")
+            self._model = model
+        return self._model
+
+    def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
+                 candidates: tuple[str, ...] = ()) -> PolicyAgent | ShieldedAgent:
+        model = self.model()
         if seed is not None:
             model.set_random_seed(int(seed))
-        return make_policy_agent(model, scaler, robot, shielded)
+        return make_policy_agent(model, self.scaler, robot, self.shielded)
 
-    return factory
+
+MODELS_KEPT = 8
+"""Loaded models a process keeps (a few MB each): a worker process that plays many episodes of
+one model reads it once."""
+
+
+def _load_cached(path: str, algo: str | None):
+    return _load_version(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, algo)
+
+
+@functools.lru_cache(maxsize=MODELS_KEPT)
+def _load_version(path: str, mtime_ns: int, algo: str | None):
+    """``load_model``, once per file version (``mtime_ns`` keys a rewritten file anew)."""
+    return load_model(path, algo)

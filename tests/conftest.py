@@ -33,3 +33,16 @@ def one_line_error(captured) -> str:
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in captured.err, lines
     return lines[0]
+
+
+RAY_CPUS = 2
+"""CPUs of the tests' local Ray: the 2 cores the parallel goals are stated for."""
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray for one test module, shut down after it (skipped without the extra)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=RAY_CPUS, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
