@@ -16,9 +16,12 @@ stopped; a run whose model exists is only scored, and one interrupted while trai
 again from the start.
 
 The aggregate of a config is the interquartile mean (IQM, the 25 % trimmed mean, as rliable
-defines it) of every run's per-episode final error, with a stratified bootstrap confidence
-interval (training runs resampled with replacement within each held-out episode seed, as in
-rliable's ``get_interval_estimates``).
+defines it) of every run's per-episode steps to success (a failed episode -- no confident and
+right identification, or damage -- counting as the step budget), with a stratified bootstrap
+confidence interval (training runs resampled with replacement within each held-out episode
+seed, as in rliable's ``get_interval_estimates``), and each run's success rate.  Scoring uses
+the recipe's own ``env_kwargs`` (the policy is scored on what it trained on), with
+``eval_env_kwargs`` on top (for example a shorter episode).
 """
 
 from __future__ import annotations
@@ -165,7 +168,6 @@ def train_and_score(job: tuple) -> dict[str, Any]:
     held-out episodes, write and return the score."""
     from .harness import evaluate
     from .policies import learned_agent_factory
-    from .scores import final_error_mm
     from .train import MODEL_NAME, train
 
     name, recipe, seed, folder, episodes, eval_seed, eval_env_kwargs = job
@@ -175,8 +177,10 @@ def train_and_score(job: tuple) -> dict[str, Any]:
     if not model.is_file():  # not trained, or interrupted while training: start it over
         train(config, folder, progress=False, force=True)
     played, _ = evaluate({name: learned_agent_factory(model)}, [config.env], episodes,
-                         eval_seed, progress=False, env_kwargs=eval_env_kwargs)
-    score = {"setup": run_setup(job), "final_error_mm": [final_error_mm(e) for e in played],
+                         eval_seed, progress=False,
+                         env_kwargs={**config.env_kwargs, **(eval_env_kwargs or {})})
+    score = {"setup": run_setup(job), "steps_to_success": [e.steps_to_success for e in played],
+             "success": [bool(e.success) for e in played],
              "damaged": [bool(e.damaged) for e in played],
              "episodes": [e.public() for e in played]}
     _write_atomically(folder / SCORE_NAME, dump_json(score) + "\n")
@@ -191,13 +195,13 @@ def _write_atomically(path: Path, text: str) -> None:
 
 
 def aggregate(runs: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
-    """IQM of the runs' per-episode final errors (mm) with its bootstrap CI, the run medians
-    and the damage rate.  ``seed`` seeds the bootstrap (the intervals are reproducible)."""
-    errors = np.array([run["final_error_mm"] for run in runs], dtype=float)  # runs x episodes
-    low, high = iqm_interval(errors, np.random.default_rng(seed))
-    return {"runs": len(runs), "iqm_final_error_mm": iqm(errors),
+    """IQM of the runs' per-episode steps to success with its bootstrap CI, each run's success
+    rate and the damage rate.  ``seed`` seeds the bootstrap (the intervals are reproducible)."""
+    steps = np.array([run["steps_to_success"] for run in runs], dtype=float)  # runs x episodes
+    low, high = iqm_interval(steps, np.random.default_rng(seed))
+    return {"runs": len(runs), "iqm_steps_to_success": iqm(steps),
             "iqm_ci": [low, high], "confidence": CONFIDENCE,
-            "run_median_final_error_mm": [float(np.median(row)) for row in errors],
+            "run_success_rate": [float(np.mean(run["success"])) for run in runs],
             "damaged": float(np.mean([run["damaged"] for run in runs]))}
 
 
@@ -221,15 +225,16 @@ def iqm_interval(scores: np.ndarray, rng: np.random.Generator,
 
 def format_sweep(result: dict[str, Any]) -> str:
     """The aggregate table."""
-    head = (f"{'config':<24} {'runs':>4} {'IQM mm':>9} {'95% CI':>19} {'damaged':>8}  "
-            f"run medians (mm)")
+    head = (f"{'config':<24} {'runs':>4} {'IQM steps':>9} {'95% CI':>19} {'damaged':>8}  "
+            f"run success rates")
     lines = [head, "-" * len(head)]
     for name, row in result["configs"].items():
         low, high = row["iqm_ci"]
-        medians = ", ".join(f"{m:.3g}" for m in row["run_median_final_error_mm"])
-        lines.append(f"{name:<24} {row['runs']:>4} {row['iqm_final_error_mm']:9.3g} "
+        medians = ", ".join(f"{m:.0%}" for m in row["run_success_rate"])
+        lines.append(f"{name:<24} {row['runs']:>4} {row['iqm_steps_to_success']:9.3g} "
                      f"{f'[{low:.3g}, {high:.3g}]':>19} {row['damaged']:8.0%}  {medians}")
-    lines.append(f"IQM: interquartile mean of every run's final error on {result['episodes']} "
+    lines.append(f"IQM: interquartile mean of every run's steps to success (a failure counts "
+                 f"as the budget) on {result['episodes']} "
                  f"held-out episodes (seeds {result['eval_seed']} on), training seeds "
                  f"{', '.join(map(str, result['train_seeds']))}; CI: stratified bootstrap over "
                  f"the runs.")

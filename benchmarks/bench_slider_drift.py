@@ -24,7 +24,7 @@ PERIOD = 2.0  # s
 
 def peak_drift(linkage, seed: int, steps: int, amplitude: float) -> float | None:
     """Largest closure drift (m) of one run, or None if the episode ended."""
-    env = LinkageEnv(linkage, estimator_every=0)
+    env = LinkageEnv(linkage, terminate_on_identified=False)
     env.reset(seed=seed)
     m = linkage.p + 1
     pas = np.array([1] * m + [0] * (4 - m), dtype=np.int8)

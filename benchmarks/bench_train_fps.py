@@ -26,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from kinexplore.agents.train_config import load_config
 from kinexplore.agents.train_env import make_training_env
 
-RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "scissors_ppo.json"
+RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_ppo.json"
 
 
 def ppo_fps(make, steps: int, config, seed: int) -> float:
@@ -51,10 +51,9 @@ def main() -> None:
     config = load_config(RECIPE, {})
     runs = {
         "Pendulum-v1": functools.partial(gym.make, "Pendulum-v1"),
-        "kinexplore/Linkage-v0 (refit every 250)": functools.partial(
-            make_training_env, "kinexplore/Linkage-v0", {}),
-        "kinexplore/Linkage-v0 (refit every 25, log-error reward: the recipe)": functools.partial(
-            make_training_env, "kinexplore/Linkage-v0", {"estimator_every": 25}, 1.0),
+        "kinexplore/Linkage-v0 (the training env of the recipe)": functools.partial(
+            make_training_env, "kinexplore/Linkage-v0", config.env_kwargs,
+            shaping=config.shaping()),
     }
     fps = {name: ppo_fps(make, args.steps, config, args.seed) for name, make in runs.items()}
     base = fps["Pendulum-v1"]

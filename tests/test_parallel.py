@@ -13,9 +13,10 @@ from kinexplore.agents.parallel import run_jobs
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 SCISSORS = "kinexplore/Scissors-v0"
-SHORT = {"max_episode_steps": 30}
-"""Episodes of 30 steps (1.2 s of simulated time): long enough for the scripted agents to move
-the chain and fit it, short enough for a test."""
+SHORT = {"max_episode_steps": 30, "terminate_on_identified": False}
+"""Episodes of 30 steps (1.2 s of simulated time), whether or not the identifier is confident
+sooner: long enough for the scripted agents to move the chain and fit it, short enough for a
+test."""
 AGENTS = {name: SCRIPTED_AGENTS[name] for name in ("paper-pipeline", "random")}
 
 

@@ -10,7 +10,6 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from kinexplore.agents.cli import main  # noqa: E402
-from kinexplore.agents.cli_common import CliError  # noqa: E402
 from kinexplore.agents.sweep import (  # noqa: E402
     SCORE_NAME,
     aggregate,
@@ -52,7 +51,7 @@ def test_sweep_trains_scores_and_aggregates_every_run_on_ray(swept, capsys):
     for name, row in result["configs"].items():
         assert row["runs"] == 2
         low, high = row["iqm_ci"]
-        assert low <= row["iqm_final_error_mm"] <= high
+        assert low <= row["iqm_steps_to_success"] <= high
         for seed in (0, 1):
             run_dir = out / name / f"seed_{seed}"
             saved = json.loads((run_dir / "config.json").read_text())
@@ -103,13 +102,13 @@ def test_sweep_refuses_to_mix_settings_in_one_folder(swept, capsys):
 def test_bad_sweep_files_are_one_line_errors(tmp_path, content, message):
     path = tmp_path / "sweep.json"
     path.write_text(json.dumps(content))
-    with pytest.raises(CliError, match=message):
+    with pytest.raises(ValueError, match=message):  # CliError and ConfigError alike
         read_sweep(path)
 
 
 def test_shipped_recipes_are_found_by_name(tmp_path):
     path = tmp_path / "sweep.json"
-    path.write_text(json.dumps({"configs": {"ppo": "scissors_ppo.json", "named": "scissors_ppo"}}))
+    path.write_text(json.dumps({"configs": {"ppo": "linkage_ppo.json", "named": "linkage_ppo"}}))
     sweep = read_sweep(path, train_seeds=[4])
     assert sweep.train_seeds == (4,) and sweep.configs["ppo"]["algo"] == "ppo"
     assert sweep.configs["named"] == sweep.configs["ppo"]
@@ -136,12 +135,14 @@ def test_iqm_is_rliables_and_its_interval_brackets_it():
 
 
 def test_aggregate_reads_the_runs():
-    runs = [{"final_error_mm": [1.0, 2.0], "damaged": [False, True]},
-            {"final_error_mm": [3.0, 4.0], "damaged": [False, False]}]
+    runs = [{"steps_to_success": [1.0, 2.0], "success": [True, False],
+             "damaged": [False, True]},
+            {"steps_to_success": [3.0, 4.0], "success": [True, True],
+             "damaged": [False, False]}]
     row = aggregate(runs)
     assert row["runs"] == 2 and row["damaged"] == 0.25
-    assert row["run_median_final_error_mm"] == [1.5, 3.5]
-    assert row["iqm_final_error_mm"] == pytest.approx(2.5)
+    assert row["run_success_rate"] == [0.5, 1.0]
+    assert row["iqm_steps_to_success"] == pytest.approx(2.5)
 
 
 def test_local_workers_train_the_runs_ray_trained(swept, capsys, tmp_path):
