@@ -70,11 +70,13 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--agent", action="append", help="default: every scripted agent")
     parser.add_argument("--name", default="pipeline", help="record folder under results/")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes (the same episodes as serial)")
     args = parser.parse_args()
     names = args.agent or list(SCRIPTED_AGENTS)
     t0 = time.perf_counter()
     episodes, summary = evaluate({n: SCRIPTED_AGENTS[n] for n in names}, [args.env],
-                                 args.episodes, args.seed)
+                                 args.episodes, args.seed, workers=args.workers)
     elapsed = time.perf_counter() - t0
     calib = calibration(episodes)
     stamp = {"commit": commit(), "date": time.strftime("%Y-%m-%d"), "versions": machine(),
