@@ -6,6 +6,7 @@ import csv
 import sys
 from pathlib import Path
 
+from ..baselines.contract import AgentFactory
 from .cli_common import CliError, dump_json, parse_json_object, writable_folder
 
 DEFAULT_EPISODES = 2
@@ -48,12 +49,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def resolve_agents(names: list[str] | None) -> dict[str, object]:
+def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
     from ..baselines.agents import SCRIPTED_AGENTS
 
     if not names:
         return dict(SCRIPTED_AGENTS)
-    out = {}
+    out: dict[str, AgentFactory] = {}
     for name in names:
         if name in SCRIPTED_AGENTS:
             out[name] = SCRIPTED_AGENTS[name]

@@ -6,6 +6,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -58,7 +59,8 @@ class HarnessEvalCallback(BaseCallback):
         the end of training, after the last dump, was never written.  The other staged
         values are left for the algorithm's own dump."""
         for output in self.logger.output_formats:
-            output.write(values, {key: None for key in values}, step=int(self.num_timesteps))
+            excluded: dict[str, Any] = {key: None for key in values}
+            output.write(values, excluded, step=int(self.num_timesteps))
 
     def run(self) -> dict:
         """Evaluate now; return and record the scores."""

@@ -18,8 +18,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from ..baselines.contract import Agent, AgentFactory
+from ..envs.linkage_env import linkage_env_of
 from ..identification.chain import chain_model
 from ..identification.scoring import (
     ANGLE_TOLERANCE,
@@ -82,7 +84,9 @@ class Episode:
     @property
     def steps_to_success(self) -> int:
         """Steps to a successful identification; the budget for a failed episode."""
-        return self.identified_step if self.success else self.budget
+        if self.success and self.identified_step is not None:
+            return self.identified_step
+        return self.budget
 
 
 def score(true_structure: str, truth, structure: str | None,
@@ -92,7 +96,7 @@ def score(true_structure: str, truth, structure: str | None,
         return {}, None, None
     model = chain_model(structure)
     est = [params[n] for n in model.param_names]
-    err = parameter_errors(structure, est, truth) if model.n_params else []
+    err = parameter_errors(structure, est, truth) if model.n_params else np.zeros(0)
     errors = {n: float(e) for n, e in zip(model.param_names, err, strict=True)}
     lengths = [e for n, e in errors.items() if not n.startswith("theta")]
     angles = [e for n, e in errors.items() if n.startswith("theta")]
@@ -102,7 +106,7 @@ def score(true_structure: str, truth, structure: str | None,
 def make_agent(factory: AgentFactory, env: gym.Env, seed: int) -> Agent:
     """An agent built from what the environment makes public: its robot model (kinematics,
     actuation, timing) and its identifier's candidate structures."""
-    base = env.unwrapped
+    base = linkage_env_of(env)
     return factory(base.robot, seed=seed, candidates=base.candidates)
 
 
@@ -114,8 +118,10 @@ def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
 
     With ``video_dir`` the episode is also recorded there as an mp4 (the ``render`` extra).
     """
-    video = {} if video_dir is None else {"render_mode": "rgb_array"}
-    env = gym.make(env_id, **(env_kwargs or {}), **video)
+    kwargs: dict[str, Any] = dict(env_kwargs or {})
+    if video_dir is not None:
+        kwargs["render_mode"] = "rgb_array"
+    env = gym.make(env_id, **kwargs)
     if video_dir is not None:
         from ..envs.video import wrap_for_video
 
@@ -132,8 +138,8 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
     """Play one episode on an environment that has been made (not yet reset)."""
     t0 = time.perf_counter()
     obs, _ = env.reset(seed=seed)
-    base = env.unwrapped
-    truth = base.linkage  # read by the harness only, never handed to the agent
+    base = linkage_env_of(env)
+    truth = base._truth()  # read by the harness only, never handed to the agent
     agent.reset()
     budget = int(max_steps or (env.spec.max_episode_steps if env.spec else None) or 500)
     record = _Record()

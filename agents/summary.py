@@ -117,7 +117,7 @@ def success_curve(episodes: list[Episode], budget: int | None = None) -> dict[st
     intervals: the headline figure's data."""
     budget = budget or max(e.budget for e in episodes)
     n = len(episodes)
-    done = np.array(sorted(e.identified_step for e in episodes if e.success), dtype=int)
+    done = np.sort(np.array([e.steps_to_success for e in episodes if e.success], dtype=int))
     t = np.arange(1, budget + 1)
     counts = np.searchsorted(done, t, side="right")
     intervals = [wilson_interval(int(k), n) for k in counts]

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 from .train_env import RewardShaping
 
 if TYPE_CHECKING:
-    from importlib.resources.abc import Traversable
+    from importlib.abc import Traversable
 
 ALGOS = ("ppo", "sac")
 VEC_ENVS = ("dummy", "subproc")

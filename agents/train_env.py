@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from ..baselines.base import read_belief
+from ..envs.linkage_env import linkage_env_of
 from ..envs.wrappers import BoxActionWrapper
 from ..identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
 from ..identification.se2 import wrap_angle
@@ -46,7 +48,7 @@ class InformationReward(gym.Wrapper):
     def __init__(self, env: gym.Env, weight: float) -> None:
         super().__init__(env)
         self.weight = float(weight)
-        self._candidates = env.unwrapped.candidates
+        self._candidates = linkage_env_of(env).candidates
         self._ratio = START_RATIO
 
     def _worst(self, obs: dict) -> float:
@@ -117,7 +119,8 @@ class ExcursionReward(gym.Wrapper):
     def __init__(self, env: gym.Env, weight: float) -> None:
         super().__init__(env)
         self.weight = float(weight)
-        self._robot = env.unwrapped.robot
+        base: Any = env.unwrapped  # a LinkageEnv, or a test's stand-in with a robot
+        self._robot = base.robot
         self._swept = SweptAngle()
 
     def reset(self, **kwargs):
@@ -151,7 +154,7 @@ class LoadPenalty(gym.Wrapper):
         if not 0.0 <= start < 1.0:
             raise ValueError(f"load_penalty_start must be in [0, 1), got {start}")
         self.weight, self.start = float(weight), float(start)
-        base = env.unwrapped
+        base: Any = env.unwrapped  # a LinkageEnv, or a test's stand-in with the thresholds
         self._limits = (base.damage_force, base.damage_torque)
 
     def step(self, action):

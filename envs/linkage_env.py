@@ -32,6 +32,14 @@ Obs = dict[str, np.ndarray]
 Act = dict[str, np.ndarray]
 
 
+def linkage_env_of(env: gym.Env) -> LinkageEnv:
+    """The :class:`LinkageEnv` under any wrappers; TypeError for any other environment."""
+    base = env.unwrapped
+    if not isinstance(base, LinkageEnv):
+        raise TypeError(f"expected a kinexplore environment, got {type(base).__name__}")
+    return base
+
+
 def _coerce(value: Any, kind: type, name: str) -> Any:
     """A dataclass argument given as itself, None, or a dict of its fields."""
     if value is None or isinstance(value, kind):
@@ -223,13 +231,13 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self.identifier = OnlineIdentifier(
             self.candidates, self._relative_pose.noise_scale(self.noise.position))
         self.render_mode = render_mode
-        self.action_space = action_space()
-        self.observation_space = observation_space(len(self.candidates),
-                                                   2.0 * physics.torque_limit)
-        self._build_obs = ObservationBuilder(self.observation_space)
+        obs_space = observation_space(len(self.candidates), 2.0 * physics.torque_limit)
+        self.action_space = action_space()  # type: ignore[assignment]  # a Dict of arrays
+        self.observation_space = obs_space  # type: ignore[assignment]
+        self._build_obs = ObservationBuilder(obs_space)
         self.linkage: Linkage | None = None
         self.world: World | None = None
-        self._renderer = None
+        self._renderer: Any = None  # a rendering.Renderer, made at the first render()
 
     # -- episode ------------------------------------------------------------------------------
 
@@ -262,7 +270,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self._error = ERROR_CAP
         self._pas = np.zeros(4, dtype=bool)
         self._identified = False
-        self._drift = self.world.closure_drift()
+        self._drift = self._sim().closure_drift()
         self._measure(np.zeros(4))
         self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
         obs = self._observe()
@@ -270,12 +278,24 @@ class LinkageEnv(gym.Env[Obs, Act]):
             self.render()
         return obs, self._info({}, failure="", damaged=False)
 
+    def _sim(self) -> World:
+        """The episode's world; RuntimeError before the first reset."""
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        return self.world
+
+    def _truth(self) -> Linkage:
+        """The episode's hidden linkage (for the reward and the harness, never an agent)."""
+        if self.linkage is None:
+            raise RuntimeError("call reset() first")
+        return self.linkage
+
     def _vision_reading(self) -> dict[str, float] | None:
         """A coarse vision reading of every constant slot (see the class docstring)."""
         if self.vision_noise is None:
             return None
         rng = self.np_random
-        truth = self.linkage.params
+        truth = self._truth().params
         reading = {}
         for name in PARAM_SLOTS:
             angle = name.startswith("theta")
@@ -288,14 +308,13 @@ class LinkageEnv(gym.Env[Obs, Act]):
         return reading
 
     def step(self, action: Act) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
-        if self.world is None:
-            raise RuntimeError("call reset() before step()")
+        world = self._sim()
         effort, failure = self._simulate(action)
         if failure:
             terms = {"time": -self.weights["time"]}
             info = self._info(terms, failure=failure, damaged=False)
             return self._last_obs, float(sum(terms.values())), False, True, info
-        damaged = self.world.damaged_substep is not None
+        damaged = world.damaged_substep is not None
         self._measure(effort)
         self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
         self._identified = self.identifier.posterior.confident
@@ -311,7 +330,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
     def _simulate(self, action: Act) -> tuple[np.ndarray, str]:
         """Push, step the physics (stopping at a damaging substep), check its health."""
         pas, move = parse_action(action)
-        world = self.world
+        world = self._sim()
         world.kick(self.disturbance.draw(self.np_random, len(world.object_bodies),
                                          world.config.control_period))
         effort = world.step(pas, move * self.physics.max_speed,
@@ -334,13 +353,13 @@ class LinkageEnv(gym.Env[Obs, Act]):
 
     def load(self) -> float:
         """The step's load: the larger of its peak force and torque over their thresholds."""
-        force, torque = self.world.peak
+        force, torque = self._sim().peak
         return max(force / self.damage_force, torque / self.damage_torque)
 
     def _rewards(self, damaged: bool) -> dict[str, float]:
         posterior = self.identifier.posterior
-        error = estimate_error(self.linkage.structure, self.linkage.x, posterior.structure,
-                               posterior.x())
+        truth = self._truth()
+        error = estimate_error(truth.structure, truth.x, posterior.structure, posterior.x())
         w = self.weights
         identification = 0.0
         if self._identified:
@@ -360,14 +379,14 @@ class LinkageEnv(gym.Env[Obs, Act]):
         """Whether the posterior's top structure and estimate are right and within tolerance
         (the truth is read: for the reward and the harness, never for an agent)."""
         posterior = self.identifier.posterior
-        return within_tolerance(self.linkage.structure, self.linkage.x, posterior.structure,
-                                posterior.x())
+        truth = self._truth()
+        return within_tolerance(truth.structure, truth.x, posterior.structure, posterior.x())
 
     def _is_terminated(self, damaged: bool) -> bool:
         return damaged or (self._identified and self.terminate_on_identified)
 
     def _measure(self, effort: np.ndarray) -> None:
-        world = self.world
+        world = self._sim()
         self._measured_pos, vel, eff = self.noise.measure(
             self.np_random, world.joint_positions(), world.joint_velocities(), effort)
         self._measured = (vel, eff)
@@ -385,7 +404,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
     def _info(self, terms: dict[str, float], *, failure: str, damaged: bool) -> dict[str, Any]:
         drift, angle = self._drift
         posterior = self.identifier.posterior
-        force, torque = self.world.peak
+        force, torque = self._sim().peak
         return {
             "reward_terms": dict(terms),
             "interaction_force": float(force),

@@ -48,7 +48,7 @@ class _AfterGymnasium:
         sys.meta_path.remove(self)  # once only; the regular finders answer the lookup below
         spec = importlib.util.find_spec(GYMNASIUM)
         if spec is not None and spec.loader is not None:
-            spec.loader = _RegisteringLoader(spec.loader)
+            spec.loader = _RegisteringLoader(spec.loader)  # type: ignore[assignment]
         return spec
 
 

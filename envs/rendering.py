@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
@@ -114,7 +115,8 @@ def load_colour(load: float) -> tuple[int, int, int]:
     """Green at no load, amber at half the damage threshold, red at (and beyond) it."""
     t = min(1.0, max(0.0, float(load)))
     a, b, u = (SAFE, WARN, 2 * t) if t < 0.5 else (WARN, DAMAGE, 2 * t - 1)
-    return tuple(int(round(x + (y - x) * u)) for x, y in zip(a, b, strict=True))
+    r, g, b_ = (int(round(x + (y - x) * u)) for x, y in zip(a, b, strict=True))
+    return r, g, b_
 
 
 class View:
@@ -178,14 +180,14 @@ class Renderer:
                 'pip install "kinexplore[render]"'
             ) from err
         self.pygame, self.gfx, self.mode, self.fps = pygame, pygame.gfxdraw, mode, fps
-        self.screen = None
-        self.clock = None
-        self.fonts = None
-        self.view: View | None = None  # the whole scene
-        self.zoom: View | None = None  # the object's close-up
+        self.screen: Any = None  # pygame objects (pygame is untyped), made at the first draw
+        self.clock: Any = None
+        self.fonts: Any = None
+        self.view: Any = None  # the whole scene's View, fitted at an episode's first frame
+        self.zoom: Any = None  # the object's close-up View
         self.inset_box: tuple[int, int, int, int] = _inset_boxes()[0]
         self.show_inset = False
-        self._world = None  # the world the views were fitted to (a new one is a new episode)
+        self._world: Any = None  # the world the views were fitted to (a new one: new episode)
 
     # -- drawing primitives ---------------------------------------------------------------------
 
@@ -526,7 +528,7 @@ def _truth_geometry(env) -> dict:
             joints.append(("P", point, rail, point + q[j] * axis, axis))
             obj.append(np.array([point, *rail]))
         else:
-            joints.append(("R", point, None, None, axis))
+            joints.append(("R", point, None, None, axis))  # type: ignore[arg-type]
             obj.append(point[None, :])
     segments = [seg for body in rods for seg in body]
     obj_points = np.vstack(obj)

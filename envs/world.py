@@ -419,7 +419,7 @@ class World:
         active = [bool(x) for x in pas]
         vel = [float(v) if a else 0.0 for v, a in zip(velocity, active, strict=True)]
         ref = [float(r) for r in self.reference]
-        q = [b0.angle - h1, b1.angle - b0.angle, b2.angle - h2, b3.angle - b2.angle]
+        q = (b0.angle - h1, b1.angle - b0.angle, b2.angle - h2, b3.angle - b2.angle)
         for k in range(4):
             if not active[k]:
                 ref[k] = q[k]

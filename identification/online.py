@@ -377,9 +377,9 @@ class OnlineIdentifier:
         # The leading candidate is what the posterior reports: it is always iterated to where
         # its estimate and linearization point agree (a Gauss-Newton solve of Method II).
         step, chi2 = self._settle([self._leader(chi2)], step, chi2)
-        self._form_posterior(step, chi2)
-        top = self._layout.models[self._top].structure
-        claims = self._settled and is_confident(float(self._probs[self._top]), top, self._std)
+        leader = self._form_posterior(step, chi2)
+        top = self._layout.models[leader].structure
+        claims = self._settled and is_confident(float(self._probs[leader]), top, self._std)
         if claims and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
             # Before the posterior may claim an identification every rival is brought up to
             # date too: a rival linearized long ago has an overstated chi-square.
@@ -468,7 +468,7 @@ class OnlineIdentifier:
             values[lay.param_slots[c]] = x
         return values
 
-    def _stuck(self, chi2: FloatArray) -> FloatArray:
+    def _stuck(self, chi2: FloatArray) -> np.ndarray:
         """Candidates whose fit is clearly stuck: at least as many joints and constants as the
         leader, yet a chi-square above the leader's by more than ``RESTART_SIGMAS`` of its
         spread.  A less flexible candidate may fit worse because it is wrong; a more flexible
@@ -584,7 +584,8 @@ class OnlineIdentifier:
 
     # -- the posterior ------------------------------------------------------------------------
 
-    def _form_posterior(self, step: FloatArray, chi2: FloatArray) -> None:
+    def _form_posterior(self, step: FloatArray, chi2: FloatArray) -> int:
+        """Form the top structure's estimate, std and the probabilities; return the top."""
         lay = self._layout
         n_eq = 3 * self.n_samples
         bic = self._bic(chi2)
@@ -604,11 +605,14 @@ class OnlineIdentifier:
         self._std = std
         self._residual = self.noise[0] * math.sqrt(float(chi2[top]) / n_eq)
         self._posterior = None
+        return top
 
     @property
     def posterior(self) -> Posterior:
         """The current :class:`Posterior` (built on demand from the latest update)."""
         if self._posterior is None:
+            if self._top is None:  # pragma: no cover - reset() publishes the uninformed one
+                raise RuntimeError("no posterior has been formed")
             model = self._layout.models[self._top]
             self._posterior = Posterior(
                 probabilities={s: float(p)
