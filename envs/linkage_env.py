@@ -310,7 +310,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
     def step(self, action: Act) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
         world = self._sim()
         effort, failure = self._simulate(action)
-        if failure:
+        if self._is_truncated(failure):
             terms = {"time": -self.weights["time"]}
             info = self._info(terms, failure=failure, damaged=False)
             return self._last_obs, float(sum(terms.values())), False, True, info
@@ -381,6 +381,11 @@ class LinkageEnv(gym.Env[Obs, Act]):
         posterior = self.identifier.posterior
         truth = self._truth()
         return within_tolerance(truth.structure, truth.x, posterior.structure, posterior.x())
+
+    @staticmethod
+    def _is_truncated(failure: str) -> bool:
+        """A physics failure truncates the episode (the step budget is the TimeLimit's)."""
+        return bool(failure)
 
     def _is_terminated(self, damaged: bool) -> bool:
         return damaged or (self._identified and self.terminate_on_identified)

@@ -1,0 +1,93 @@
+"""What a scripted episode costs against the bare physics of its steps, in one run.
+
+Run: python benchmarks/bench_agent_cost.py [--episodes 10] [--seed 1000]
+
+For each scripted agent and seed, the episode is played through the harness (environment with
+its online identifier, observation, agent) and timed; then the same actions are replayed on a
+fresh environment with the same seed and only its physics (``LinkageEnv._simulate``: the
+disturbance, every pymunk substep with its servo and force reads, the health check) is timed.
+The identifier draws no random numbers, so the replay is the same trajectory.  The record is the
+ratio of the two CPU times, per agent (goal: at most 3x), at benchmarks/results/agent_cost.txt.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+from bench_pipeline import commit
+from common import RESULTS, machine
+
+from kinexplore.agents.harness import make_agent
+from kinexplore.baselines.agents import SCRIPTED_AGENTS
+
+GOAL = 3.0
+"""Largest cost of a scripted episode, in units of the bare physics of its steps."""
+
+
+def episode_cost(name: str, env_id: str, seed: int) -> tuple[float, float, int]:
+    """CPU seconds of the whole episode and of its physics alone, and its steps."""
+    env = gym.make(env_id)
+    agent = make_agent(SCRIPTED_AGENTS[name], env, seed)
+    actions = []
+    t0 = time.process_time()
+    obs, _ = env.reset(seed=seed)
+    agent.reset()
+    done, first = False, True
+    while not done:
+        action, _ = agent.predict(obs, episode_start=first)
+        first = False
+        actions.append(action)
+        obs, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    whole = time.process_time() - t0
+    env.close()
+    replay = gym.make(env_id).unwrapped
+    replay.reset(seed=seed)
+    t0 = time.process_time()
+    for action in actions:
+        replay._simulate(action)
+    physics = time.process_time() - t0
+    return whole, physics, len(actions)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="kinexplore/Linkage-v0")
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=1000)
+    args = parser.parse_args()
+    rows = {}
+    for name in SCRIPTED_AGENTS:
+        whole = physics = 0.0
+        steps = 0
+        for k in range(args.episodes):
+            w, p, n = episode_cost(name, args.env, args.seed + k)
+            whole, physics, steps = whole + w, physics + p, steps + n
+        rows[name] = {"episode_cpu_s": whole, "physics_cpu_s": physics, "steps": steps,
+                      "ratio": whole / physics}
+    lines = [f"{args.env}, {args.episodes} seeds from {args.seed} (commit {commit()}, "
+             f"{time.strftime('%Y-%m-%d')})",
+             f"{'agent':<16} {'steps':>6} {'episode s':>10} {'physics s':>10} {'ratio':>6}"]
+    for name, r in rows.items():
+        lines.append(f"{name:<16} {r['steps']:>6} {r['episode_cpu_s']:10.2f} "
+                     f"{r['physics_cpu_s']:10.2f} {r['ratio']:5.2f}x")
+    worst = max(r["ratio"] for r in rows.values())
+    lines.append(f"worst {worst:.2f}x of the bare physics (goal at most {GOAL:g}x): "
+                 f"{'met' if worst <= GOAL else 'NOT met'}; CPU time of this process")
+    text = "\n".join(lines)
+    print(text)
+    (RESULTS / "agent_cost.txt").write_text(text + "\n")
+    (RESULTS / "agent_cost.json").write_text(json.dumps(
+        {"commit": commit(), "versions": machine(), "rows": rows,
+         "episodes": args.episodes, "seed": args.seed, "env": args.env}, indent=2) + "\n")
+    return 0 if np.isfinite(worst) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
