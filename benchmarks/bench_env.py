@@ -69,7 +69,10 @@ def main() -> None:
     parser.add_argument("--pusht-python", default=None)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    record = {"python": platform.python_version(), "pymunk": pymunk.version,
+    from bench_pipeline import commit
+
+    record = {"commit": commit(), "date": time.strftime("%Y-%m-%d"),
+              "python": platform.python_version(), "pymunk": pymunk.version,
               "numpy": np.__version__, "steps": args.steps, "repeats": args.repeats,
               "envs": {}, "raw_pymunk_substeps_per_s": {}}
     for env_id in ENV_IDS:

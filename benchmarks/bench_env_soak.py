@@ -69,7 +69,10 @@ def main() -> None:
     gc.collect()
     mem["end_mb"] = rss_mb()
     seconds = time.perf_counter() - start
-    record = {"env": args.env, "steps": args.steps, "seconds": round(seconds, 1),
+    from bench_pipeline import commit
+
+    record = {"commit": commit(), "date": time.strftime("%Y-%m-%d"),
+              "env": args.env, "steps": args.steps, "seconds": round(seconds, 1),
               "steps_per_s": round(args.steps / seconds, 1), **counts,
               "failure_kinds": failures, "max_closure_drift_m": max_drift, "memory": mem,
               "memory_growth_mb": round(mem["end_mb"] - mem.get("after_warmup_mb", 0.0), 2)}
