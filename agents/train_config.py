@@ -9,8 +9,6 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .train_env import RewardShaping
-
 if TYPE_CHECKING:
     from importlib.abc import Traversable
 
@@ -30,6 +28,25 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
 class ConfigError(ValueError):
     """A training configuration that cannot be used: an unreadable file, an unknown key, a
     value out of range, or a checkpoint that does not fit the run."""
+
+
+@dataclass(frozen=True)
+class RewardShaping:
+    """Training-only reward terms and the shield, each computed from observations and the
+    public robot model only (weights are non-negative; 0 switches a term off)."""
+
+    information_weight: float = 0.0
+    load_penalty_weight: float = 0.0
+    load_penalty_start: float = 0.5
+    excursion_weight: float = 0.0
+    shield: bool = False
+
+    def __post_init__(self) -> None:
+        if min(self.information_weight, self.load_penalty_weight, self.excursion_weight) < 0:
+            raise ValueError("reward weights must be non-negative")
+        if not 0.0 <= self.load_penalty_start < 1.0:
+            raise ValueError(f"load_penalty_start must be in [0, 1), got "
+                             f"{self.load_penalty_start}")
 
 
 @dataclass

@@ -4,7 +4,6 @@ reward terms (information gain, high load, excursion) that exist only during tra
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -17,6 +16,7 @@ from ..identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ra
 from ..identification.se2 import wrap_angle
 from .observation import ScaledObservation
 from .shield import ShieldedActions
+from .train_config import RewardShaping
 
 START_RATIO = PRIOR_STD / POSITION_TOLERANCE
 """Worst std (in tolerances) the information reward counts from before the first fit: the
@@ -164,25 +164,6 @@ class LoadPenalty(gym.Wrapper):
         excess = max(0.0, min(load, 2.0) - self.start) / (1.0 - self.start)
         extra = -self.weight * excess**2
         return with_term(obs, reward, terminated, truncated, info, "load", extra)
-
-
-@dataclass(frozen=True)
-class RewardShaping:
-    """Training-only reward terms and the shield, each computed from observations and the
-    public robot model only (weights are non-negative; 0 switches a term off)."""
-
-    information_weight: float = 0.0
-    load_penalty_weight: float = 0.0
-    load_penalty_start: float = 0.5
-    excursion_weight: float = 0.0
-    shield: bool = False
-
-    def __post_init__(self) -> None:
-        if min(self.information_weight, self.load_penalty_weight, self.excursion_weight) < 0:
-            raise ValueError("reward weights must be non-negative")
-        if not 0.0 <= self.load_penalty_start < 1.0:
-            raise ValueError(f"load_penalty_start must be in [0, 1), got "
-                             f"{self.load_penalty_start}")
 
 
 def make_training_env(env_id: str, env_kwargs: dict | None = None, *,
