@@ -14,8 +14,9 @@ def add_parser(sub) -> None:
         "sweep",
         help="train every config x training seed, score each on held-out seeds, aggregate",
         description="Train every recipe of a sweep file with every training seed, score each "
-        "run on held-out harness episodes and report each recipe's interquartile mean final "
-        "error with a bootstrap confidence interval over the runs.  Finished runs (their "
+        "run on held-out harness episodes and report each recipe's interquartile mean steps to "
+        "success (a failure counting as the budget) with a bootstrap confidence interval over the "
+        "runs.  Finished runs (their "
         "score.json) are kept: running the command again resumes an interrupted sweep.",
     )
     p.add_argument("--config", metavar="FILE", required=True,

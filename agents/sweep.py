@@ -2,7 +2,7 @@
 
 A sweep file is a JSON object::
 
-    {"configs": {"base": "scissors_ppo.json", "wide": {"timesteps": 50000, ...}},
+    {"configs": {"base": "linkage_ppo.json", "wide": {"timesteps": 50000, ...}},
      "train_seeds": [0, 1, 2], "episodes": 20, "eval_seed": 10000, "eval_env_kwargs": {}}
 
 ``configs`` maps a name to a training recipe: a JSON object with the keys of ``kinexplore train

@@ -1,10 +1,10 @@
 """PPO training frames per second on kinexplore/Linkage-v0 against Pendulum-v1, in one run.
 
-The same PPO settings (the Scissors recipe's hyperparameters, MlpPolicy, DummyVecEnv, one torch
-thread) learn for the same number of steps on each environment; fps is steps over the wall
-time of ``model.learn``.  Linkage-v0 is measured with the environment's default back end
-cadence (a refit every 250 steps) and with the recipe's (every 25).  Goal: Linkage-v0 at least
-0.8x Pendulum-v1.  Usage::
+The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, DummyVecEnv,
+one torch thread) learn for the same number of steps on each environment; fps is steps over the
+wall time of ``model.learn``.  Linkage-v0 is the recipe's training environment, with the online
+identifier updating its posterior at every step.  Goal: Linkage-v0 at least 0.8x
+Pendulum-v1.  Usage::
 
     python benchmarks/bench_train_fps.py --steps 16384 \
         --out benchmarks/results/train_fps.json

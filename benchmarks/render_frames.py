@@ -1,8 +1,9 @@
 """The rendered frames in docs/images: Scissors, Glasses, a P and a PR linkage, mid-episode.
 
 Each object is driven by the scripted paper pipeline (mobility search, then the paper's
-exploration) for a fixed number of steps with the back end refitting often, so that the frame
-shows a belief and its ghost.  Regenerate with (needs the render extra)::
+exploration) for a fixed number of steps, the episode not ending at an identification, so that
+the frame shows the online identifier's posterior and its ghost.  Regenerate with (needs the
+render extra)::
 
     python benchmarks/render_frames.py            # writes docs/images/frame_*.png
     python benchmarks/render_frames.py --out DIR  # elsewhere
@@ -28,9 +29,9 @@ LINKAGE_SEED = 0
 
 FRAMES = {
     # name: (env id, structure of a random linkage or None for the preset, steps)
-    # Steps are mid-episode, after the first refits: Scissors and the P linkage with a close
+    # Steps are mid-episode, after the first fits: Scissors and the P linkage with a close
     # fit (the dashed ghost lies on the object), Glasses while its fit is still far off (the
-    # ghost stands apart), the PR linkage while its slide is still uncertain.  The back end
+    # ghost stands apart), the PR linkage while its slide is still uncertain.  The identifier
     # decides what the ghost shows; the script prints each frame's text block.
     "scissors": ("kinexplore/Scissors-v0", None, 40),
     "glasses": ("kinexplore/Glasses-v0", None, 240),
