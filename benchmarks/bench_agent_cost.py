@@ -19,8 +19,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from bench_pipeline import commit
-from common import RESULTS, machine
+from common import RESULTS, machine, short_commit
 
 from kinexplore.agents.harness import make_agent
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
@@ -71,7 +70,7 @@ def main() -> int:
             whole, physics, steps = whole + w, physics + p, steps + n
         rows[name] = {"episode_cpu_s": whole, "physics_cpu_s": physics, "steps": steps,
                       "ratio": whole / physics}
-    lines = [f"{args.env}, {args.episodes} seeds from {args.seed} (commit {commit()}, "
+    lines = [f"{args.env}, {args.episodes} seeds from {args.seed} (commit {short_commit()}, "
              f"{time.strftime('%Y-%m-%d')})",
              f"{'agent':<16} {'steps':>6} {'episode s':>10} {'physics s':>10} {'ratio':>6}"]
     for name, r in rows.items():
@@ -84,7 +83,7 @@ def main() -> int:
     print(text)
     (RESULTS / "agent_cost.txt").write_text(text + "\n")
     (RESULTS / "agent_cost.json").write_text(json.dumps(
-        {"commit": commit(), "versions": machine(), "rows": rows,
+        {"commit": short_commit(), "versions": machine(), "rows": rows,
          "episodes": args.episodes, "seed": args.seed, "env": args.env}, indent=2) + "\n")
     return 0 if np.isfinite(worst) else 1
 

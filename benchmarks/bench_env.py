@@ -22,6 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pymunk
+from common import short_commit
 
 import kinexplore.envs  # noqa: F401
 from kinexplore.envs import ENV_IDS
@@ -69,9 +70,7 @@ def main() -> None:
     parser.add_argument("--pusht-python", default=None)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    from bench_pipeline import commit
-
-    record = {"commit": commit(), "date": time.strftime("%Y-%m-%d"),
+    record = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"),
               "python": platform.python_version(), "pymunk": pymunk.version,
               "numpy": np.__version__, "steps": args.steps, "repeats": args.repeats,
               "envs": {}, "raw_pymunk_substeps_per_s": {}}

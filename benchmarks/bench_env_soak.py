@@ -15,6 +15,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from common import short_commit
 
 import kinexplore.envs  # noqa: F401
 
@@ -69,9 +70,7 @@ def main() -> None:
     gc.collect()
     mem["end_mb"] = rss_mb()
     seconds = time.perf_counter() - start
-    from bench_pipeline import commit
-
-    record = {"commit": commit(), "date": time.strftime("%Y-%m-%d"),
+    record = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"),
               "env": args.env, "steps": args.steps, "seconds": round(seconds, 1),
               "steps_per_s": round(args.steps / seconds, 1), **counts,
               "failure_kinds": failures, "max_closure_drift_m": max_drift, "memory": mem,

@@ -18,13 +18,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-from common import RESULTS, machine
+from common import RESULTS, machine, short_commit
 
 from kinexplore.agents.cmd_evaluate import write_outputs
 from kinexplore.agents.harness import evaluate
@@ -33,17 +31,6 @@ from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 CALIBRATION_SIGMAS = 3.0
 """A constant counts as calibrated when within this many reported std of the truth."""
-
-
-def commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, check=True, cwd=Path(__file__).parent)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, cwd=Path(__file__).parent)
-        return out.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def calibration(episodes) -> dict:
@@ -79,7 +66,7 @@ def main() -> int:
                                  args.episodes, args.seed, workers=args.workers)
     elapsed = time.perf_counter() - t0
     calib = calibration(episodes)
-    stamp = {"commit": commit(), "date": time.strftime("%Y-%m-%d"), "versions": machine(),
+    stamp = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"), "versions": machine(),
              "command": " ".join(["python", "benchmarks/bench_pipeline.py", *sys.argv[1:]]),
              "wall_time_s": elapsed}
     out = RESULTS / args.name

@@ -56,6 +56,12 @@ def stamp(*packages: str) -> dict:
             **machine(), **versions}
 
 
+def short_commit() -> str:
+    """The commit of :func:`stamp`, short, with ``+changes`` when the tree had changes."""
+    record = stamp()
+    return record["commit"][:7] + ("+changes" if record["uncommitted_changes"] else "")
+
+
 def stamp_line(record: dict) -> str:
     """One line of text for a :func:`stamp`."""
     dirty = " (with uncommitted changes)" if record["uncommitted_changes"] else ""
