@@ -24,8 +24,6 @@ from ..baselines.contract import Agent, AgentFactory
 from ..envs.linkage_env import linkage_env_of
 from ..identification.chain import chain_model
 from ..identification.scoring import (
-    ANGLE_TOLERANCE,
-    ERROR_CAP,
     POSITION_TOLERANCE,
     parameter_errors,
     within_tolerance,
@@ -211,7 +209,7 @@ class _Record:
             self.identified_step = self.steps
 
 
-Job = tuple[str, AgentFactory, str, int, "dict | None", "int | None", "str | None"]
+Job = tuple[str, AgentFactory, str, int, dict | None, int | None, str | None]
 """(agent name, factory, env id, seed, env kwargs, max steps, video folder)."""
 
 
@@ -248,7 +246,3 @@ def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
                        describe=lambda job: f"{job[0]} on {job[2].split('/')[-1]}")
     return results, summarize(results)
 
-
-TOLERANCES = {"position_m": POSITION_TOLERANCE, "angle_rad": ANGLE_TOLERANCE,
-              "wrong_structure_error_m": ERROR_CAP}
-"""The scoring constants a results file records beside its episodes."""

@@ -687,10 +687,3 @@ class PoseSamples:
             return False
         self.samples.append(z.copy())
         return True
-
-    def data(self, max_samples: int) -> FloatArray:
-        """The samples, evenly thinned to at most ``max_samples`` rows, shape (l, 3)."""
-        z = np.array(self.samples)
-        if len(z) > max_samples:
-            z = z[np.linspace(0, len(z) - 1, max_samples).round().astype(int)]
-        return z
