@@ -16,8 +16,8 @@ def add_parser(sub) -> None:
         description="Train every recipe of a sweep file with every training seed, score each "
         "run on held-out harness episodes and report each recipe's interquartile mean steps to "
         "success (a failure counting as the budget) with a bootstrap confidence interval over the "
-        "runs.  Finished runs (their "
-        "score.json) are kept: running the command again resumes an interrupted sweep.",
+        "runs.  Finished runs (their score.json) are kept: running the command again resumes an "
+        "interrupted sweep.",
     )
     p.add_argument("--config", metavar="FILE", required=True,
                    help='sweep file: {"configs": {NAME: recipe object or file}, ...} (see '

@@ -29,7 +29,7 @@ from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
 from ..identification.method2 import fit_joints
 from ..identification.online import PoseSamples
-from ..identification.scoring import pose_information, tolerances
+from ..identification.scoring import pose_information, tolerances, worst_std_ratio
 from .base import ObservedBelief
 from .motion import Backoff, pas_mask
 from .trajectories import PaperTrajectory
@@ -142,10 +142,9 @@ class InformationSeeker:
         mobility search found, every std within TRUST tolerances?"""
         if len(est.structure) + 1 != self.mobility:
             return False
-        model = chain_model(est.structure)
-        std = np.array([est.std[n] for n in model.param_names], dtype=float)
-        ratios = std / tolerances(model)
-        return bool(ratios.size) and bool(np.all(np.isfinite(ratios))) and ratios.max() < TRUST
+        std = np.array([est.std[n] for n in chain_model(est.structure).param_names])
+        return (bool(std.size) and bool(np.all(np.isfinite(std)))
+                and worst_std_ratio(est.structure, std) < TRUST)
 
     def _candidates(self) -> np.ndarray:
         k = len(self.joints)

@@ -133,12 +133,6 @@ class Posterior:
         """The top structure's posterior probability (0 before the first fit)."""
         return self.probabilities.get(self.structure, 0.0) if self.structure is not None else 0.0
 
-    def slots(self) -> tuple[FloatArray, FloatArray]:
-        """Estimate and std in :data:`PARAM_SLOTS` order (0 where the structure has none)."""
-        est = np.array([self.estimate.get(n, 0.0) for n in PARAM_SLOTS])
-        std = np.array([self.std.get(n, 0.0) for n in PARAM_SLOTS])
-        return est, std
-
     def x(self) -> FloatArray | None:
         """The top structure's constants in its ``param_names`` order, or None."""
         if self.structure is None:
@@ -415,17 +409,22 @@ class OnlineIdentifier:
             return False
         if distance > EARLY_RELINEARIZE_FACTOR * RELINEARIZE_STEP:
             return True
+        slots = self._layout.param_slots[c]
+        std = self._constant_std(c)
+        if not len(slots) or not np.all(np.isfinite(std)):
+            return True
+        return bool(np.max(std * self._layout.lever[slots]) <= POSITION_TOLERANCE)
+
+    def _constant_std(self, c: int) -> FloatArray:
+        """Standard deviations of candidate c's constants (its ``param_names`` order) from
+        its information and the prior; inf where the matrix cannot be inverted."""
         lay = self._layout
         slots = lay.param_slots[c]
-        if not len(slots):
-            return True
-        info = self._info[c][np.ix_(slots, slots)] + np.diag(lay.prior[c][slots])
+        h = self._info[c][np.ix_(slots, slots)] + np.diag(lay.prior[c][slots])
         try:
-            var = np.diag(np.linalg.inv(info))
+            return np.sqrt(np.clip(np.diag(np.linalg.inv(h)), 0.0, None))
         except np.linalg.LinAlgError:
-            return True
-        std = np.sqrt(np.clip(var, 0.0, None)) * lay.lever[slots]
-        return bool(np.max(std) <= POSITION_TOLERANCE)
+            return np.full(len(slots), np.inf)
 
     def _distances(self, step: FloatArray) -> FloatArray:
         """How far each candidate's estimate is from its linearization point (m, angles
@@ -594,11 +593,7 @@ class OnlineIdentifier:
         top = int(np.argmax(self._probs))
         model = lay.models[top]
         slots = lay.param_slots[top]
-        h = self._info[top][np.ix_(slots, slots)] + np.diag(lay.prior[top][slots])
-        try:
-            std = np.sqrt(np.clip(np.diag(np.linalg.inv(h)), 0.0, None))
-        except np.linalg.LinAlgError:
-            std = np.full(len(slots), np.inf)
+        std = self._constant_std(top)
         x = (self._lin[top] + step[top])[slots]
         self._top = top
         self._x = model.canonical(x)[0] if model.n_params else x
