@@ -103,25 +103,46 @@ def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
     return xc
 
 
+PR_SCAN_POINTS = 91
+"""Directions of the slide's normal scanned over [0, pi) by the PR guess (2 degrees apart)."""
+
+PR_REFINE_POINTS = 21
+"""Directions per refinement of the PR scan, spread over two of the previous spacings."""
+
+PR_REFINE_LEVELS = 4
+"""Refinements of the PR scan, each ten times finer: 2 deg / 10^4, about 4 microradians, far
+below what the solver that follows needs."""
+
+
+def _pr_costs(pos: np.ndarray, e: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares cost (g,) and solution (g, 3) of the PR relaxation for each direction nu.
+
+    For a slide normal n = e^{i nu}, Re((P - u E) conj(n)) = d is linear in (Re u, Im u, d).
+    """
+    n = np.exp(-1j * nu)[:, None]  # conj(n), (g, 1)
+    en = e[None, :] * n
+    m = np.stack([en.real, -en.imag, np.ones_like(en.real)], axis=2)  # (g, l, 3)
+    rhs = (pos[None, :] * n).real  # (g, l)
+    gram = np.einsum("gli,glj->gij", m, m)
+    proj = np.einsum("gli,gl->gi", m, rhs)
+    sol = np.einsum("gij,gj->gi", np.linalg.pinv(gram), proj)
+    cost = np.einsum("gl,gl->g", rhs, rhs) - np.einsum("gi,gi->g", proj, sol)
+    return cost, sol
+
+
 def _pr_guess(pos: np.ndarray, e: np.ndarray) -> list[float]:
-    from scipy.optimize import minimize_scalar  # imported here: scipy.optimize loads slowly
-
-    def fit(nu: float):
-        n = np.exp(1j * nu)
-        en = e * np.conj(n)
-        m = np.stack([en.real, -en.imag, np.ones(len(pos))], axis=1)
-        rhs = (pos * np.conj(n)).real
-        sol, *_ = np.linalg.lstsq(m, rhs, rcond=None)
-        return float(np.sum((m @ sol - rhs) ** 2)), sol
-
-    grid = np.linspace(0.0, np.pi, 91, endpoint=False)
-    costs = [fit(nu)[0] for nu in grid]
-    k = int(np.argmin(costs))
-    step = grid[1] - grid[0]
-    best = minimize_scalar(lambda nu: fit(nu)[0], bounds=(grid[k] - step, grid[k] + step),
-                           method="bounded", options={"xatol": 1e-10})
-    nu = float(best.x)
-    _, (ux, uy, d) = fit(nu)
+    """The PR guess: scan the slide's normal direction, then refine the best one."""
+    grid = np.linspace(0.0, np.pi, PR_SCAN_POINTS, endpoint=False)
+    spacing = grid[1] - grid[0]
+    cost, sol = _pr_costs(pos, e, grid)
+    nu = float(grid[int(np.argmin(cost))])
+    for _ in range(PR_REFINE_LEVELS):
+        grid = nu + np.linspace(-spacing, spacing, PR_REFINE_POINTS)
+        spacing /= (PR_REFINE_POINTS - 1) / 2
+        cost, sol = _pr_costs(pos, e, grid)
+        k = int(np.argmin(cost))
+        nu = float(grid[k])
+    ux, uy, d = sol[k]
     a2, minus_t3 = _polar(complex(ux, uy))
     return [float(d), a2, nu, -minus_t3]
 

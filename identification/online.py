@@ -100,6 +100,11 @@ RESTART_STARTS = 3
 RESTART_SAMPLES = 60
 """Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
 
+RESTART_GROWTH = 2.0
+"""A candidate is restarted again only once its samples have grown by this factor since its
+last restart: a wrong candidate stays stuck however often it is restarted, so its restarts are
+kept to O(log l)."""
+
 RIDGE = 1e-12
 """Relative ridge (dimensionless) that keeps a sample's joint-variable block invertible when a
 candidate's fit makes two of its joints move alike."""
@@ -262,6 +267,7 @@ class OnlineIdentifier:
         self._settled = False
         self._confirmed = 0  # samples at the last check of every rival
         self._restart_at = 2 * MIN_SAMPLES
+        self._restarted = np.zeros(n)  # samples at each candidate's last restart
         self.relinearizations = 0
         self._probs = np.full(n, 1.0 / n)
         self._top: int | None = None
@@ -484,6 +490,9 @@ class OnlineIdentifier:
         _, chi2 = self._solve()
         z = self.samples()
         for c in self._stuck(chi2):
+            if self.n_samples < RESTART_GROWTH * self._restarted[c]:
+                continue
+            self._restarted[c] = self.n_samples
             before = float(chi2[c])
             saved = (self._lin[c].copy(), self._info[c].copy(), self._grad[c].copy(),
                      self._chi0[c], self._q.view()[:, c].copy())
@@ -496,7 +505,8 @@ class OnlineIdentifier:
 
     def _restart(self, c: int, z: FloatArray) -> None:
         """Fit candidate c afresh on a thinned subset: Levenberg-Marquardt from its first guess
-        and from ``RESTART_STARTS`` random starts, keeping the lowest cost."""
+        and, unless that fit already explains the samples to within the noise, from
+        ``RESTART_STARTS`` random starts, keeping the lowest cost."""
         model = self._layout.models[c]
         thin = z
         if len(z) > RESTART_SAMPLES:
@@ -515,6 +525,8 @@ class OnlineIdentifier:
                     continue
                 if np.all(np.isfinite(fit.x)) and (best is None or fit.cost < best.cost):
                     best = fit
+                if best is not None and 2.0 * best.cost <= _chi2_bound(len(thin)):
+                    break
         values = self._layout.fixed[c].copy()
         if best is not None:
             values[self._layout.param_slots[c]] = best.x
@@ -633,6 +645,13 @@ class OnlineIdentifier:
         est[where] = self._x
         std[where] = self._std
         return self._probs, est, std, self._residual
+
+def _chi2_bound(n_samples: int) -> float:
+    """A chi-square with 3 l degrees of freedom (l samples) exceeds this rarely: its mean plus
+    ``RESTART_SIGMAS`` of its standard deviations."""
+    dof = 3 * n_samples
+    return dof + RESTART_SIGMAS * math.sqrt(2.0 * dof)
+
 
 class _Rows:
     """A growing array of rows of one shape (amortized O(1) append, views without copies)."""
