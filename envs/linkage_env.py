@@ -15,7 +15,7 @@ from ..identification.kinematics import DualArmRobot
 from ..identification.online import OnlineIdentifier
 from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
 from .linkage import PRESETS, Linkage, random_linkage
-from .robot import ArmPhysics, default_robot, with_actuation
+from .robot import POSE_NOISE_FLOOR, ArmPhysics, RelativePose, default_robot, with_actuation
 from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
@@ -441,63 +441,3 @@ class LinkageEnv(gym.Env[Obs, Act]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-POSE_NOISE_FLOOR = 1e-7
-"""Least std (m, rad) of a relative-pose sample: keeps the identifier's weights finite when the
-sensors are set noise-free."""
-
-
-class RelativePose:
-    """z = T1^-1 T2 (eq. 5) for the two 2-link arms and its Jacobian in the joints, in plain
-    floats (the numpy model costs about 0.1 ms a call)."""
-
-    def __init__(self, robot: DualArmRobot) -> None:
-        self.bases = [tuple(map(float, b)) for b in robot.bases]
-        self.lengths = [tuple(map(float, ls)) for ls in robot.link_lengths]
-        self.link_lengths = np.asarray(robot.link_lengths, dtype=float)
-
-    def __call__(self, q) -> np.ndarray:
-        return self.with_jacobian(q)[0]
-
-    def with_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """z (3,) and dz/dq (3, 4) at joint positions q (4,)."""
-        (x1, y1, h1), (x2, y2, h2) = self.bases
-        (l11, l12), (l21, l22) = self.lengths
-        cos, sin = math.cos, math.sin
-        a1, b1, a2, b2 = (float(v) for v in q)
-        t1, t2 = h1 + a1, h2 + a2
-        phi1, phi2 = t1 + b1, t2 + b2
-        c11, s11, c12, s12 = cos(t1), sin(t1), cos(phi1), sin(phi1)
-        c21, s21, c22, s22 = cos(t2), sin(t2), cos(phi2), sin(phi2)
-        dx = x2 + l21 * c21 + l22 * c22 - x1 - l11 * c11 - l12 * c12
-        dy = y2 + l21 * s21 + l22 * s22 - y1 - l11 * s11 - l12 * s12
-        ux, uy = c12 * dx + s12 * dy, -s12 * dx + c12 * dy
-        dphi = (phi2 - phi1 + math.pi) % (2 * math.pi) - math.pi
-
-        def rotated(vx: float, vy: float) -> tuple[float, float]:  # R(-phi1) v
-            return c12 * vx + s12 * vy, -s12 * vx + c12 * vy
-
-        # d(hand)/d(joint): the perpendicular of the lever from the joint to the hand
-        j1 = rotated(l11 * s11 + l12 * s12, -l11 * c11 - l12 * c12)  # minus d p1 / d a1
-        j2 = rotated(l12 * s12, -l12 * c12)  # minus d p1 / d b1
-        j3 = rotated(-l21 * s21 - l22 * s22, l21 * c21 + l22 * c22)  # d p2 / d a2
-        j4 = rotated(-l22 * s22, l22 * c22)  # d p2 / d b2
-        jac = np.array([[j1[0] + uy, j2[0] + uy, j3[0], j4[0]],
-                        [j1[1] - ux, j2[1] - ux, j3[1], j4[1]],
-                        [-1.0, -1.0, 1.0, 1.0]])
-        return np.array([ux, uy, dphi]), jac
-
-    def covariance(self, q, joint_std: float) -> np.ndarray:
-        """Noise covariance (3, 3) of z from independent encoder noise of std ``joint_std``."""
-        jac = self.with_jacobian(q)[1]
-        return joint_std**2 * (jac @ jac.T) + POSE_NOISE_FLOOR**2 * np.eye(3)
-
-    def noise_scale(self, joint_std: float) -> tuple[float, float]:
-        """A typical std (m, rad) of z from independent joint-encoder noise (rad): each joint
-        error moves the hand by at most its lever (the arm's reach for the shoulder, the last
-        link for the elbow); the angle is a sum of the four joint angles."""
-        lengths = self.link_lengths
-        levers2 = float(np.sum(np.sum(lengths, axis=1) ** 2 + lengths[:, -1] ** 2))
-        return (max(POSE_NOISE_FLOOR, joint_std * math.sqrt(levers2 / 2.0)),
-                max(POSE_NOISE_FLOOR, joint_std * math.sqrt(float(lengths.size))))

@@ -16,6 +16,7 @@ from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray, wrap_angle
 from .linkage import Linkage
+from .robot import RelativePose
 
 MIN_ELBOW_SINE = 0.5
 """|sin q2| of each elbow must exceed this (a straight or folded elbow is singular)."""
@@ -34,12 +35,14 @@ class StartConfigurationError(RuntimeError):
     """No configuration of the arms can hold this object."""
 
 
-def _closure(robot: DualArmRobot, linkage: Linkage, arm_q: FloatArray, obj_q: FloatArray):
-    z = robot.relative_pose(arm_q)
-    target = linkage.relative_pose(obj_q)
+def _closure(pose: RelativePose, target: FloatArray,
+             arm_q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The arms' relative pose minus the object's ``target`` pose (m, m, rad), and its
+    Jacobian in the arm joints (3, 4)."""
+    z, jac = pose.with_jacobian(arm_q)
     err = z - target
     err[2] = wrap_angle(err[2])
-    return err
+    return err, jac
 
 
 def solve_start(
@@ -60,26 +63,31 @@ def solve_start(
     nominal = np.asarray(linkage.nominal, dtype=float)
     # A comfortable posture: shoulders upright, elbows bent inwards by 90 deg.
     preferred = np.array([0.1, -1.6, -0.1, 1.6])
+    pose = RelativePose(robot)
+    posture_jac = POSTURE_WEIGHT * np.eye(N_JOINTS)
     best, best_margin = None, -1.0
     for _ in range(attempts):
         obj_q = nominal + jitter * (highs - lows) * rng.uniform(-0.5, 0.5, size=linkage.p)
         start = preferred + rng.normal(0.0, 0.6, size=N_JOINTS)
+        target = linkage.relative_pose(obj_q)
 
-        def residual(q, obj_q=obj_q):
+        def residual(q: FloatArray, target: FloatArray = target) -> FloatArray:
             return np.concatenate(
-                [_closure(robot, linkage, q, obj_q), POSTURE_WEIGHT * wrap_angle(q - preferred)]
-            )
+                [_closure(pose, target, q)[0], POSTURE_WEIGHT * wrap_angle(q - preferred)])
 
-        sol = least_squares(residual, start, xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=60)
+        def jacobian(q: FloatArray, target: FloatArray = target) -> FloatArray:
+            return np.vstack([_closure(pose, target, q)[1], posture_jac])
+
+        sol = least_squares(residual, start, jac=jacobian, xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                            max_nfev=60)
         arm_q = wrap_angle(sol.x)
         # Polish the closure exactly (the posture pull biases the least-squares minimum).
         for _ in range(20):
-            err = _closure(robot, linkage, arm_q, obj_q)
+            err, jac = _closure(pose, target, arm_q)
             if np.max(np.abs(err)) < CLOSURE_TOLERANCE:
                 break
-            jac = _closure_jacobian(robot, arm_q)
             arm_q = arm_q - np.linalg.pinv(jac) @ err
-        err = _closure(robot, linkage, arm_q, obj_q)
+        err = _closure(pose, target, arm_q)[0]
         if np.max(np.abs(err)) > CLOSURE_TOLERANCE:
             continue
         margin = float(np.min(np.abs(np.sin(arm_q[[1, 3]]))))
@@ -92,17 +100,3 @@ def solve_start(
     raise StartConfigurationError(
         f"no start configuration found for {linkage.structure or 'rigid'} {linkage.params}"
     )
-
-
-def _closure_jacobian(robot: DualArmRobot, arm_q: FloatArray) -> FloatArray:
-    """d(T1^-1 T2)/d(arm joints), 3x4, by finite differences (only used to polish)."""
-    eps = 1e-7
-    base = robot.relative_pose(arm_q)
-    jac = np.empty((3, N_JOINTS))
-    for k in range(N_JOINTS):
-        dq = np.zeros(N_JOINTS)
-        dq[k] = eps
-        d = robot.relative_pose(arm_q + dq) - base
-        d[2] = wrap_angle(d[2])
-        jac[:, k] = d / eps
-    return jac
