@@ -100,6 +100,11 @@ RESTART_STARTS = 3
 RESTART_SAMPLES = 60
 """Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
 
+RESTART_SCHEDULE = 4.0
+"""Stuck candidates are looked for at ``2 MIN_SAMPLES`` samples and then each time the samples
+have grown by this factor (besides every check before a claimed identification): a restart
+costs tens of milliseconds, and later ones rarely change the leader before that check."""
+
 RESTART_GROWTH = 2.0
 """A candidate is restarted again only once its samples have grown by this factor since its
 last restart: a wrong candidate stays stuck however often it is restarted, so its restarts are
@@ -198,6 +203,10 @@ class _Layout:
         # the lever; slots that are no constant get 1 so that the padded matrix stays regular.
         prior = np.where(self.angle, (ANGLE_LEVER / PRIOR_STD) ** 2, PRIOR_STD**-2)
         self.prior = np.where(self.const, prior[None, :], 1.0)
+        self.prior_matrix = self.prior[:, :, None] * np.eye(_PAD)  # (n, 7, 7)
+        rows = np.repeat(np.arange(n)[:, None], 2, axis=1)
+        self.var_index = (rows[self.has_var], self.var_slot[self.has_var])  # joint slots
+        self.param_grid = [np.ix_(sl, sl) for sl in self.param_slots]
 
 
 def _padded_evaluate(values: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -320,7 +329,7 @@ class OnlineIdentifier:
             return self._started
         self._update(z)
         if len(self._z) >= self._restart_at:
-            self._restart_at *= 2
+            self._restart_at *= RESTART_SCHEDULE
             self._restart_stuck()
         self._publish()
         return True
@@ -332,8 +341,7 @@ class OnlineIdentifier:
         prev = qs[-2] if len(qs) >= 2 else last
         q = (2.0 * last - prev) * lay.has_var
         values = self._lin.copy()
-        np.put_along_axis(values, lay.var_slot, np.where(
-            lay.has_var, q, np.take_along_axis(values, lay.var_slot, axis=1)), axis=1)
+        values[lay.var_index] = q[lay.has_var]
         z_hat, d = _padded_evaluate(values)
         r = z[None, :] - z_hat
         r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
@@ -359,7 +367,7 @@ class OnlineIdentifier:
     def _solve(self) -> tuple[FloatArray, FloatArray]:
         """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
         lay = self._layout
-        h = self._info + np.einsum("ci,ij->cij", lay.prior, np.eye(_PAD))
+        h = self._info + lay.prior_matrix
         step = np.linalg.solve(h, self._grad[..., None])[..., 0] * lay.const
         chi2 = (self._chi0 - 2.0 * np.einsum("ci,ci->c", self._grad, step)
                 + np.einsum("ci,cij,cj->c", step, self._info, step))
@@ -426,7 +434,7 @@ class OnlineIdentifier:
         its information and the prior; inf where the matrix cannot be inverted."""
         lay = self._layout
         slots = lay.param_slots[c]
-        h = self._info[c][np.ix_(slots, slots)] + np.diag(lay.prior[c][slots])
+        h = self._info[c][lay.param_grid[c]] + np.diag(lay.prior[c][slots])
         try:
             return np.sqrt(np.clip(np.diag(np.linalg.inv(h)), 0.0, None))
         except np.linalg.LinAlgError:
