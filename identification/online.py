@@ -393,7 +393,7 @@ class OnlineIdentifier:
             # date too: a rival linearized long ago has an overstated chi-square.
             self._confirmed = self.n_samples
             step, chi2 = self._settle(range(len(self.candidates)), step, chi2)
-            self._restart_stuck()
+            self._restart_stuck(every=True)
             step, chi2 = self._solve()
             step, chi2 = self._settle([self._leader(chi2)], step, chi2)
             self._form_posterior(step, chi2)
@@ -481,23 +481,28 @@ class OnlineIdentifier:
             values[lay.param_slots[c]] = x
         return values
 
-    def _stuck(self, chi2: FloatArray) -> np.ndarray:
-        """Candidates whose fit is clearly stuck: at least as many joints and constants as the
-        leader, yet a chi-square above the leader's by more than ``RESTART_SIGMAS`` of its
-        spread.  A less flexible candidate may fit worse because it is wrong; a more flexible
-        one that fits worse is in a local minimum."""
+    def _stuck(self, chi2: FloatArray, every: bool = False) -> np.ndarray:
+        """Candidates whose fit may be stuck: a chi-square above the leader's by more than
+        ``RESTART_SIGMAS`` of its spread, and (unless ``every``) at least as many joints and
+        constants as the leader.  A less flexible candidate may fit worse because it is wrong;
+        a more flexible one that fits worse is in a local minimum.  Before a claim, ``every``
+        rival that fits worse is suspect: a wrong leader is confident only while the true
+        structure sits in a local minimum, whatever its flexibility."""
         lay = self._layout
         top = self._leader(chi2)
         spread = math.sqrt(2.0 * 3 * self.n_samples)  # std of a chi-square with 3l dof
+        worse = chi2 > chi2[top] + RESTART_SIGMAS * spread
+        if every:
+            return np.flatnonzero(worse)
         flexible = (lay.p >= lay.p[top]) & (lay.n_params >= lay.n_params[top])
-        return np.flatnonzero(flexible & (chi2 > chi2[top] + RESTART_SIGMAS * spread))
+        return np.flatnonzero(flexible & worse)
 
-    def _restart_stuck(self) -> None:
-        """Stuck candidates are fitted again from the blind guess (Levenberg-Marquardt on a
-        thinned subset); the better of the two fits is kept."""
+    def _restart_stuck(self, every: bool = False) -> None:
+        """Stuck candidates (see :meth:`_stuck`) are fitted again from the blind guess
+        (Levenberg-Marquardt on a thinned subset); the better of the two fits is kept."""
         _, chi2 = self._solve()
         z = self.samples()
-        for c in self._stuck(chi2):
+        for c in self._stuck(chi2, every):
             if self.n_samples < RESTART_GROWTH * self._restarted[c]:
                 continue
             self._restarted[c] = self.n_samples

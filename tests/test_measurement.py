@@ -221,3 +221,17 @@ def test_the_record_judges_identifications():
     for i in info(damaged=True), info(identified=True):
         damaged_first.add(i)
     assert damaged_first.damaged_before_identification and damaged_first.identified_step == 2
+
+
+def test_a_less_flexible_true_structure_stuck_in_a_local_minimum_blocks_a_false_claim():
+    """Relative poses recorded from a PR chain (paper-pipeline, Linkage-v0 seed 1018): after
+    its first fits the PR candidate sits in a local minimum while RR, one constant more
+    flexible, fits well.  Before a claim every rival that fits worse is restarted, so RR is
+    never claimed."""
+    data = np.load(ROOT / "tests" / "data" / "pr_chain_rr_trap.npz")
+    ident = OnlineIdentifier(tuple(str(c) for c in data["candidates"]), tuple(data["noise"]))
+    for z, joints, cov in zip(data["z"], data["joints"], data["covariance"], strict=True):
+        ident.add(z, joints, cov)
+        posterior = ident.posterior
+        assert not (posterior.confident and posterior.structure != "PR"), posterior
+    assert ident.posterior.structure == "PR"
