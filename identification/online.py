@@ -106,9 +106,10 @@ have grown by this factor (besides every check before a claimed identification):
 costs tens of milliseconds, and later ones rarely change the leader before that check."""
 
 RESTART_GROWTH = 2.0
-"""A candidate is restarted again only once its samples have grown by this factor since its
-last restart: a wrong candidate stays stuck however often it is restarted, so its restarts are
-kept to O(log l)."""
+"""Between checks before a claim, a candidate is restarted again only once its samples have
+grown by this factor since its last restart: a wrong candidate stays stuck however often it is
+restarted, so its restarts are kept to O(log l).  The check before a claim restarts every
+suspect rival regardless (those checks are themselves spaced by ``CONFIRM_GROWTH``)."""
 
 RIDGE = 1e-12
 """Relative ridge (dimensionless) that keeps a sample's joint-variable block invertible when a
@@ -393,9 +394,15 @@ class OnlineIdentifier:
             # date too: a rival linearized long ago has an overstated chi-square.
             self._confirmed = self.n_samples
             step, chi2 = self._settle(range(len(self.candidates)), step, chi2)
-            self._restart_stuck(every=True)
-            step, chi2 = self._solve()
-            step, chi2 = self._settle([self._leader(chi2)], step, chi2)
+            # A restart may hand the lead to another candidate; the old leader is then a
+            # rival that may itself be stuck, so rivals are checked until the leader stays.
+            for _ in self.candidates:
+                before = self._leader(chi2)
+                self._restart_stuck(every=True)
+                step, chi2 = self._solve()
+                step, chi2 = self._settle([self._leader(chi2)], step, chi2)
+                if self._leader(chi2) == before:
+                    break
             self._form_posterior(step, chi2)
         # Only a posterior whose rivals were checked at this very sample may be confident.
         self._settled = self._settled and self._confirmed == self.n_samples
@@ -503,7 +510,7 @@ class OnlineIdentifier:
         _, chi2 = self._solve()
         z = self.samples()
         for c in self._stuck(chi2, every):
-            if self.n_samples < RESTART_GROWTH * self._restarted[c]:
+            if not every and self.n_samples < RESTART_GROWTH * self._restarted[c]:
                 continue
             self._restarted[c] = self.n_samples
             before = float(chi2[c])

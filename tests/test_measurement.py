@@ -223,15 +223,20 @@ def test_the_record_judges_identifications():
     assert damaged_first.damaged_before_identification and damaged_first.identified_step == 2
 
 
-def test_a_less_flexible_true_structure_stuck_in_a_local_minimum_blocks_a_false_claim():
-    """Relative poses recorded from a PR chain (paper-pipeline, Linkage-v0 seed 1018): after
-    its first fits the PR candidate sits in a local minimum while RR, one constant more
-    flexible, fits well.  Before a claim every rival that fits worse is restarted, so RR is
-    never claimed."""
-    data = np.load(ROOT / "tests" / "data" / "pr_chain_rr_trap.npz")
+@pytest.mark.parametrize(("recording", "truth"), [
+    ("pr_chain_rr_trap.npz", "PR"),  # paper-pipeline, Linkage-v0 seed 1018
+    ("rr_chain_pr_trap.npz", "RR"),  # info-seeking, Linkage-v0 seed 1080
+])
+def test_a_stuck_true_structure_blocks_a_false_claim(recording, truth):
+    """Relative poses recorded from episodes where the true structure's fit sat in a local
+    minimum while a wrong one led: the PR chain's PR fit, with RR (one constant more flexible)
+    leading; the RR chain's RR fit, which led with a poor fit until a restart of the others
+    handed the lead to PR.  Before a claim every rival that fits worse is restarted, until the
+    leader stays, so no wrong structure is ever claimed."""
+    data = np.load(ROOT / "tests" / "data" / recording)
     ident = OnlineIdentifier(tuple(str(c) for c in data["candidates"]), tuple(data["noise"]))
     for z, joints, cov in zip(data["z"], data["joints"], data["covariance"], strict=True):
         ident.add(z, joints, cov)
         posterior = ident.posterior
-        assert not (posterior.confident and posterior.structure != "PR"), posterior
-    assert ident.posterior.structure == "PR"
+        assert not (posterior.confident and posterior.structure != truth), posterior
+    assert ident.posterior.structure == truth
