@@ -88,20 +88,24 @@ class PaperPipelineAgent(PaperCircleAgent):
         return PaperTrajectory(self.robot, mobility, joints, kind=kind).act
 
 
-class InformationSeekingAgent(MobilitySearchAgent):
-    """Mobility search, then greedy moves that shrink the worst constant's predicted std under
-    the current estimate (within the force limit)."""
+class InformationSeekingAgent(ScriptedAgent):
+    """Compliant excitation with the partition chosen by observed information gain
+    (:mod:`.info_seeking`): no mobility search; the mobility found is the belief's top
+    structure's joints plus one."""
 
     name = "info-seeking"
 
-    def observe(self, obs: dict) -> None:
-        self.samples.add(self.robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float)))
+    def reset(self) -> None:
+        super().reset()
+        from .info_seeking import CompliantExplorer
 
-    def make_explorer(self, mobility: int, joints: tuple[int, ...]) -> Explorer:
-        from .info_seeking import InformationSeeker
+        self.explorer = CompliantExplorer(self.robot)
 
-        return InformationSeeker(self.robot, mobility, joints, self.samples, self.belief,
-                                 self.rng).act
+    def act(self, obs: dict) -> dict[str, np.ndarray]:
+        belief = self.belief(obs)
+        if belief is not None:
+            self.mobility = len(belief.structure) + 1
+        return self.explorer.act(obs, belief)
 
 
 def _registry():

@@ -1,219 +1,133 @@
-"""An information-seeking explorer: each move maximizes the information gained about the
-current estimate (the paper's open problem, sections 3.3.1 and 5).
+"""The information-seeking explorer: compliant excitation, with the partition chosen by the
+information each one is observed to bring.
 
-With the mobility m known, the PAS holds m joints, so the chain is exactly determined by them.
-To first order a PAS move dq_pas moves the secondary arm joints dq_sas and the object's joints
-dq_obj so that the closure z(arm) = z(x, q_obj) keeps holding:
+**Compliant excitation.**  One primary joint (PAS) is driven back and forth and the other three
+comply (zero torque).  With fewer primary joints than the chain's mobility the chain is
+under-constrained -- section 3.2's "loose" case -- so the servos can never fight each other
+through the object: the interaction force stays at the inertial level of the moving links,
+however many joints the object hides.  The object's free joints swing through their range under
+the arms' motion, which is the excitation identification needs, and the relative pose is
+measured whatever moves, so the environment's identifier learns from every step.  No mobility
+search is needed first: the found mobility is read from the belief once its structure is
+settled (its joints plus one).
 
-    [dz/dq_sas   -dz/dq_obj] [dq_sas; dq_obj] = -dz/dq_pas dq_pas      (3 equations, 3 unknowns)
+**Choosing the partition.**  Each one-joint partition leads for ``DWELL`` steps at a time.  Its
+worth is the information it was seen to add: while the belief's structure holds, the gain in
+precision (1 / std^2, in units of the tolerance) of the constant that is worst known, per step
+-- the quantity the success test is about, and one that, unlike the std itself, does not shrink
+merely because samples accumulate.  Every partition is measured once the structure holds; then
+the best-measured one leads, and a partition whose measurement is older than ``REVISIT`` dwells
+is measured again (what a joint brings changes as the chain moves).  While the structure is
+still uncertain the partitions simply take turns.  This is entropy-driven action selection in
+the spirit of Barragan, Kaelbling and Lozano-Perez (ICRA 2014) and Hausman et al. (ICRA 2015),
+with the expected gain of an action estimated from its observed gain instead of a dynamic model,
+which an agent here does not have.
 
-which predicts where a candidate move takes the object's joints under the current estimate x.
-Among candidate moves the agent picks the one whose next sample most lowers the worst
-constant's predicted standard deviation in units of its tolerance (1 mm, 0.5 deg) -- the
-quantity the success test is about -- computed from the reduced information matrix; skipping
-moves that approach an arm singularity, and it reverses when a primary joint strains (an
-unknown joint limit).  (Maximizing log det of the information instead -- D-optimal design,
-the paper's suggestion -- spends moves on constants already within tolerance: it reached
-tolerance later than the paper's own path in ``benchmarks/bench_pipeline.py``.)
+**Reading the efforts.**  The driven joint's motion reverses when its effort exceeds the robot's
+strain effort: an object joint has met its limit or the chain has locked.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
 
 import numpy as np
 
 from ..constants import N_JOINTS
-from ..identification import chain_model
-from ..identification.block_solver import reduced_information
 from ..identification.kinematics import DualArmRobot
-from ..identification.method2 import fit_joints
-from ..identification.online import PoseSamples
-from ..identification.scoring import pose_information, tolerances, worst_std_ratio
+from ..identification.scoring import IDENTIFIED_PROBABILITY, worst_std_ratio
 from .base import ObservedBelief
 from .motion import Backoff, pas_mask
-from .trajectories import PaperTrajectory
 
-HORIZON = 10
-"""Steps a chosen move is kept before the next choice."""
+PARTITIONS: tuple[tuple[int, ...], ...] = ((0,), (2,), (1,), (3,))
+"""The one-joint partitions, in the order they are first tried: the shoulders, which swing
+the most of the chain, before the elbows (joints by index in JOINT_NAMES)."""
 
-N_CANDIDATES = 16
-"""Candidate move directions evaluated per choice."""
+DWELL = 40
+"""Steps a partition leads before the next choice: one period of its swing."""
 
-MIN_MANIPULABILITY = 0.05
-"""Smallest |det| (m^2) of an arm's position Jacobian a move may lead to (singularity guard)."""
+PERIOD = 40
+"""Steps per period of the driven joint's swing (4 s at the default 0.1 s control period)."""
 
-MAX_OBJECT_STEP = 0.12
-"""Largest predicted change of an object joint over one horizon (rad, or m for a slide): the
-object's limits are unknown, and meeting one slowly keeps the impact gentle."""
+AMPLITUDE = 0.8
+"""Peak normalized speed of the driven joint (a fraction of the arm's top joint speed)."""
 
-MAX_MOVE = 0.6
-"""Largest normalized joint speed of a chosen move."""
-
-RAMP = 0.35
-"""Fraction of the way from the current to the chosen move covered each step."""
+REVISIT = 4
+"""A partition is measured again once its last measurement is this many dwells old."""
 
 
-TRUST = 2.0
-"""Designing moves for the current estimate pays once each constant's std is within this many
-tolerances (1 mm, 0.5 deg); before that the paper's model-free path is followed.  (With 10, the
-design started from estimates still several mm off and chased their errors.)"""
+def information(belief: ObservedBelief | None) -> tuple[str | None, float]:
+    """The settled structure (None while uncertain) and the precision of its worst-known
+    constant, 1 / (std / tolerance)^2 (inf when nothing is left to learn)."""
+    if belief is None or belief.probability < IDENTIFIED_PROBABILITY:
+        return None, 0.0
+    names = list(belief.std)
+    ratio = worst_std_ratio(belief.structure, [belief.std[n] for n in names])
+    return belief.structure, (math.inf if ratio <= 0.0 else ratio**-2)
 
 
-def _closure_jacobian(robot: DualArmRobot, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """dz/dq_arm (3, N_JOINTS) of the relative pose, by central differences on the public model."""
-    jac = np.empty((3, N_JOINTS))
-    for k in range(N_JOINTS):
-        dq = np.zeros(N_JOINTS)
-        dq[k] = eps
-        d = robot.relative_pose(q + dq) - robot.relative_pose(q - dq)
-        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
-        jac[:, k] = d / (2 * eps)
-    return jac
+class PartitionChooser:
+    """Chooses which partition leads next from the precision gains observed under each."""
+
+    def __init__(self, n_partitions: int) -> None:
+        self.rates: list[float | None] = [None] * n_partitions  # precision gain per step
+        self.measured_at = [-REVISIT - 1] * n_partitions  # dwell of the last measurement
+        self.dwell = 0
+        self.current = 0
+        self._start: tuple[str | None, float] = (None, 0.0)
+
+    def begin(self, info: tuple[str | None, float]) -> int:
+        """Start a dwell of the current partition at belief ``info``; return the partition."""
+        self._start = info
+        return self.current
+
+    def end(self, info: tuple[str | None, float]) -> int:
+        """End the dwell at belief ``info``: record the current partition's gain when the
+        structure held throughout, then choose the next partition (returned)."""
+        (before, p0), (after, p1) = self._start, info
+        if before is not None and before == after and math.isfinite(p0) and math.isfinite(p1):
+            self.rates[self.current] = (p1 - p0) / DWELL
+            self.measured_at[self.current] = self.dwell
+        self.dwell += 1
+        self.current = self.choose(after is not None)
+        return self.current
+
+    def choose(self, settled: bool) -> int:
+        """The next partition: in turn while the structure is uncertain; else one never (or
+        long ago) measured, else the one with the best measured gain."""
+        n = len(self.rates)
+        if not settled:
+            return (self.current + 1) % n
+        stale = [k for k in range(n) if self.dwell - self.measured_at[k] > REVISIT]
+        if stale:
+            return stale[0] if stale[0] != self.current or len(stale) == 1 else stale[1]
+        return int(np.argmax([-math.inf if r is None else r for r in self.rates]))
 
 
-def _criterion(info: np.ndarray, tolerance: np.ndarray) -> float:
-    """log of the worst constant's std in units of its tolerance (to be made small)."""
-    try:
-        cov = np.linalg.inv(info)
-    except np.linalg.LinAlgError:
-        return np.inf
-    return 0.5 * float(np.log(np.max(np.abs(np.diag(cov)) / tolerance**2)))
+class CompliantExplorer:
+    """A sub-policy: one joint swung, the others compliant, partitions chosen by the
+    information they bring (see the module docstring)."""
 
-
-class InformationSeeker:
-    """A sub-policy for a known mobility: greedy moves that shrink the worst constant's
-    predicted std (relative to its tolerance) under the current estimate."""
-
-    def __init__(self, robot: DualArmRobot, mobility: int, joints: tuple[int, ...],
-                 samples: PoseSamples, belief: Callable[[dict], ObservedBelief | None],
-                 rng: np.random.Generator) -> None:
-        self.robot = robot
-        self.mobility = mobility
-        self.samples = samples
-        self.belief = belief
-        self.rng = rng
-        self.joints = tuple(joints)
-        self.pas = pas_mask(self.joints)
-        # The paper pipeline's own path for this mobility (line for two joints, else circle).
-        self.warmup = PaperTrajectory(robot, mobility, self.joints,
-                                      kind="line" if mobility >= 3 else "circle")
+    def __init__(self, robot: DualArmRobot) -> None:
         self.backoff = Backoff(robot.actuation.strain_effort)
-        self.move = np.zeros(N_JOINTS)
-        self.left = 0
-        self.follow_paper = False
-        self.paper_scale = 1.0
-        self.command = np.zeros(N_JOINTS)
-        # (object joints where a move strained, direction of that move in object joints)
-        self.blocked: list[tuple[np.ndarray, np.ndarray]] = []
-        self._last_prediction: tuple[np.ndarray, np.ndarray] | None = None
+        self.chooser = PartitionChooser(len(PARTITIONS))
+        self.left = 0  # steps left in the current dwell
+        self.started = False
+        self.phase = 0.0
+        self.partition = PARTITIONS[0]
 
-    def act(self, obs: dict) -> dict[str, np.ndarray]:
-        est = self.belief(obs)
-        if est is None or not self._trusted(est):
-            # No model worth designing for yet: the paper's model-free path excites first.
-            action = self.warmup.act(obs)
-            self.command = action["move"].astype(float)
-            return action
-        sign = self.backoff.update(obs, self.pas)
-        if sign < 0:  # strained: remember the limit met, run back, then choose anew
-            if self._last_prediction is not None:
-                self.blocked.append(self._last_prediction)
-            self.move, self.left = -self.move, HORIZON
-            self.backoff.sign = 1.0
-            self._last_prediction = None
+    def act(self, obs: dict, belief: ObservedBelief | None) -> dict[str, np.ndarray]:
         if self.left <= 0:
-            paper = self.warmup.act(obs)["move"].astype(float)
-            self.move = self._choose(np.asarray(obs["joint_pos"], dtype=float), est, paper)
-            self.follow_paper = self.move is paper
-            self.left = HORIZON
+            info = information(belief)
+            if self.started:
+                self.chooser.end(info)
+            self.partition = PARTITIONS[self.chooser.begin(info)]
+            self.started = True
+            self.left = DWELL
         self.left -= 1
-        if self.follow_paper:  # the paper's own path was the most informative option
-            target = self.warmup.act(obs)["move"] * self.paper_scale
-        else:
-            target = self.move
-        # Ramp towards the chosen move: a sudden change of commanded speed is felt as a
-        # damping torque spike (10 N m s/rad times the jump) that the back-off reads as strain.
-        self.command = self.command + RAMP * (np.asarray(target, dtype=float) - self.command)
-        return {"pas": self.pas.copy(), "move": self.command.astype(np.float32)}
-
-    def _trusted(self, est: ObservedBelief) -> bool:
-        """Is the estimate good enough to design moves for: a structure with the joints the
-        mobility search found, every std within TRUST tolerances?"""
-        if len(est.structure) + 1 != self.mobility:
-            return False
-        std = np.array([est.std[n] for n in chain_model(est.structure).param_names])
-        return (bool(std.size) and bool(np.all(np.isfinite(std)))
-                and worst_std_ratio(est.structure, std) < TRUST)
-
-    def _candidates(self) -> np.ndarray:
-        k = len(self.joints)
-        dirs = self.rng.normal(size=(N_CANDIDATES, k))
-        dirs *= MAX_MOVE / np.max(np.abs(dirs), axis=1, keepdims=True)
-        moves = np.zeros((N_CANDIDATES, N_JOINTS))
-        moves[:, list(self.joints)] = dirs
-        return moves
-
-    def _choose(self, q: np.ndarray, est, paper: np.ndarray) -> np.ndarray:
-        """The candidate move with the largest predicted information gain; ``paper`` (the
-        next move of the paper's trajectory) is one of the candidates, returned as is if it
-        wins."""
-        structure = est.structure
-        model = chain_model(structure)
-        x = est.x()
-        z_now = self.robot.relative_pose(q)[None]
-        q_obj = fit_joints(structure, x, z_now)[0]
-        if len(self.samples) < 2:
-            return self._candidates()[0]
-        info = pose_information(structure, x, np.array(self.samples.samples), (1.0, 1.0))
-        ridge = 1e-9 * np.trace(info) * np.eye(len(x))
-        tol = tolerances(model)
-        base = _criterion(info + ridge, tol)
-        jz = _closure_jacobian(self.robot, q)
-        _, _, b = model.evaluate(x, q_obj[None])
-        b = b[0]  # (3, p)
-        primary = self.pas.astype(bool)
-        lhs = np.hstack([jz[:, ~primary], -b])
-        actuation = self.robot.actuation
-        span = HORIZON * actuation.control_period * actuation.max_speed  # rad at full speed
-        best, best_gain = None, -np.inf
-        for move in [paper, *self._candidates()]:
-            dq_pas = move[primary] * span
-            try:
-                sol = np.linalg.solve(lhs, -jz[:, primary] @ dq_pas)
-            except np.linalg.LinAlgError:
-                continue
-            q_next = q.copy()
-            q_next[primary] += dq_pas
-            q_next[~primary] += sol[: np.count_nonzero(~primary)]
-            if min(abs(np.linalg.det(arm.jacobian(qa)[:2, :]))
-                   for arm, qa in zip(self.robot.arms, (q_next[:2], q_next[2:]),
-                                      strict=True)) < MIN_MANIPULABILITY:
-                continue
-            d_obj = sol[np.count_nonzero(~primary):]
-            biggest = float(np.max(np.abs(d_obj), initial=0.0))
-            scale = min(1.0, MAX_OBJECT_STEP / max(biggest, 1e-9))
-            d_obj = d_obj * scale
-            if self._runs_into_limit(q_obj, d_obj):
-                continue
-            obj_next = q_obj + d_obj
-            _, a_new, b_new = model.evaluate_planes(x, obj_next[:, None])
-            gain = base - _criterion(info + ridge + reduced_information(a_new, b_new), tol)
-            if gain > best_gain:
-                best, best_gain = (move if move is paper else move * scale), gain
-                self.paper_scale = scale
-                self._last_prediction = (obj_next, d_obj)
-        if best is None:  # every informative move is blocked or unsafe: retreat
-            self._last_prediction = None
-            return -self.move
-        return best
-
-    def _runs_into_limit(self, q_obj: np.ndarray, d_obj: np.ndarray) -> bool:
-        """Would this move push past a place where an earlier move, going the same way,
-        strained the chain?"""
-        for where, direction in self.blocked[-1:]:  # the limit met most recently
-            for j in range(len(d_obj)):
-                same_way = np.sign(direction[j]) == np.sign(d_obj[j]) != 0
-                if same_way and np.sign(d_obj[j]) * (q_obj[j] + d_obj[j] - where[j]) > -0.05:
-                    return True
-        return False
+        pas = pas_mask(self.partition)
+        direction = self.backoff.update(obs, pas)
+        self.phase += direction * 2.0 * math.pi / PERIOD
+        move = np.zeros(N_JOINTS)
+        move[list(self.partition)] = AMPLITUDE * math.sin(self.phase)
+        return {"pas": pas, "move": move.astype(np.float32)}
