@@ -489,9 +489,10 @@ class OnlineIdentifier:
         return values
 
     def _stuck(self, chi2: FloatArray, every: bool = False) -> np.ndarray:
-        """Candidates whose fit may be stuck: a chi-square above the leader's by more than
-        ``RESTART_SIGMAS`` of its spread, and (unless ``every``) at least as many joints and
-        constants as the leader.  A less flexible candidate may fit worse because it is wrong;
+        """Candidates whose fit may be stuck: the leader if its chi-square is beyond what the
+        noise explains (:func:`_chi2_bound`); others with a chi-square above the leader's by
+        more than ``RESTART_SIGMAS`` of its spread and (unless ``every``) at least as many
+        joints and constants as the leader.  A less flexible candidate may fit worse because it is wrong;
         a more flexible one that fits worse is in a local minimum.  Before a claim, ``every``
         rival that fits worse is suspect: a wrong leader is confident only while the true
         structure sits in a local minimum, whatever its flexibility."""
@@ -499,6 +500,8 @@ class OnlineIdentifier:
         top = self._leader(chi2)
         spread = math.sqrt(2.0 * 3 * self.n_samples)  # std of a chi-square with 3l dof
         worse = chi2 > chi2[top] + RESTART_SIGMAS * spread
+        if chi2[top] > _chi2_bound(self.n_samples):  # the leader explains the poses poorly
+            worse[top] = True
         if every:
             return np.flatnonzero(worse)
         flexible = (lay.p >= lay.p[top]) & (lay.n_params >= lay.n_params[top])
