@@ -329,9 +329,11 @@ class OnlineIdentifier:
                 self._start()
             return self._started
         self._update(z)
-        if len(self._z) >= self._restart_at:
-            self._restart_at *= RESTART_SCHEDULE
-            self._restart_stuck()
+        poor = self._poor_fit()
+        if len(self._z) >= self._restart_at or poor:
+            if len(self._z) >= self._restart_at:
+                self._restart_at *= RESTART_SCHEDULE
+            self._restart_stuck(every=poor)
         self._publish()
         return True
 
@@ -398,7 +400,7 @@ class OnlineIdentifier:
             # rival that may itself be stuck, so rivals are checked until the leader stays.
             for _ in self.candidates:
                 before = self._leader(chi2)
-                self._restart_stuck(every=True)
+                self._restart_stuck(every=True, force=True)
                 step, chi2 = self._solve()
                 step, chi2 = self._settle([self._leader(chi2)], step, chi2)
                 if self._leader(chi2) == before:
@@ -492,10 +494,11 @@ class OnlineIdentifier:
         """Candidates whose fit may be stuck: the leader if its chi-square is beyond what the
         noise explains (:func:`_chi2_bound`); others with a chi-square above the leader's by
         more than ``RESTART_SIGMAS`` of its spread and (unless ``every``) at least as many
-        joints and constants as the leader.  A less flexible candidate may fit worse because it is wrong;
-        a more flexible one that fits worse is in a local minimum.  Before a claim, ``every``
-        rival that fits worse is suspect: a wrong leader is confident only while the true
-        structure sits in a local minimum, whatever its flexibility."""
+        joints and constants as the leader.  A less flexible candidate may fit worse because
+        it is wrong; a more flexible one that fits worse is in a local minimum.  Before a
+        claim, or when nothing fits, ``every`` rival that fits worse is suspect: a wrong leader
+        is confident only while the true structure sits in a local minimum, whatever its
+        flexibility."""
         lay = self._layout
         top = self._leader(chi2)
         spread = math.sqrt(2.0 * 3 * self.n_samples)  # std of a chi-square with 3l dof
@@ -507,13 +510,22 @@ class OnlineIdentifier:
         flexible = (lay.p >= lay.p[top]) & (lay.n_params >= lay.n_params[top])
         return np.flatnonzero(flexible & worse)
 
-    def _restart_stuck(self, every: bool = False) -> None:
-        """Stuck candidates (see :meth:`_stuck`) are fitted again from the blind guess
-        (Levenberg-Marquardt on a thinned subset); the better of the two fits is kept."""
+    def _poor_fit(self) -> bool:
+        """Whether even the leading candidate explains the poses worse than the noise would
+        (its chi-square beyond :func:`_chi2_bound`): then the true structure's fit is stuck
+        somewhere, whatever its flexibility."""
+        _, chi2 = self._solve()
+        return bool(chi2[self._leader(chi2)] > _chi2_bound(self.n_samples))
+
+    def _restart_stuck(self, every: bool = False, force: bool = False) -> None:
+        """Stuck candidates (see :meth:`_stuck`; ``every`` suspect rival if asked) are fitted
+        again from the blind guess (Levenberg-Marquardt on a thinned subset); the better of the
+        two fits is kept.  Unless ``force``, a candidate is restarted at most once per
+        ``RESTART_GROWTH`` growth of the samples."""
         _, chi2 = self._solve()
         z = self.samples()
         for c in self._stuck(chi2, every):
-            if not every and self.n_samples < RESTART_GROWTH * self._restarted[c]:
+            if not force and self.n_samples < RESTART_GROWTH * self._restarted[c]:
                 continue
             self._restarted[c] = self.n_samples
             before = float(chi2[c])
