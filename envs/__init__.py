@@ -11,8 +11,22 @@ start and load neither Gymnasium nor pymunk.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
 
 from .registration import ENV_IDS, register_envs, register_when_gymnasium_loads
+
+if TYPE_CHECKING:  # the lazily loaded names below, for the type checker
+    from .linkage import Linkage as Linkage
+    from .linkage import glasses as glasses
+    from .linkage import random_linkage as random_linkage
+    from .linkage import scissors as scissors
+    from .linkage_env import LinkageEnv as LinkageEnv
+    from .robot import ArmPhysics as ArmPhysics
+    from .robot import default_robot as default_robot
+    from .sensors import Disturbance as Disturbance
+    from .sensors import SensorNoise as SensorNoise
+    from .world import World as World
+    from .world import WorldConfig as WorldConfig
 
 register_when_gymnasium_loads()
 
@@ -26,7 +40,7 @@ _EXPORTS = {
 __all__ = ["ENV_IDS", "register_envs", *_EXPORTS]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     if name in _EXPORTS:
         value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
         globals()[name] = value

@@ -9,8 +9,12 @@ reproduce``) never load Gymnasium.
 
 from __future__ import annotations
 
+import importlib.abc
 import importlib.util
 import sys
+from collections.abc import Sequence
+from importlib.machinery import ModuleSpec
+from types import ModuleType
 
 ENTRY_POINT = "kinexplore.envs.linkage_env:LinkageEnv"
 MAX_EPISODE_STEPS = 500
@@ -42,7 +46,8 @@ class _AfterGymnasium:
     """A one-shot import hook: finds Gymnasium as Python would, and has its loader register
     our environments once Gymnasium's package has run (before any caller can use it)."""
 
-    def find_spec(self, fullname: str, path=None, target=None):
+    def find_spec(self, fullname: str, path: Sequence[str] | None = None,
+                  target: ModuleType | None = None) -> ModuleSpec | None:
         if fullname != GYMNASIUM:
             return None
         sys.meta_path.remove(self)  # once only; the regular finders answer the lookup below
@@ -55,15 +60,16 @@ class _AfterGymnasium:
 class _RegisteringLoader:
     """Gymnasium's own loader, plus :func:`register_envs` after the package has executed."""
 
-    def __init__(self, loader) -> None:
+    def __init__(self, loader: importlib.abc.Loader) -> None:
         self._loader = loader
 
-    def create_module(self, spec):
+    def create_module(self, spec: ModuleSpec) -> ModuleType | None:
         return self._loader.create_module(spec)
 
-    def exec_module(self, module) -> None:
+    def exec_module(self, module: ModuleType) -> None:
         self._loader.exec_module(module)
         register_envs()
 
-    def __getattr__(self, name: str):  # resources, source and code queries: the real loader's
+    def __getattr__(self, name: str) -> object:
+        # resources, source and code queries: the real loader's
         return getattr(self._loader, name)

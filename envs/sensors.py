@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..identification.se2 import FloatArray
+
 
 @dataclass(frozen=True)
 class SensorNoise:
@@ -19,7 +21,10 @@ class SensorNoise:
     velocity: float = 1e-3
     effort: float = 0.02
 
-    def measure(self, rng: np.random.Generator, pos, vel, effort):
+    def measure(self, rng: np.random.Generator, pos: FloatArray, vel: FloatArray,
+                effort: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The joint positions (rad), rates (rad/s) and torques (N m) as the sensors read
+        them."""
         n = len(pos)
         return (pos + rng.normal(0.0, self.position, n), vel + rng.normal(0.0, self.velocity, n),
                 effort + rng.normal(0.0, self.effort, n))

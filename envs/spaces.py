@@ -93,8 +93,9 @@ class ObservationBuilder:
         self.high = np.concatenate([b.high for b in boxes]).astype(np.float32)
         self.splits = np.cumsum([b.shape[0] for b in boxes])[:-1]
 
-    def __call__(self, joint_pos, joint_vel, joint_effort, pas,
-                 belief: tuple[np.ndarray, np.ndarray, np.ndarray, float]) -> dict:
+    def __call__(self, joint_pos: np.ndarray, joint_vel: np.ndarray, joint_effort: np.ndarray,
+                 pas: np.ndarray, belief: tuple[np.ndarray, np.ndarray, np.ndarray, float]
+                 ) -> dict[str, np.ndarray]:
         """``belief`` is the identifier's (probabilities, estimate slots, std slots, residual)
         (:meth:`~kinexplore.identification.online.OnlineIdentifier.slot_values`)."""
         probs, est, std, residual = belief

@@ -34,7 +34,8 @@ class StartConfigurationError(RuntimeError):
     """No configuration of the arms can hold this object."""
 
 
-def _closure(robot: DualArmRobot, linkage: Linkage, arm_q: FloatArray, obj_q: FloatArray):
+def _closure(robot: DualArmRobot, linkage: Linkage, arm_q: FloatArray,
+             obj_q: FloatArray) -> FloatArray:
     z = robot.relative_pose(arm_q)
     target = linkage.relative_pose(obj_q)
     err = z - target
@@ -65,7 +66,7 @@ def solve_start(
         obj_q = nominal + jitter * (highs - lows) * rng.uniform(-0.5, 0.5, size=linkage.p)
         start = preferred + rng.normal(0.0, 0.6, size=N_JOINTS)
 
-        def residual(q, obj_q=obj_q):
+        def residual(q: FloatArray, obj_q: FloatArray = obj_q) -> FloatArray:
             return np.concatenate(
                 [_closure(robot, linkage, q, obj_q), POSTURE_WEIGHT * wrap_angle(q - preferred)]
             )

@@ -12,6 +12,7 @@ from .method1 import ELIMINABLE, fit_method1
 from .method2 import fit_method2
 from .noise import NoiseModel
 from .result import IdentificationResult
+from .se2 import FloatArray
 from .uncertainty import IdentifiabilityWarning
 from .validation import check_initial, check_samples
 
@@ -61,7 +62,7 @@ def identify(
     if method == "I" and model.structure not in ELIMINABLE:
         return fit_method1(z, structure)  # raises the explanatory IdentificationError
 
-    def run(start):
+    def run(start: FloatArray | None) -> IdentificationResult:
         if method == "I":
             return fit_method1(z, structure, x0=start, noise=noise, max_iter=max_iter,
                                warn=False)

@@ -55,7 +55,9 @@ def batched_inverse(v: FloatArray) -> FloatArray:
     return np.moveaxis(inv, 0, -1)
 
 
-def normal_blocks(r: FloatArray, a: FloatArray, b: FloatArray):
+def normal_blocks(
+    r: FloatArray, a: FloatArray, b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Blocks of J^T J and J^T r: U (k,k), W (k,p,l), V (p,p,l), ga (k,), gb (p,l)."""
     k, m, n = a.shape
     p = b.shape[0]

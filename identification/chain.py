@@ -33,6 +33,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from functools import cache, cached_property
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -135,7 +136,8 @@ class ChainModel:
                 raise ValueError(f"joint variables must have shape (l, {self.p}), got {q.shape}")
         return x, q
 
-    def _geometry(self, x: FloatArray, q_planes: FloatArray):
+    def _geometry(self, x: FloatArray,
+                  q_planes: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Per-symbol rows over samples: lengths (p+1, l), cumulative angles (p+2, l), cos, sin."""
         n = q_planes.shape[1]
         values = np.empty((len(self.symbols), n))
@@ -214,7 +216,8 @@ class ChainModel:
         x[mask] = wrap_angle(x[mask])
         return x
 
-    def flip(self, x: ArrayLike, q: ArrayLike | None, length_name: str):
+    def flip(self, x: ArrayLike, q: ArrayLike | None,
+             length_name: str) -> tuple[FloatArray, FloatArray | None]:
         """Apply the sign-flip symmetry at a constant length (same chain, other numbers)."""
         x = np.array(x, dtype=float)
         q = None if q is None else np.array(q, dtype=float)
@@ -243,6 +246,12 @@ class ChainModel:
             shift(f"a{j}", 0.0, sign_only=True)
             j += 1
         return self.wrap(x), q
+
+    @overload
+    def canonical(self, x: ArrayLike, q: None = None) -> tuple[FloatArray, None]: ...
+
+    @overload
+    def canonical(self, x: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]: ...
 
     def canonical(self, x: ArrayLike,
                   q: ArrayLike | None = None) -> tuple[FloatArray, FloatArray | None]:

@@ -19,6 +19,7 @@ equations), so they need no prior and no random restarts on well-excited data:
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .chain import ChainModel
 from .se2 import FloatArray, wrap_angle
@@ -106,7 +107,7 @@ def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
 def _pr_guess(pos: np.ndarray, e: np.ndarray) -> list[float]:
     from scipy.optimize import minimize_scalar  # imported here: scipy.optimize loads slowly
 
-    def fit(nu: float):
+    def fit(nu: float) -> tuple[float, FloatArray]:
         n = np.exp(1j * nu)
         en = e * np.conj(n)
         m = np.stack([en.real, -en.imag, np.ones(len(pos))], axis=1)
@@ -137,7 +138,7 @@ def initial_joints(model: ChainModel, x: FloatArray, z: FloatArray) -> FloatArra
     phi = z[:, 2]
     l = z.shape[0]
 
-    def e(angle):
+    def e(angle: ArrayLike) -> FloatArray:
         angle = np.asarray(angle, dtype=float)
         return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 

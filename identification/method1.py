@@ -102,7 +102,7 @@ def fit_method1(
     if x_start is None:
         x_start = blind_guess(model, z)
 
-    def residual_fn(x, _):
+    def residual_fn(x: FloatArray, _: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         r, jac = eliminated_residuals(model, x, z, angle_scale)
         planes = np.ascontiguousarray(jac.transpose(2, 1, 0))
         return np.ascontiguousarray(r.T), planes, np.zeros((0,) + planes.shape[1:])

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .block_solver import reduced_information, solve_block_least_squares
+from .block_solver import BlockSolution, reduced_information, solve_block_least_squares
 from .chain import ChainModel, chain_model
 from .initial import blind_guess, initial_joints
 from .noise import NoiseModel
@@ -70,7 +70,8 @@ def fit_method2(
     z_planes = np.ascontiguousarray(z.T)
     unit_weights = bool(np.all(w == 1.0))
 
-    def residual_fn(x, q_planes):
+    def residual_fn(x: FloatArray,
+                    q_planes: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         predicted, a, b = model.evaluate_planes(x, q_planes)
         r = z_planes - predicted
         r[2] = wrap_angle(r[2])
@@ -99,7 +100,8 @@ def fit_joints(
     z_planes = np.ascontiguousarray(z.T)
     empty = np.zeros((0, 3, z.shape[0]))
 
-    def residual_fn(_, q_planes):
+    def residual_fn(_: FloatArray,
+                    q_planes: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         predicted, _, b = model.evaluate_planes(x, q_planes)
         r = z_planes - predicted
         r[2] = wrap_angle(r[2])
@@ -111,7 +113,9 @@ def fit_joints(
     return solve_block_least_squares(residual_fn, np.zeros(0), q0, max_iter=max_iter).q
 
 
-def finish_result(model, z, sol, noise, angle_scale, dof, method, warn) -> IdentificationResult:
+def finish_result(model: ChainModel, z: FloatArray, sol: BlockSolution, noise: NoiseModel | None,
+                  angle_scale: float, dof: int, method: str,
+                  warn: bool) -> IdentificationResult:
     """Canonical estimate, residual statistics and covariance for a converged solve."""
     x, q = model.canonical(sol.x, sol.q)
     w = residual_weights(noise, angle_scale)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .se2 import FloatArray
 
@@ -26,7 +27,7 @@ class NoiseModel:
         return np.array([1.0 / self.position, 1.0 / self.position, 1.0 / self.angle])
 
     @classmethod
-    def parse(cls, value) -> NoiseModel | None:
+    def parse(cls, value: NoiseModel | ArrayLike | None) -> NoiseModel | None:
         """Accept None, a NoiseModel, one number (m and rad alike) or a (position, angle) pair."""
         if value is None or isinstance(value, NoiseModel):
             return value

@@ -16,6 +16,7 @@ import numpy as np
 from .chain import chain_model
 from .method1 import method1_online
 from .method2 import fit_joints, fit_method2, pose_residuals
+from .result import IdentificationResult
 from .se2 import FloatArray
 
 DEG = np.pi / 180.0
@@ -122,7 +123,7 @@ def reproduce_table1(rebuilt: bool = True) -> FloatArray:
 
 
 def reproduce_table2(rebuilt: bool = True, rows: list[int] | None = None,
-                     max_iter: int = 50):
+                     max_iter: int = 50) -> IdentificationResult:
     """Method II (Gauss-Newton, as in the paper) on Table II's poses from its initial guess."""
     z = printed_poses(TABLE2_DATA)
     if rebuilt:

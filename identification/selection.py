@@ -13,6 +13,7 @@ ln N per sample, so superfluous joints lose.  Posterior probabilities use equal 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,8 +65,8 @@ def select_structure(
     noise: NoiseModel | tuple[float, float] | float | None = None,
     max_length: float = 10.0,
     max_iter: int = 60,
-    fit=None,
-    **fit_options,
+    fit: Callable[..., IdentificationResult] | None = None,
+    **fit_options: object,
 ) -> SelectionResult:
     """Fit each candidate structure to z and pick the one with the lowest BIC.
 
@@ -76,7 +77,7 @@ def select_structure(
     """
     from .api import identify
 
-    fit = fit or identify
+    estimator: Callable[..., IdentificationResult] = fit or identify
     z = check_samples(z)
     noise = NoiseModel.parse(noise)
     names = [parse_structure(c) for c in candidates]
@@ -89,7 +90,7 @@ def select_structure(
             with warnings.catch_warnings():
                 # Over-complex candidates are routinely ill-conditioned; that is their evidence.
                 warnings.simplefilter("ignore", IdentifiabilityWarning)
-                result = fit(z, s, noise=noise, max_iter=max_iter, **fit_options)
+                result = estimator(z, s, noise=noise, max_iter=max_iter, **fit_options)
         except IdentificationError as err:
             skipped[s] = str(err)
             continue

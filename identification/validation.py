@@ -45,7 +45,8 @@ def samples_needed(model: ChainModel, equations_per_sample: int = 3,
     return model.n_params // spare + 1
 
 
-def check_enough(model: ChainModel, n_samples: int, equations_per_sample: int, per_sample: int):
+def check_enough(model: ChainModel, n_samples: int, equations_per_sample: int,
+                 per_sample: int) -> int:
     """Raise unless the equations outnumber the unknowns (positive residual dof)."""
     unknowns = model.n_params + per_sample * n_samples
     equations = equations_per_sample * n_samples
