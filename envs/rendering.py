@@ -31,14 +31,25 @@ pygame is imported lazily (the ``render`` extra); only ``pygame.display`` (human
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, NamedTuple, TypedDict
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
+from numpy.typing import ArrayLike
 
 from ..identification.chain import chain_model, display_name
 from ..identification.scoring import parameter_errors
+from ..identification.se2 import FloatArray
+
+if TYPE_CHECKING:  # pygame itself is imported when a Renderer is made (the render extra)
+    import pygame
+
+    from ..identification.kinematics import DualArmRobot
+    from ..identification.online import Posterior
+    from .linkage import Linkage
+    from .linkage_env import LinkageEnv
+    from .world import World
 
 WIDTH, HEIGHT = 768, 576
 """Frame size (pixels): 4:3, both multiples of 16 (the macroblock video encoders work in)."""
@@ -110,8 +121,55 @@ GRASP_SIZE = 9
 CARRIAGE = (11, 7)
 """Half-length and half-width (pixels) of a sliding joint's carriage."""
 
+Colour = tuple[int, int, int]
+"""An RGB colour."""
 
-def load_colour(load: float) -> tuple[int, int, int]:
+Point = Sequence[float] | np.ndarray
+"""A 2-vector: a world point (m, y up) or a pixel (y down)."""
+
+Box = tuple[float, float, float, float]
+"""A pixel box (left, top, width, height)."""
+
+Label = tuple[str, Point, np.ndarray, bool]
+"""A label to place: (text, pixel point, hint direction, fixed along the hint)."""
+
+
+class PivotMark(NamedTuple):
+    """A hidden revolute joint of the true object (world, m)."""
+
+    point: FloatArray
+
+
+class SlideMark(NamedTuple):
+    """A hidden sliding joint of the true object (world, m): the point on its axis where the
+    link before it ends, its rail's two stops, the slider's carriage and the unit axis."""
+
+    point: FloatArray
+    rail: tuple[FloatArray, FloatArray]
+    carriage: FloatArray
+    axis: FloatArray
+
+
+class TruthGeometry(TypedDict):
+    """The true object at one configuration (world, m); see :func:`_truth_geometry`."""
+
+    material: list[FloatArray]
+    joints: list[PivotMark | SlideMark]
+    grasps: FloatArray
+    object_points: FloatArray
+    segments: list[FloatArray]
+    points: FloatArray
+
+
+class GhostGeometry(TypedDict):
+    """An estimate's chain hung from arm 1's grasp (world, m); see :func:`ghost_geometry`."""
+
+    skeleton: FloatArray
+    joints: list[tuple[str, FloatArray]]
+    end: FloatArray
+
+
+def load_colour(load: float) -> Colour:
     """Green at no load, amber at half the damage threshold, red at (and beyond) it."""
     t = min(1.0, max(0.0, float(load)))
     a, b, u = (SAFE, WARN, 2 * t) if t < 0.5 else (WARN, DAMAGE, 2 * t - 1)
@@ -123,7 +181,7 @@ class View:
     """World (m, y up) to pixel (y down) mapping with equal scales: the world box ``low`` to
     ``high`` fitted and centred in the pixel box ``(left, top, width, height)``."""
 
-    def __init__(self, low, high, box: tuple[float, float, float, float]) -> None:
+    def __init__(self, low: ArrayLike, high: ArrayLike, box: Box) -> None:
         self.low, self.high, self.box = np.asarray(low, float), np.asarray(high, float), box
         left, top, width, height = box
         span = np.maximum(self.high - self.low, 1e-6)  # a micrometre floor: never divide by 0
@@ -133,7 +191,7 @@ class View:
                        top + height / 2 + self.scale * centre[1])
 
     @classmethod
-    def around(cls, points: np.ndarray, margin: float, box) -> View:
+    def around(cls, points: np.ndarray, margin: float, box: Box) -> View:
         """The view of ``points`` with ``margin`` (m) on every side."""
         return cls(points.min(axis=0) - margin, points.max(axis=0) + margin, box)
 
@@ -146,12 +204,12 @@ class View:
             return self
         return View.around(np.vstack([points, self.low, self.high]), margin, self.box)
 
-    def px(self, p) -> tuple[float, float]:
+    def px(self, p: Point) -> tuple[float, float]:
         """The pixel of world point ``p``."""
         return (self.origin[0] + self.scale * float(p[0]),
                 self.origin[1] - self.scale * float(p[1]))
 
-    def world(self, pixel) -> np.ndarray:
+    def world(self, pixel: Point) -> FloatArray:
         """The world point at ``pixel`` (the inverse of :meth:`px`)."""
         return np.array([(pixel[0] - self.origin[0]) / self.scale,
                          (self.origin[1] - pixel[1]) / self.scale])
@@ -180,22 +238,22 @@ class Renderer:
                 'pip install "kinexplore[render]"'
             ) from err
         self.pygame, self.gfx, self.mode, self.fps = pygame, pygame.gfxdraw, mode, fps
-        self.screen: Any = None  # pygame objects (pygame is untyped), made at the first draw
-        self.clock: Any = None
-        self.fonts: Any = None
-        self.view: Any = None  # the whole scene's View, fitted at an episode's first frame
-        self.zoom: Any = None  # the object's close-up View
+        self.screen: pygame.Surface | None = None  # the window (human mode), at the first draw
+        self.clock: pygame.time.Clock | None = None
+        self.fonts: tuple[pygame.font.Font, pygame.font.Font] | None = None  # text, labels
+        self.view: View | None = None  # the whole scene's View, fitted at an episode's first frame
+        self.zoom: View | None = None  # the object's close-up View
         self.inset_box: tuple[int, int, int, int] = _inset_boxes()[0]
         self.show_inset = False
-        self._world: Any = None  # the world the views were fitted to (a new one: new episode)
+        self._world: World | None = None  # the world the views were fitted to (new: new episode)
 
     # -- drawing primitives ---------------------------------------------------------------------
 
-    def _line(self, surf, colour, a, b, width: int) -> None:
+    def _line(self, surf: pygame.Surface, colour: Colour, a: Point, b: Point, width: int) -> None:
         """A straight line of ``width`` pixels with round ends, anti-aliased."""
         (ax, ay), (bx, by) = a, b
         if width <= 1:
-            self.pygame.draw.aaline(surf, colour, a, b)
+            self.pygame.draw.aaline(surf, colour, (ax, ay), (bx, by))
             return
         dx, dy = bx - ax, by - ay
         n = math.hypot(dx, dy)
@@ -207,20 +265,22 @@ class Renderer:
         for x, y in (a, b):
             self._disc(surf, (x, y), width / 2, colour)
 
-    def _disc(self, surf, c, r: float, fill, outline=None) -> None:
+    def _disc(self, surf: pygame.Surface, c: Point, r: float, fill: Colour,
+              outline: Colour | None = None) -> None:
         x, y, r = int(round(c[0])), int(round(c[1])), max(1, int(round(r)))
         self.gfx.filled_circle(surf, x, y, r, fill)
         self.gfx.aacircle(surf, x, y, r, outline or fill)
         if outline is not None:
             self.gfx.aacircle(surf, x, y, r - 1, outline)
 
-    def _ring(self, surf, c, r: float, colour) -> None:
+    def _ring(self, surf: pygame.Surface, c: Point, r: float, colour: Colour) -> None:
         """An unfilled circle two pixels wide."""
         x, y, r = int(round(c[0])), int(round(c[1])), max(2, int(round(r)))
         self.gfx.aacircle(surf, x, y, r, colour)
         self.gfx.aacircle(surf, x, y, r - 1, colour)
 
-    def _dashed(self, surf, colour, points: Sequence, width: int) -> None:
+    def _dashed(self, surf: pygame.Surface, colour: Colour, points: Sequence[Point],
+                width: int) -> None:
         """A dashed polyline; the dash pattern runs on across its corners."""
         phase = 0.0  # distance (pixels) into the current dash + gap period
         for a, b in zip(points[:-1], points[1:], strict=True):
@@ -236,8 +296,8 @@ class Renderer:
                 s += step
                 phase = (phase + step) % (DASH + GAP)
 
-    def _text(self, surf, text: str, pos, colour=INK, small: bool = False,
-              boxed: bool = False) -> int:
+    def _text(self, surf: pygame.Surface, text: str, pos: Point, colour: Colour = INK,
+              small: bool = False, boxed: bool = False) -> int:
         """Blit ``text`` with its top left at ``pos``; returns its width (pixels)."""
         if self.fonts is None:
             return 0
@@ -263,17 +323,18 @@ class Renderer:
         except (ImportError, NotImplementedError, RuntimeError):  # pygame without its font module
             self.fonts = None
 
-    def _fit(self, env, truth: dict) -> None:
-        """Fit the views at an episode's start; afterwards only widen them."""
+    def _fit(self, env: LinkageEnv, truth: TruthGeometry) -> tuple[View, View]:
+        """Fit the views at an episode's start; afterwards only widen them.  Returns the scene's
+        view and the close-up's."""
         scene = np.vstack([truth["points"], env.robot.bases[:, :2]])
         obj = truth["object_points"]
         size = float(np.max(obj.max(axis=0) - obj.min(axis=0)))
         margin = max(INSET_MARGIN[0], INSET_MARGIN[1] * size)
-        if env.world is not self._world or self.view is None:
+        if env.world is not self._world or self.view is None or self.zoom is None:
             self._world = env.world
             self.view = View.around(scene, VIEW_MARGIN, (PAD, HEADER + PAD, WIDTH - 2 * PAD,
                                                          HEIGHT - HEADER - FOOTER - 2 * PAD))
-            self.inset_box = self._place_inset(truth)
+            self.inset_box = self._place_inset(self.view, truth)
             w, h = self.inset_box[2:]
             self.zoom = View.around(obj, margin, (PAD // 2, PAD // 2 + LABEL_SIZE,
                                                   w - PAD, h - PAD - LABEL_SIZE))
@@ -281,12 +342,14 @@ class Renderer:
         else:
             self.view = self.view.widened(scene, VIEW_MARGIN / 2)
             self.zoom = self.zoom.widened(obj, margin / 2)
+        return self.view, self.zoom
 
-    def _place_inset(self, truth: dict) -> tuple[int, int, int, int]:
+    @staticmethod
+    def _place_inset(view: View, truth: TruthGeometry) -> tuple[int, int, int, int]:
         """The candidate place of the close-up that covers the fewest points of the scene."""
-        pts = np.array([self.view.px(p) for p in _densify(truth["segments"])])
+        pts = np.array([view.px(p) for p in _densify(truth["segments"])])
 
-        def covered(box) -> int:
+        def covered(box: tuple[int, int, int, int]) -> int:
             left, top, w, h = box
             inside = ((pts[:, 0] > left - PAD) & (pts[:, 0] < left + w + PAD)
                       & (pts[:, 1] > top - PAD) & (pts[:, 1] < top + h + PAD))
@@ -294,7 +357,7 @@ class Renderer:
 
         return min(_inset_boxes(), key=covered)  # the first of the least covered
 
-    def draw(self, env):
+    def draw(self, env: LinkageEnv) -> np.ndarray | None:
         """Draw one frame of ``env`` (the unwrapped environment); an RGB array in rgb_array
         mode, None in human mode."""
         if env.world is None:
@@ -306,15 +369,16 @@ class Renderer:
         surf.fill(BACKGROUND)
         truth = _truth_geometry(env)
         ghost = _ghost_geometry(env)
-        self._fit(env, truth)
+        view, zoom = self._fit(env, truth)
         load = _load(env)[0]
         colour = load_colour(load)
-        self._scene(surf, self.view, env, truth, ghost, colour, labels=not self.show_inset)
+        self._scene(surf, view, env, truth, ghost, colour, labels=not self.show_inset)
         if self.show_inset:
-            self._inset(surf, env, truth, ghost, colour)
+            self._inset(surf, view, zoom, env, truth, ghost, colour)
         self._header(surf, env, load, ghost is not None)
         self._legend(surf)
         if self.mode == "human":
+            assert self.screen is not None and self.clock is not None  # _setup made them
             self.screen.blit(surf, (0, 0))
             pg.event.pump()
             self.clock.tick(self.fps)
@@ -323,27 +387,28 @@ class Renderer:
         rgb = np.frombuffer(pg.image.tobytes(surf, "RGB"), np.uint8)
         return rgb.reshape(HEIGHT, WIDTH, 3).copy()
 
-    def _inset(self, surf, env, truth: dict, ghost: dict | None, colour) -> None:
-        """The object's close-up, with its frame drawn in the scene where it looks."""
+    def _inset(self, surf: pygame.Surface, view: View, zoom: View, env: LinkageEnv,
+               truth: TruthGeometry, ghost: GhostGeometry | None, colour: Colour) -> None:
+        """The object's close-up (``zoom``), with its frame drawn in the scene (``view``) where
+        it looks."""
         pg = self.pygame
         left, top, w, h = self.inset_box
-        zoom = self.zoom
-        a, b = (self.view.px(zoom.world(corner)) for corner in ((0, 0), (w, h)))
+        a, b = (view.px(zoom.world(corner)) for corner in ((0, 0), (w, h)))
         pg.draw.rect(surf, MUTED, pg.Rect(min(a[0], b[0]), min(a[1], b[1]), abs(b[0] - a[0]),
                                           abs(b[1] - a[1])), 1)
         sub = pg.Surface((w, h))
         sub.fill(BACKGROUND)
         self._scene(sub, zoom, env, truth, ghost, colour, labels=True)
         pg.draw.rect(sub, PANEL, (0, 0, w, LABEL_SIZE + 2))
-        self._text(sub, f"object close-up, x{zoom.scale / self.view.scale:.1f}", (6, 3), MUTED,
+        self._text(sub, f"object close-up, x{zoom.scale / view.scale:.1f}", (6, 3), MUTED,
                    small=True)
         pg.draw.rect(sub, MUTED, (0, 0, w, h), 1)
         surf.blit(sub, (left, top))
 
-    def _scene(self, surf, view: View, env, truth: dict, ghost: dict | None, colour,
-               labels: bool) -> None:
-        rods = env.world.world_rods()
-        names: list[tuple[str, tuple[float, float], np.ndarray, bool]] = []
+    def _scene(self, surf: pygame.Surface, view: View, env: LinkageEnv, truth: TruthGeometry,
+               ghost: GhostGeometry | None, colour: Colour, labels: bool) -> None:
+        rods = env._sim().world_rods()
+        names: list[Label] = []
         self._arms(surf, view, env, rods)
         self._object(surf, view, truth, colour, names)
         if ghost is not None:
@@ -353,7 +418,7 @@ class Renderer:
             centre = np.array(view.px(truth["object_points"].mean(axis=0)))
             self._labels(surf, names, centre)
 
-    def _labels(self, surf, names, centre: np.ndarray) -> None:
+    def _labels(self, surf: pygame.Surface, names: list[Label], centre: np.ndarray) -> None:
         """Each label beside its point, away from the object's centre, clear of the others.
 
         ``names`` holds (text, pixel point, hint direction, fixed): a fixed label goes along its
@@ -361,7 +426,7 @@ class Renderer:
         """
         if self.fonts is None:
             return
-        taken: list = []
+        taken: list[pygame.Rect] = []
         for text, point, hint, fixed in names:
             p = np.asarray(point, float)
             away = p - centre
@@ -379,7 +444,8 @@ class Renderer:
             taken.append(rect.inflate(4, 2))
             self._text(surf, text, rect.topleft, small=True, boxed=True)
 
-    def _arms(self, surf, view: View, env, rods) -> None:
+    def _arms(self, surf: pygame.Surface, view: View, env: LinkageEnv,
+              rods: list[list[FloatArray]]) -> None:
         px = view.px
         pas = _partition(env).astype(bool)
         for k in range(2):  # ground marks under the bases
@@ -397,39 +463,43 @@ class Renderer:
             else:
                 self._disc(surf, centre, JOINT_RADIUS, BACKGROUND, INK)
 
-    def _object(self, surf, view: View, truth: dict, colour, names: list) -> None:
+    def _object(self, surf: pygame.Surface, view: View, truth: TruthGeometry, colour: Colour,
+                names: list[Label]) -> None:
         """The material coloured by load, sliding joints' tracks under it, joint marks on it."""
         px = view.px
-        for kind, point, rail, _, _ in truth["joints"]:
-            if kind == "P":  # the track, fixed to the link before the joint, to its far stop
-                self._line(surf, TRACK, px(point), px(rail[1]), TRACK_WIDTH)
+        for joint in truth["joints"]:
+            if isinstance(joint, SlideMark):  # the track, fixed to the link before the joint,
+                self._line(surf, TRACK, px(joint.point), px(joint.rail[1]),  # to its far stop
+                           TRACK_WIDTH)
         for a, b in truth["material"]:
             self._line(surf, colour, px(a), px(b), OBJECT_WIDTH)
-        for j, (kind, point, rail, carriage, axis) in enumerate(truth["joints"]):
-            name = f"J{j + 1} {kind}"
-            normal = np.array([axis[1], axis[0]])  # a slide's normal in pixels (y down)
-            if kind == "R":
-                c = px(point)
+        for j, joint in enumerate(truth["joints"]):
+            if isinstance(joint, PivotMark):
+                c = px(joint.point)
                 self._disc(surf, c, MARK_RADIUS + 1, BACKGROUND, colour)
                 self._disc(surf, c, 2, INK)
-                names.append((name, c, np.array([0.0, 1.0]), False))
+                names.append((f"J{j + 1} R", c, np.array([0.0, 1.0]), False))
                 continue
-            lo, hi = (px(p) for p in rail)
+            axis = joint.axis
+            normal = np.array([axis[1], axis[0]])  # a slide's normal in pixels (y down)
+            lo, hi = (px(p) for p in joint.rail)
             for stop in (lo, hi):
                 self._stop(surf, stop, axis)
-            self._line(surf, RAIL, px(point), hi, RAIL_WIDTH)
-            self._carriage(surf, px(carriage), axis, colour)
-            self._disc(surf, px(point), 3, RAIL)
-            names.append((name, ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2), normal, True))
+            self._line(surf, RAIL, px(joint.point), hi, RAIL_WIDTH)
+            self._carriage(surf, px(joint.carriage), axis, colour)
+            self._disc(surf, px(joint.point), 3, RAIL)
+            names.append((f"J{j + 1} P", ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2), normal,
+                          True))
 
-    def _stop(self, surf, centre, axis) -> None:
+    def _stop(self, surf: pygame.Surface, centre: Point, axis: np.ndarray) -> None:
         """A travel stop: a short bar across the rail."""
         nx, ny = axis[1], axis[0]
         h = CARRIAGE[1] + 3
         self._line(surf, RAIL, (centre[0] - h * nx, centre[1] - h * ny),
                    (centre[0] + h * nx, centre[1] + h * ny), 3)
 
-    def _carriage(self, surf, centre, axis, colour) -> None:
+    def _carriage(self, surf: pygame.Surface, centre: Point, axis: np.ndarray,
+                  colour: Colour) -> None:
         """The slider: a box along the rail at the joint's current travel."""
         ux, uy = axis[0], -axis[1]
         nx, ny = -uy, ux
@@ -439,7 +509,8 @@ class Renderer:
         self.gfx.filled_polygon(surf, poly, BACKGROUND)
         self.pygame.draw.polygon(surf, colour, poly, 3)
 
-    def _grasps(self, surf, view: View, truth: dict, names: list) -> None:
+    def _grasps(self, surf: pygame.Surface, view: View, truth: TruthGeometry,
+                names: list[Label]) -> None:
         for k, pose in enumerate(truth["grasps"]):
             c = np.array(view.px(pose[:2]))
             u = np.array([math.cos(pose[2]), -math.sin(pose[2])])
@@ -450,7 +521,7 @@ class Renderer:
             self._line(surf, GRASP, c, c + 2 * GRASP_SIZE * u, 2)
             names.append((f"G{k + 1}", c, -n, False))
 
-    def _ghost(self, surf, view: View, ghost: dict) -> None:
+    def _ghost(self, surf: pygame.Surface, view: View, ghost: GhostGeometry) -> None:
         px = view.px
         self._dashed(surf, GHOST, [px(p) for p in ghost["skeleton"]], GHOST_WIDTH)
         r = MARK_RADIUS + 4
@@ -465,7 +536,7 @@ class Renderer:
         for s in (1, -1):  # a cross where the estimate puts grasp 2
             self._line(surf, GHOST, (end[0] - 7, end[1] - 7 * s), (end[0] + 7, end[1] + 7 * s), 2)
 
-    def _header(self, surf, env, load: float, ghost: bool) -> None:
+    def _header(self, surf: pygame.Surface, env: LinkageEnv, load: float, ghost: bool) -> None:
         pg = self.pygame
         pg.draw.rect(surf, PANEL, (0, 0, WIDTH, HEADER))
         y = 8
@@ -478,13 +549,13 @@ class Renderer:
         pg.draw.rect(surf, load_colour(load), (gx, gy, int(gw * min(1.0, load)), gh))
         pg.draw.rect(surf, MUTED, (gx, gy, gw, gh), 1)
 
-    def _legend(self, surf) -> None:
+    def _legend(self, surf: pygame.Surface) -> None:
         pg = self.pygame
         top = HEIGHT - FOOTER
         pg.draw.rect(surf, PANEL, (0, top, WIDTH, FOOTER))
         y = top + FOOTER // 2
         x = 12
-        items = [
+        items: list[tuple[str, Callable[[float], None]]] = [
             ("arm", lambda x: self._line(surf, ARM, (x, y), (x + 22, y), 6)),
             ("object (colour: load)", lambda x: self._line(surf, SAFE, (x, y), (x + 22, y), 6)),
             ("estimate (x: its grasp 2)",
@@ -507,28 +578,29 @@ class Renderer:
 # -- geometry (plain numpy, testable without pygame) --------------------------------------------
 
 
-def _truth_geometry(env) -> dict:
+def _truth_geometry(env: LinkageEnv) -> TruthGeometry:
     """The true object at the current configuration (world, m): its material (the physics'
-    rods), joints (kind, point, rail ends, carriage, slide axis), grasp frames, and the points
-    the views must hold."""
+    rods), joints (pivots, and slides with their rail ends, carriage and axis), grasp frames,
+    and the points the views must hold."""
     from .linkage import link_frames
 
-    world, linkage = env.world, env.linkage
+    world, linkage = env._sim(), env._truth()
     q = world.object_joints()
     frames = link_frames(linkage, world.grasp_frames()[0], q)
     rods = world.world_rods()
     material = [r[0] for r in rods[4:]]  # every object link is a body of its own
-    joints, obj = [], [frames.grasps[:, :2], *material]
+    joints: list[PivotMark | SlideMark] = []
+    obj = [frames.grasps[:, :2], *material]
     for j in range(linkage.p):
         point = frames.joint_points[j]
         axis = frames.slide_axes[j]
         if np.any(axis):
             lo, hi = linkage.joint_limits[j]
             rail = (point + lo * axis, point + hi * axis)
-            joints.append(("P", point, rail, point + q[j] * axis, axis))
+            joints.append(SlideMark(point, rail, point + q[j] * axis, axis))
             obj.append(np.array([point, *rail]))
         else:
-            joints.append(("R", point, None, None, axis))  # type: ignore[arg-type]
+            joints.append(PivotMark(point))
             obj.append(point[None, :])
     segments = [seg for body in rods for seg in body]
     obj_points = np.vstack(obj)
@@ -537,13 +609,14 @@ def _truth_geometry(env) -> dict:
             "points": np.vstack([obj_points, *segments])}
 
 
-def _densify(segments) -> np.ndarray:
+def _densify(segments: Sequence[ArrayLike]) -> FloatArray:
     """``SEGMENT_SAMPLES`` evenly spaced points on each (2, 2) segment."""
     u = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)[:, None]
     return np.vstack([a + u * (b - a) for a, b in (np.asarray(s, float) for s in segments)])
 
 
-def ghost_geometry(structure: str, estimate: dict[str, float], robot, arm_q) -> dict | None:
+def ghost_geometry(structure: str, estimate: dict[str, float], robot: DualArmRobot,
+                   arm_q: FloatArray) -> GhostGeometry | None:
     """The chain of an estimate hung from arm 1's grasp, its joints fitted to the pose.
 
     Returns the skeleton (the polyline grasp 1, joint points, slider points, chain end), the
@@ -580,20 +653,20 @@ def ghost_geometry(structure: str, estimate: dict[str, float], robot, arm_q) -> 
     return {"skeleton": np.array(skeleton), "joints": joints, "end": frames.grasps[1][:2]}
 
 
-def _ghost_geometry(env) -> dict | None:
+def _ghost_geometry(env: LinkageEnv) -> GhostGeometry | None:
     belief = env.identifier.posterior
     if belief.structure is None:
         return None
     return ghost_geometry(belief.structure, belief.estimate, env.robot,
-                          env.world.joint_positions())
+                          env._sim().joint_positions())
 
 
-def status_lines(env, ghost: bool = True) -> list[str]:
+def status_lines(env: LinkageEnv, ghost: bool = True) -> list[str]:
     """The text block: step and time, partition, truth and belief, worst std, error and load.
 
     ``ghost`` says whether the estimate's ghost could be drawn (its joints fitted).
     """
-    world, truth, belief = env.world, env.linkage, env.identifier.posterior
+    world, truth, belief = env._sim(), env._truth(), env.identifier.posterior
     step = int(round(world.time / world.config.control_period))
     pas = _partition(env)
     lines = [f"step {step}  ({world.time:.2f} s)     partition (PAS): arm 1 {pas[0]} {pas[1]},"
@@ -616,14 +689,14 @@ def status_lines(env, ghost: bool = True) -> list[str]:
     return lines
 
 
-def _partition(env) -> np.ndarray:
+def _partition(env: LinkageEnv) -> np.ndarray:
     """The partition in force (4,) int, 1 = primary: the one the last step was taken with."""
     return np.asarray(env.partition, dtype=int)
 
 
-def _load(env) -> tuple[float, float, float]:
+def _load(env: LinkageEnv) -> tuple[float, float, float]:
     """Load (fraction of the damage threshold), force (N) and torque (N m) of the last step."""
-    force, torque = env.world.interaction()
+    force, torque = env._sim().interaction()
     return max(force / env.damage_force, torque / env.damage_torque), force, torque
 
 
@@ -644,7 +717,8 @@ def _mm_deg(lengths: Sequence[float], angles: Sequence[float]) -> str:
     return " / ".join(parts) or "-"
 
 
-def _estimate_error(truth, belief) -> tuple[list[float], list[float]] | None:
+def _estimate_error(truth: Linkage,
+                    belief: Posterior) -> tuple[list[float], list[float]] | None:
     """Per-constant errors (m, rad) split into lengths and angles; None for a wrong structure."""
     if belief.structure != truth.structure:
         return None
