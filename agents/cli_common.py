@@ -9,7 +9,7 @@ import os
 import sys
 import uuid
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeAlias
 
 
 class CliError(ValueError):
@@ -24,6 +24,10 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
+
+
+Subcommands: TypeAlias = "argparse._SubParsersAction[Parser]"
+"""What each command's ``add_parser`` adds its subcommand parser to (``add_subparsers``)."""
 
 
 def writable_folder(path: str | Path, option: str = "--out") -> Path:
@@ -54,7 +58,7 @@ def parse_json_object(text: str, option: str, example: str) -> dict[str, Any]:
     return value
 
 
-def _clean(obj):
+def _clean(obj: object) -> object:
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -66,6 +70,6 @@ def _clean(obj):
     return obj
 
 
-def dump_json(obj) -> str:
+def dump_json(obj: object) -> str:
     """Strict JSON (non-finite numbers become null)."""
     return json.dumps(_clean(obj), indent=2, allow_nan=False)

@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..baselines.contract import AgentFactory
-from .cli_common import CliError, dump_json, parse_json_object, writable_folder
+from .cli_common import CliError, Subcommands, dump_json, parse_json_object, writable_folder
+
+if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
+    from .harness import Episode
 
 DEFAULT_EPISODES = 2
 ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: Subcommands) -> None:
     from ..baselines.agents import SCRIPTED_AGENTS
     from ..envs.registration import ENV_IDS
 
@@ -100,7 +106,7 @@ def parse_env_kwargs(text: str | None, env_ids: list[str]) -> dict | None:
     return kwargs
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise CliError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed < 0:
@@ -153,7 +159,7 @@ CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure",
               "peak_torque", "peak_drift", "physics_failure", "wall_time")
 
 
-def write_outputs(out_dir: Path, episodes, payload: dict) -> None:
+def write_outputs(out_dir: Path, episodes: list[Episode], payload: dict[str, Any]) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "episodes.csv", "w", newline="") as f:
         writer = csv.writer(f)
@@ -166,7 +172,7 @@ def write_outputs(out_dir: Path, episodes, payload: dict) -> None:
     plot(out_dir, episodes)
 
 
-def plot(out_dir: Path, episodes) -> None:
+def plot(out_dir: Path, episodes: list[Episode]) -> None:
     """success.png (the headline figure), errors.png and forces.png."""
     import matplotlib
 
@@ -181,7 +187,8 @@ def plot(out_dir: Path, episodes) -> None:
     colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
     first_seed = min(e.seed for e in episodes)
 
-    def figure(name: str, ylabel: str, trace, log: bool) -> None:
+    def figure(name: str, ylabel: str, trace: Callable[[Episode], list[float]],
+               log: bool) -> None:
         fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.6), squeeze=False)
         for ax, env in zip(axes[0], envs, strict=True):
             for e in (e for e in episodes if e.env == env):

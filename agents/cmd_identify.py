@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +19,7 @@ from ..identification import (
     IdentifiabilityWarning,
     IdentificationError,
     IdentificationResult,
+    SelectionResult,
     chain_model,
     display_name,
     fit_joints,
@@ -27,7 +30,7 @@ from ..identification import (
 from ..identification.method1 import ELIMINABLE
 from ..identification.method2 import pose_residuals
 from ..identification.selection import describe
-from .cli_common import CliError, dump_json, parse_json_object
+from .cli_common import CliError, Subcommands, dump_json, parse_json_object
 
 HEADER = ("x", "y", "phi")
 COMMENT = "#"
@@ -41,7 +44,7 @@ scale of that joint's motion, orders of magnitude above sensor noise."""
 STRUCTURE_CHOICES = ["rigid", *STRUCTURES[1:], "auto"]
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: Subcommands) -> None:
     p = sub.add_parser(
         "identify",
         help="identify a linkage from recorded relative poses (CSV with columns x,y,phi)",
@@ -153,7 +156,7 @@ def parse_columns(text: str) -> tuple[str, ...]:
     return names
 
 
-def parse_noise(text: str | None):
+def parse_noise(text: str | None) -> tuple[float, float] | float | None:
     if text is None:
         return None
     try:
@@ -162,10 +165,10 @@ def parse_noise(text: str | None):
         raise CliError(f"--noise must be a number or POS,ANGLE, got {text!r}") from err
     if len(values) not in (1, 2) or not all(np.isfinite(values)) or min(values) <= 0:
         raise CliError(f"--noise must be one or two positive numbers, got {text!r}")
-    return tuple(values) if len(values) == 2 else values[0]
+    return (values[0], values[1]) if len(values) == 2 else values[0]
 
 
-def parse_init(text: str | None, structure: str):
+def parse_init(text: str | None, structure: str) -> dict[str, float] | None:
     if text is None:
         return None
     if structure == "auto":
@@ -202,7 +205,7 @@ def check_enough_for_selection(n_samples: int, candidates: Sequence[str]) -> Non
             f"{max(short.values())} samples or force one with --structure")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if args.max_iter < 1:
         raise CliError(f"--max-iter must be at least 1, got {args.max_iter}")
     columns = parse_columns(args.columns)
@@ -266,7 +269,7 @@ def run(args) -> int:
     return 0
 
 
-def format_result(out: dict, selection) -> str:
+def format_result(out: dict[str, Any], selection: SelectionResult | None) -> str:
     lines = [f"structure: {display_name(out['structure'])}"
              f"   ({out['n_samples']} samples, {out['iterations']} iterations, "
              f"residual rms {out['residual_rms']:.3g})"]

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from ..identification import paper
-from .cli_common import dump_json
+from ..identification.result import IdentificationResult
+from .cli_common import Subcommands, dump_json
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: Subcommands) -> None:
     p = sub.add_parser(
         "reproduce",
         help="recompute the paper's Tables I and II and print them beside the paper's numbers",
@@ -27,7 +30,7 @@ def _table1_rows(estimates: np.ndarray) -> list[dict]:
             for n, e in enumerate(estimates, start=1)]
 
 
-def _table2_rows(result) -> list[dict]:
+def _table2_rows(result: IdentificationResult) -> list[dict]:
     rows = []
     for h in result.history[1:]:
         x = h["x"]
@@ -134,7 +137,7 @@ def format_report(rep: dict) -> str:
     return "\n".join(out)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     rep = build_report()
     print(dump_json(rep) if args.json else format_report(rep))
     return 0

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-from .cli_common import CliError, dump_json
+from .cli_common import CliError, Subcommands, dump_json
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: Subcommands) -> None:
     from .parallel import add_execution_arguments
 
     p = sub.add_parser(
@@ -42,7 +43,7 @@ def parse_seeds(text: str | None) -> list[int] | None:
                        f"{text!r}") from err
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from .optional import require_sb3
     from .parallel import check_execution
     from .sweep import format_sweep, read_sweep, run_sweep

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-from .cli_common import dump_json
+from .cli_common import Subcommands, dump_json
 from .train_config import ALGOS, VEC_ENVS, load_config, recipe_names
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: Subcommands) -> None:
     p = sub.add_parser(
         "train",
         help="train an exploration policy with stable-baselines3 (needs the train extra)",
@@ -40,7 +41,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..envs.registration import ENV_IDS
     from .cli_common import CliError
     from .optional import require_sb3

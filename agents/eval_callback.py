@@ -10,6 +10,8 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from ..baselines.contract import Agent
+from ..identification.kinematics import DualArmRobot
 from .harness import evaluate
 from .observation import ObservationScaler
 from .policies import make_policy_agent
@@ -69,7 +71,8 @@ class HarnessEvalCallback(BaseCallback):
         t0 = time.perf_counter()
         model = self.model
 
-        def factory(robot, seed=None, candidates=()):
+        def factory(robot: DualArmRobot, seed: int | None = None,
+                    candidates: tuple[str, ...] = ()) -> Agent:
             return make_policy_agent(model, self.scaler, robot, self.shield)
 
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,

@@ -19,6 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..baselines.contract import Agent, AgentFactory
 from ..envs.linkage_env import linkage_env_of
@@ -87,7 +88,7 @@ class Episode:
         return self.budget
 
 
-def score(true_structure: str, truth, structure: str | None,
+def score(true_structure: str, truth: ArrayLike, structure: str | None,
           params: dict[str, float] | None) -> tuple[dict[str, float], float | None, float | None]:
     """Per-constant absolute errors and the worst length and angle errors (None if wrong)."""
     if structure is None or structure != true_structure or params is None:

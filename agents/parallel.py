@@ -19,7 +19,9 @@ numbers, classes or picklable objects) for the two parallel backends.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable, Sequence
+from types import ModuleType
 from typing import Any, TypeVar
 
 from .cli_common import CliError
@@ -39,7 +41,7 @@ class MissingDistributedExtra(CliError, ImportError):
     """Ray is not installed (the ``distributed`` extra)."""
 
 
-def require_ray():
+def require_ray() -> ModuleType:
     """Import and return ``ray``; :class:`MissingDistributedExtra` if it is missing."""
     try:
         import ray
@@ -63,7 +65,7 @@ def check_execution(workers: int, backend: str, address: str | None) -> None:
         raise CliError("an address is only for --backend ray")
 
 
-def add_execution_arguments(parser, what: str) -> None:
+def add_execution_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """Add ``--workers``, ``--backend`` and ``--address`` to a command's ``parser`` (``what``
     names its jobs in the help); check them with :func:`check_execution`."""
     parser.add_argument("--workers", type=int, default=1, metavar="N",

@@ -11,16 +11,20 @@ from __future__ import annotations
 import functools
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..baselines.contract import Action, Observation
 from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-exported
 from ..identification.kinematics import DualArmRobot
 from .observation import ObservationScaler, rebuild_dict_space
 from .optional import require_sb3
 from .shield import ShieldedAgent
 from .train_config import read_saved_config
+
+if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
 ALGO_CLASSES = ("PPO", "SAC")
 
@@ -39,8 +43,8 @@ class PolicyAgent:
         """A policy does not search for the mobility on its own."""
         return None
 
-    def predict(self, observation: dict, state=None, episode_start=None,
-                deterministic: bool = True):
+    def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Action, Any]:
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         action, state = self.policy.predict(self.scaler(observation), state=state,
@@ -80,7 +84,7 @@ def check_model_file(path: str | Path) -> Path:
     return path
 
 
-def load_model(path: str | Path, algo: str | None = None):
+def load_model(path: str | Path, algo: str | None = None) -> BaseAlgorithm:
     """Load a saved SB3 model (PPO or SAC; ``algo`` from its config, else tried in turn)."""
     sb3 = require_sb3()
     path = check_model_file(path)
@@ -127,7 +131,7 @@ class LearnedAgentFactory:
         self.path = str(path)
         self.config = config
         self.shielded = bool(config.get("shield", False))
-        self._model: Any = None
+        self._model: BaseAlgorithm | None = None
         self.model()  # a bad model is reported now, before any episode
 
     def __getstate__(self) -> dict:
@@ -135,7 +139,7 @@ class LearnedAgentFactory:
         state["_model"] = None  # reloaded from the path where the factory is unpickled
         return state
 
-    def model(self):
+    def model(self) -> BaseAlgorithm:
         """The loaded model (loaded and checked against the config on first use)."""
         if self._model is None:
             model = _load_cached(self.path, self.config.get("algo"))
@@ -159,11 +163,11 @@ MODELS_KEPT = 8
 one model reads it once."""
 
 
-def _load_cached(path: str, algo: str | None):
+def _load_cached(path: str, algo: str | None) -> BaseAlgorithm:
     return _load_version(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, algo)
 
 
 @functools.lru_cache(maxsize=MODELS_KEPT)
-def _load_version(path: str, mtime_ns: int, algo: str | None):
+def _load_version(path: str, mtime_ns: int, algo: str | None) -> BaseAlgorithm:
     """``load_model``, once per file version (``mtime_ns`` keys a rewritten file anew)."""
     return load_model(path, algo)

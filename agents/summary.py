@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -167,7 +168,7 @@ def format_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_success(episodes: list[Episode], path, title: str = "") -> None:
+def plot_success(episodes: list[Episode], path: str | Path, title: str = "") -> None:
     """The headline figure: success against budget, one panel per environment, one line per
     agent with its 95 % band."""
     import matplotlib

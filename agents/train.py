@@ -10,7 +10,7 @@ import math
 import platform
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .cli_common import dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
@@ -18,6 +18,10 @@ from .optional import require_sb3
 from .policies import check_model_file
 from .train_config import ConfigError, TrainConfig
 from .train_env import make_training_env
+
+if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported when training runs
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecEnv
 
 MODEL_NAME = "model.zip"
 BEST_MODEL_NAME = "best_model.zip"
@@ -102,7 +106,7 @@ def run_record(config: TrainConfig) -> dict[str, Any]:
                          "gymnasium": gymnasium.__version__}}
 
 
-def make_vec_env(config: TrainConfig):
+def make_vec_env(config: TrainConfig) -> VecEnv:
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -112,7 +116,8 @@ def make_vec_env(config: TrainConfig):
     return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed, vec_env_cls=cls)
 
 
-def build_model(config: TrainConfig, venv, tb_dir: Path, resume: str | Path | None):
+def build_model(config: TrainConfig, venv: VecEnv, tb_dir: Path,
+                resume: str | Path | None) -> BaseAlgorithm:
     sb3 = require_sb3()
     algo = getattr(sb3, config.algo.upper())
     if resume is None:

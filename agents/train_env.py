@@ -4,14 +4,17 @@ reward terms (information gain, high load, excursion) that exist only during tra
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..baselines.base import read_belief
+from ..baselines.contract import Observation
 from ..envs.linkage_env import linkage_env_of
 from ..envs.wrappers import BoxActionWrapper
+from ..identification.kinematics import DualArmRobot
 from ..identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
 from ..identification.se2 import wrap_angle
 from .observation import ScaledObservation
@@ -25,13 +28,17 @@ identifier's prior."""
 RATIO_FLOOR = 1e-3
 """Worst std ratios below this count as this (an identification ends the episode near 1/3)."""
 
+StepResult = tuple[Observation, float, bool, bool, dict[str, Any]]
+"""What a reward wrapper's ``step`` returns: (observation, reward, terminated, truncated, info)."""
 
-def with_term(obs, reward, terminated, truncated, info, name: str, extra: float):
+
+def with_term(obs: Observation, reward: SupportsFloat, terminated: bool, truncated: bool,
+              info: dict[str, Any], name: str, extra: float) -> StepResult:
     """A step's result with ``extra`` added to the reward and recorded as
     ``info["reward_terms"][name]`` (the env's info dict itself is left untouched)."""
     info = dict(info)
     info["reward_terms"] = {**info.get("reward_terms", {}), name: extra}
-    return obs, reward + extra, terminated, truncated, info
+    return obs, float(reward) + extra, terminated, truncated, info
 
 
 class InformationReward(gym.Wrapper):
@@ -51,19 +58,19 @@ class InformationReward(gym.Wrapper):
         self._candidates = linkage_env_of(env).candidates
         self._ratio = START_RATIO
 
-    def _worst(self, obs: dict) -> float:
+    def _worst(self, obs: Observation) -> float:
         belief = read_belief(obs, self._candidates)
         if belief is None:
             return START_RATIO
         ratio = worst_std_ratio(belief.structure, list(belief.std.values()))
         return min(START_RATIO, max(ratio, RATIO_FLOOR))
 
-    def reset(self, **kwargs):
+    def reset(self, **kwargs: Any) -> tuple[Observation, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._ratio = self._worst(obs)
         return obs, info
 
-    def step(self, action):
+    def step(self, action: ArrayLike) -> StepResult:
         obs, reward, terminated, truncated, info = self.env.step(action)
         now = self._worst(obs)
         extra = self.weight * math.log(self._ratio / now)
@@ -95,7 +102,7 @@ class SweptAngle:
         return self.range - before
 
 
-def relative_angle(robot, obs: dict) -> float:
+def relative_angle(robot: DualArmRobot, obs: Observation) -> float:
     """The relative angle phi of the grasps (rad) from the observed joints and the public
     robot model."""
     return float(robot.relative_pose(np.asarray(obs["joint_pos"], dtype=float))[2])
@@ -123,12 +130,12 @@ class ExcursionReward(gym.Wrapper):
         self._robot = base.robot
         self._swept = SweptAngle()
 
-    def reset(self, **kwargs):
+    def reset(self, **kwargs: Any) -> tuple[Observation, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._swept.reset(relative_angle(self._robot, obs))
         return obs, info
 
-    def step(self, action):
+    def step(self, action: ArrayLike) -> StepResult:
         obs, reward, terminated, truncated, info = self.env.step(action)
         extra = self.weight * self._swept.add(relative_angle(self._robot, obs))
         return with_term(obs, reward, terminated, truncated, info, "excursion", extra)
@@ -157,7 +164,7 @@ class LoadPenalty(gym.Wrapper):
         base: Any = env.unwrapped  # a LinkageEnv, or a test's stand-in with the thresholds
         self._limits = (base.damage_force, base.damage_torque)
 
-    def step(self, action):
+    def step(self, action: ArrayLike) -> StepResult:
         obs, reward, terminated, truncated, info = self.env.step(action)
         load = max(info["interaction_force"] / self._limits[0],
                    info["interaction_torque"] / self._limits[1])

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..constants import N_JOINTS, PARAM_SLOTS
 from ..identification.chain import DEFAULT_CANDIDATES, chain_model
@@ -54,7 +55,7 @@ def read_belief(obs: Observation, candidates: tuple[str, ...]) -> ObservedBelief
                           {n: stds[n] for n in names})
 
 
-def make_action(pas, move) -> Action:
+def make_action(pas: ArrayLike, move: ArrayLike) -> Action:
     """An action of the environments' Dict space."""
     return {"pas": np.asarray(pas, dtype=np.int8).reshape(N_JOINTS),
             "move": np.clip(np.asarray(move, dtype=np.float32).reshape(N_JOINTS), -1.0, 1.0)}

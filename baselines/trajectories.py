@@ -75,7 +75,7 @@ class PaperTrajectory:
             return self.radius * np.array([np.cos(t), np.sin(t)])
         return self.radius * np.sin(t) * np.array([0.0, 1.0])
 
-    def _path(self):
+    def _path(self) -> tuple[np.ndarray, np.ndarray]:
         r, w, t = self.radius, self.omega, self.phase
         target = self.centre + self._offset(t)
         if self.kind == "circle":
