@@ -1,10 +1,12 @@
-"""Training configuration: defaults, a JSON recipe file, command-line overrides; saved beside
-the model exactly as used."""
+"""Training configuration: one base (:meth:`TrainConfig.default_config`), a JSON recipe that
+holds only the keys it changes (:func:`update_config`), command-line overrides; saved beside the
+model in full, exactly as used."""
 
 from __future__ import annotations
 
+import copy
 import json
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,6 +25,51 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
             "batch_size": 256, "gamma": 0.99, "tau": 0.005, "train_freq": 1,
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
+"""The hyperparameters of the base config, per algorithm: what the package passes to the SB3
+constructor when a recipe leaves them out."""
+
+Kinds = tuple[type, ...]
+"""The JSON types a config value may take (``float`` takes whole numbers too; ``bool`` is never
+a number)."""
+
+Schema = dict[str, "Kinds | Schema"]
+"""The keys a config mapping knows, each with its kinds, or the schema of a nested mapping that
+a recipe merges key by key."""
+
+NUMBER: Kinds = (float,)
+WHOLE: Kinds = (int,)
+FLAG: Kinds = (bool,)
+NET_ARCH: Kinds = (list, dict)  # [64, 64], or {"pi": [...], "vf": [...]} (PPO), {"pi", "qf"} (SAC)
+
+POLICY_KWARGS: dict[str, Schema] = {
+    "ppo": {"net_arch": NET_ARCH, "log_std_init": NUMBER, "ortho_init": FLAG,
+            "full_std": FLAG, "use_expln": FLAG, "share_features_extractor": FLAG},
+    "sac": {"net_arch": NET_ARCH, "log_std_init": NUMBER, "use_expln": FLAG,
+            "clip_mean": NUMBER, "n_critics": WHOLE, "share_features_extractor": FLAG},
+}
+"""The ``policy_kwargs`` a recipe may set: the JSON-valued arguments of SB3's MlpPolicy for
+each algorithm (those it leaves out keep SB3's defaults)."""
+
+HYPERPARAMETERS: dict[str, Schema] = {
+    "ppo": {"learning_rate": NUMBER, "n_steps": WHOLE, "batch_size": WHOLE, "n_epochs": WHOLE,
+            "gamma": NUMBER, "gae_lambda": NUMBER, "clip_range": NUMBER,
+            "clip_range_vf": (float, type(None)), "normalize_advantage": FLAG,
+            "ent_coef": NUMBER, "vf_coef": NUMBER, "max_grad_norm": NUMBER, "use_sde": FLAG,
+            "sde_sample_freq": WHOLE, "target_kl": (float, type(None)),
+            "stats_window_size": WHOLE, "policy_kwargs": POLICY_KWARGS["ppo"]},
+    "sac": {"learning_rate": NUMBER, "buffer_size": WHOLE, "learning_starts": WHOLE,
+            "batch_size": WHOLE, "tau": NUMBER, "gamma": NUMBER, "train_freq": WHOLE,
+            "gradient_steps": WHOLE, "optimize_memory_usage": FLAG, "n_steps": WHOLE,
+            "ent_coef": (float, str), "target_update_interval": WHOLE,
+            "target_entropy": (float, str), "use_sde": FLAG, "sde_sample_freq": WHOLE,
+            "use_sde_at_warmup": FLAG, "stats_window_size": WHOLE,
+            "policy_kwargs": POLICY_KWARGS["sac"]},
+}
+"""The hyperparameters a recipe may set: the JSON-valued arguments of each SB3 constructor
+(the base's, :data:`DEFAULT_HYPERPARAMETERS`, and those left at SB3's defaults)."""
+
+KIND_NAMES = {bool: "true or false", int: "a whole number", float: "a number",
+              str: "a string", list: "a list", dict: "a JSON object", type(None): "null"}
 
 
 class ConfigError(ValueError):
@@ -77,11 +124,18 @@ class TrainConfig:
     eval_seed: int = 1000
     torch_threads: int = 1
 
+    @classmethod
+    def default_config(cls, algo: str = "ppo") -> dict[str, Any]:
+        """The base every recipe is a delta over: each field at its default, with ``algo``'s
+        hyperparameters (:data:`DEFAULT_HYPERPARAMETERS`) in full."""
+        check_choice("algo", algo, ALGOS)
+        return {**asdict(cls()), "algo": algo,
+                "hyperparameters": copy.deepcopy(DEFAULT_HYPERPARAMETERS[algo])}
+
     def validate(self) -> TrainConfig:
-        if self.algo not in ALGOS:
-            raise ConfigError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
-        if self.vec_env not in VEC_ENVS:
-            raise ConfigError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {self.vec_env!r}")
+        check_choice("algo", self.algo, ALGOS)
+        check_choice("vec_env", self.vec_env, VEC_ENVS)
+        self.algo_kwargs()  # the hyperparameters' keys and kinds
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -99,8 +153,10 @@ class TrainConfig:
                              self.load_penalty_start, self.excursion_weight, self.shield)
 
     def algo_kwargs(self) -> dict[str, Any]:
-        """The SB3 constructor's keyword arguments: the algorithm's defaults, then the file's."""
-        return {**DEFAULT_HYPERPARAMETERS[self.algo], **self.hyperparameters}
+        """The SB3 constructor's keyword arguments: the algorithm's defaults with
+        ``hyperparameters`` merged over them key by key (``policy_kwargs`` too)."""
+        return _merge(DEFAULT_HYPERPARAMETERS[self.algo], self.hyperparameters,
+                      HYPERPARAMETERS[self.algo], "hyperparameters.")
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -131,8 +187,69 @@ def resolve_recipe(name_or_path: str | Path) -> Path | Traversable:
     return resources.files(__package__) / "configs" / f"{name}{RECIPE_SUFFIX}"
 
 
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """:class:`ConfigError` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+
+
+def config_schema(algo: str) -> Schema:
+    """The keys a recipe for ``algo`` knows, with their kinds: the fields of
+    :class:`TrainConfig` (the kind of each default), ``hyperparameters`` nested."""
+    schema: Schema = {name: (type(value),) for name, value in asdict(TrainConfig()).items()}
+    schema["hyperparameters"] = HYPERPARAMETERS[algo]
+    return schema
+
+
+def update_config(config: dict[str, Any], delta: dict[str, Any]) -> dict[str, Any]:
+    """``config`` (a full config, :meth:`TrainConfig.default_config`) with the keys of the
+    recipe ``delta`` replacing its own; ``hyperparameters`` and their ``policy_kwargs`` are
+    merged key by key.  A delta that changes ``algo`` starts from that algorithm's base
+    hyperparameters.  :class:`ConfigError` (a ValueError) names an unknown key, with the known
+    ones, or a value of the wrong kind."""
+    algo = delta.get("algo", config["algo"])
+    check_choice("algo", algo, ALGOS)
+    if algo != config["algo"]:
+        config = {**config, "algo": algo,
+                  "hyperparameters": copy.deepcopy(DEFAULT_HYPERPARAMETERS[algo])}
+    return _merge(config, delta, config_schema(algo), "")
+
+
+def _merge(base: dict[str, Any], delta: dict[str, Any], schema: Schema,
+           where: str) -> dict[str, Any]:
+    """``base`` with ``delta`` over it, checked against ``schema``; ``where`` is the dotted
+    path of the mapping (``hyperparameters.``) for the messages."""
+    unknown = sorted(set(delta) - set(schema))
+    if unknown:
+        of = f" of {where.rstrip('.')}" if where else ""
+        raise ConfigError(f"unknown config keys: {', '.join(where + k for k in unknown)}; "
+                          f"known keys{of}: {', '.join(schema)}")
+    merged = copy.deepcopy(base)
+    for key, value in delta.items():
+        kinds = schema[key]
+        if isinstance(kinds, dict):
+            if not isinstance(value, dict):
+                raise ConfigError(f"config key {where}{key} must be {KIND_NAMES[dict]}, got "
+                                  f"{value!r}")
+            merged[key] = _merge(merged.get(key, {}), value, kinds, f"{where}{key}.")
+            continue
+        if not any(_is_kind(value, kind) for kind in kinds):
+            raise ConfigError(f"config key {where}{key} must be "
+                              f"{' or '.join(KIND_NAMES[k] for k in kinds)}, got {value!r}")
+        merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _is_kind(value: object, kind: type) -> bool:
+    if isinstance(value, bool):  # a JSON true is no number
+        return kind is bool
+    if kind is float:
+        return isinstance(value, int | float)
+    return isinstance(value, kind)
+
+
 def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConfig:
-    """Defaults, then the JSON file's keys (a file or a shipped recipe's name, see
+    """The base config, then the JSON file's keys (a file or a shipped recipe's name, see
     :func:`resolve_recipe`), then the non-None ``overrides``."""
     return config_from_values(read_config_file(path) if path is not None else {}, overrides)
 
@@ -150,17 +267,11 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
 
 
 def config_from_values(values: dict[str, Any], overrides: dict[str, Any]) -> TrainConfig:
-    """Defaults, then ``values`` (a recipe's keys, checked by name), then the non-None
+    """The base config (:meth:`TrainConfig.default_config`) updated with ``values`` (a recipe's
+    keys, checked by name and kind, :func:`update_config`), then with the non-None
     ``overrides``."""
-    known = {f.name for f in fields(TrainConfig)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ConfigError(f"unknown config keys: {', '.join(unknown)}")
-    values = {**values, **{k: v for k, v in overrides.items() if v is not None}}
-    try:
-        return TrainConfig(**values).validate()
-    except TypeError as err:  # a value of the wrong kind, e.g. a string where a number goes
-        raise ConfigError(f"bad config value: {err}") from err
+    delta = {**values, **{k: v for k, v in overrides.items() if v is not None}}
+    return TrainConfig(**update_config(TrainConfig.default_config(), delta)).validate()
 
 
 def read_saved_config(model_path: str | Path) -> dict[str, Any] | None:

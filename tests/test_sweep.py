@@ -110,7 +110,7 @@ def test_shipped_recipes_are_found_by_name(tmp_path):
     path = tmp_path / "sweep.json"
     path.write_text(json.dumps({"configs": {"ppo": "linkage_ppo.json", "named": "linkage_ppo"}}))
     sweep = read_sweep(path, train_seeds=[4])
-    assert sweep.train_seeds == (4,) and sweep.configs["ppo"]["algo"] == "ppo"
+    assert sweep.train_seeds == (4,) and sweep.configs["ppo"]["env"] == "kinexplore/Linkage-v0"
     assert sweep.configs["named"] == sweep.configs["ppo"]
 
 

@@ -1,0 +1,149 @@
+"""Training recipes are validated deltas over one base config (TrainConfig.default_config)."""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+
+from kinexplore.agents.train_config import (
+    DEFAULT_HYPERPARAMETERS,
+    HYPERPARAMETERS,
+    POLICY_KWARGS,
+    TrainConfig,
+    config_from_values,
+    load_config,
+    update_config,
+)
+
+RECIPES = Path(__file__).resolve().parent.parent / "agents" / "configs"
+
+# agents/configs/linkage_ppo.json as it was when every recipe restated every key.
+LINKAGE_PPO_IN_FULL = {
+    "algo": "ppo", "env": "kinexplore/Linkage-v0", "timesteps": 300000, "seed": 0, "n_envs": 4,
+    "vec_env": "dummy",
+    "hyperparameters": {"learning_rate": 0.0003, "n_steps": 512, "batch_size": 256,
+                        "n_epochs": 10, "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2,
+                        "ent_coef": 0.0,
+                        "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5}},
+    "checkpoint_every": 100000, "eval_every": 50000, "eval_episodes": 5, "eval_seed": 1000,
+    "torch_threads": 1,
+}
+
+
+def test_shipped_recipe_is_a_delta_with_the_full_recipes_effective_config():
+    # the effective config the full recipe gave: its fields, hyperparameters over the defaults
+    before = {**asdict(TrainConfig(**LINKAGE_PPO_IN_FULL)),
+              "hyperparameters": {**DEFAULT_HYPERPARAMETERS["ppo"],
+                                  **LINKAGE_PPO_IN_FULL["hyperparameters"]}}
+    config = load_config("linkage_ppo", {})
+    assert config.to_json() == before
+    assert config == TrainConfig(**LINKAGE_PPO_IN_FULL)
+    shipped = json.loads((RECIPES / "linkage_ppo.json").read_text())
+    assert "_comment" in shipped
+    base = TrainConfig.default_config()
+    delta = {k: v for k, v in shipped.items() if not k.startswith("_")}
+    assert {k for k, v in delta.items() if v == base[k]} == set()  # restates nothing
+    assert delta["hyperparameters"] == {"policy_kwargs": {"log_std_init": -0.5}}
+
+
+def test_every_shipped_recipe_changes_only_what_differs_from_the_base():
+    for path in sorted(RECIPES.glob("*.json")):
+        delta = {k: v for k, v in json.loads(path.read_text()).items() if not k.startswith("_")}
+        base = TrainConfig.default_config(delta.get("algo", "ppo"))
+        restated = [k for k, v in delta.items() if k != "hyperparameters" and v == base[k]]
+        restated += [f"hyperparameters.{k}" for k, v in delta.get("hyperparameters", {}).items()
+                     if v == base["hyperparameters"].get(k)]
+        assert not restated, f"{path.name} restates the base's {restated}"
+
+
+def test_empty_delta_is_the_base():
+    config = config_from_values({}, {})
+    assert config == TrainConfig(**TrainConfig.default_config())
+    assert config.to_json() == TrainConfig.default_config()
+    assert config.algo_kwargs() == DEFAULT_HYPERPARAMETERS["ppo"]
+
+
+def test_delta_merges_hyperparameters_and_policy_kwargs_key_by_key():
+    config = config_from_values({"timesteps": 5000, "hyperparameters": {
+        "gamma": 0.9, "policy_kwargs": {"log_std_init": -1.0}}}, {})
+    kwargs = config.algo_kwargs()
+    assert kwargs["gamma"] == 0.9
+    assert kwargs["n_steps"] == DEFAULT_HYPERPARAMETERS["ppo"]["n_steps"]  # kept from the base
+    assert kwargs["policy_kwargs"] == {"net_arch": [64, 64], "log_std_init": -1.0}
+    assert config.timesteps == 5000 and config.env == TrainConfig().env
+    assert config.to_json()["hyperparameters"] == kwargs  # saved in full
+    assert DEFAULT_HYPERPARAMETERS["ppo"]["policy_kwargs"] == {"net_arch": [64, 64]}  # untouched
+
+
+def test_overrides_apply_over_the_recipe_and_none_leaves_it():
+    config = load_config("linkage_ppo", {"timesteps": 4096, "seed": None, "n_envs": 2})
+    assert (config.timesteps, config.seed, config.n_envs) == (4096, 0, 2)
+    assert config.env == "kinexplore/Linkage-v0"
+
+
+def test_changing_the_algorithm_starts_from_its_base_hyperparameters():
+    config = config_from_values({"algo": "sac", "hyperparameters": {"buffer_size": 1000}}, {})
+    assert config.algo_kwargs() == {**DEFAULT_HYPERPARAMETERS["sac"], "buffer_size": 1000}
+    ppo = TrainConfig.default_config()
+    assert update_config(ppo, {"algo": "sac"})["hyperparameters"] == DEFAULT_HYPERPARAMETERS["sac"]
+    assert ppo == TrainConfig.default_config()  # the config updated is left as it was
+
+
+@pytest.mark.parametrize("delta, unknown, known", [
+    ({"timestep": 1000}, "timestep", "timesteps"),
+    ({"learning_rate": 1.0}, "learning_rate", "hyperparameters"),
+    ({"hyperparameters": {"n_step": 64}}, "hyperparameters.n_step", "n_steps"),
+    ({"hyperparameters": {"policy_kwargs": {"netarch": [8]}}},
+     "hyperparameters.policy_kwargs.netarch", "net_arch"),
+    ({"algo": "sac", "hyperparameters": {"n_epochs": 3}}, "hyperparameters.n_epochs",
+     "buffer_size"),
+])
+def test_unknown_key_anywhere_names_it_and_the_known_keys(delta, unknown, known):
+    with pytest.raises(ValueError, match="unknown config keys") as err:
+        config_from_values(delta, {})
+    message = str(err.value)
+    assert unknown in message and "known keys" in message and known in message
+
+
+@pytest.mark.parametrize("delta, key", [
+    ({"timesteps": "1000"}, "timesteps"),
+    ({"seed": 1.5}, "seed"),
+    ({"shield": 1}, "shield"),
+    ({"information_weight": True}, "information_weight"),
+    ({"env_kwargs": []}, "env_kwargs"),
+    ({"hyperparameters": [1]}, "hyperparameters"),
+    ({"hyperparameters": {"gamma": "0.9"}}, "hyperparameters.gamma"),
+    ({"hyperparameters": {"policy_kwargs": {"net_arch": 64}}},
+     "hyperparameters.policy_kwargs.net_arch"),
+])
+def test_a_value_of_the_wrong_kind_is_a_value_error_naming_its_key(delta, key):
+    with pytest.raises(ValueError, match=f"config key {key} must be"):
+        config_from_values(delta, {})
+
+
+def test_whole_numbers_are_numbers_and_null_is_allowed_where_sb3_takes_none():
+    config = config_from_values({"information_weight": 1, "hyperparameters": {
+        "gamma": 1, "target_kl": None}}, {})
+    assert config.information_weight == 1 and config.algo_kwargs()["target_kl"] is None
+
+
+def test_every_base_hyperparameter_is_in_the_schema():
+    for algo, defaults in DEFAULT_HYPERPARAMETERS.items():
+        assert set(defaults) <= set(HYPERPARAMETERS[algo])
+        assert set(defaults["policy_kwargs"]) <= set(POLICY_KWARGS[algo])
+    base = copy.deepcopy(TrainConfig.default_config("sac"))
+    assert TrainConfig(**base).validate().algo_kwargs() == DEFAULT_HYPERPARAMETERS["sac"]
+
+
+def test_schema_keys_are_arguments_of_the_sb3_constructors_and_policies():
+    sb3 = pytest.importorskip("stable_baselines3", reason="the train extra brings SB3")
+    for algo in HYPERPARAMETERS:
+        cls = getattr(sb3, algo.upper())
+        policy = cls.policy_aliases["MlpPolicy"]
+        assert set(HYPERPARAMETERS[algo]) <= set(inspect.signature(cls.__init__).parameters)
+        assert set(POLICY_KWARGS[algo]) <= set(inspect.signature(policy.__init__).parameters)
