@@ -37,9 +37,14 @@ Schema = dict[str, "Kinds | Schema"]
 a recipe merges key by key."""
 
 NUMBER: Kinds = (float,)
+"""A number (a JSON whole number too)."""
 WHOLE: Kinds = (int,)
+"""A whole number."""
 FLAG: Kinds = (bool,)
-NET_ARCH: Kinds = (list, dict)  # [64, 64], or {"pi": [...], "vf": [...]} (PPO), {"pi", "qf"} (SAC)
+"""true or false."""
+NET_ARCH: Kinds = (list, dict)
+"""SB3's ``net_arch``: the hidden layer sizes, ``[64, 64]``, or one list per network
+(``{"pi": [...], "vf": [...]}`` for PPO, ``{"pi": [...], "qf": [...]}`` for SAC)."""
 
 POLICY_KWARGS: dict[str, Schema] = {
     "ppo": {"net_arch": NET_ARCH, "log_std_init": NUMBER, "ortho_init": FLAG,
