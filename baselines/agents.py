@@ -4,6 +4,7 @@ random exploration as the floor."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,7 @@ class MobilitySearchAgent(ScriptedAgent):
     name = "mobility-search"
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES, **search) -> None:
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES, **search: Any) -> None:
         self._search_options = search
         super().__init__(robot, seed=seed, candidates=candidates)
 
@@ -108,7 +109,7 @@ class InformationSeekingAgent(ScriptedAgent):
         return self.explorer.act(obs, belief)
 
 
-def _registry():
+def _registry() -> dict[str, type[ScriptedAgent]]:
     from .random_agent import RandomAgent
 
     return {cls.name: cls for cls in (PaperPipelineAgent, PaperCircleAgent, PaperLineAgent,

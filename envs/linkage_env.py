@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -40,12 +40,15 @@ def linkage_env_of(env: gym.Env) -> LinkageEnv:
     return base
 
 
-def _coerce(value: Any, kind: type, name: str) -> Any:
+_Config = TypeVar("_Config")
+
+
+def _coerce(value: object, kind: type[_Config], name: str) -> _Config | None:
     """A dataclass argument given as itself, None, or a dict of its fields."""
     if value is None or isinstance(value, kind):
         return value
     if isinstance(value, dict):
-        fields = {f.name for f in dataclasses.fields(kind)}
+        fields = {f.name for f in dataclasses.fields(kind)}  # type: ignore[arg-type]
         unknown = sorted(set(value) - fields)
         if unknown:
             raise TypeError(f"{name}: unknown field(s) {unknown}; {kind.__name__} has "
@@ -427,7 +430,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
 
     # -- rendering ----------------------------------------------------------------------------
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode= to make()")
             return None

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..identification.kinematics import Actuation, DualArmRobot, PlanarArm
 
@@ -90,15 +91,15 @@ class RelativePose:
         self.lengths = [tuple(map(float, ls)) for ls in robot.link_lengths]
         self.link_lengths = np.asarray(robot.link_lengths, dtype=float)
 
-    def __call__(self, q) -> np.ndarray:
+    def __call__(self, q: ArrayLike) -> np.ndarray:
         return self.with_jacobian(q)[0]
 
-    def with_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+    def with_jacobian(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """z (3,) and dz/dq (3, 4) at joint positions q (4,)."""
         (x1, y1, h1), (x2, y2, h2) = self.bases
         (l11, l12), (l21, l22) = self.lengths
         cos, sin = math.cos, math.sin
-        a1, b1, a2, b2 = (float(v) for v in q)
+        a1, b1, a2, b2 = (float(v) for v in np.asarray(q, dtype=float).reshape(4))
         t1, t2 = h1 + a1, h2 + a2
         phi1, phi2 = t1 + b1, t2 + b2
         c11, s11, c12, s12 = cos(t1), sin(t1), cos(phi1), sin(phi1)
@@ -121,7 +122,7 @@ class RelativePose:
                         [-1.0, -1.0, 1.0, 1.0]])
         return np.array([ux, uy, dphi]), jac
 
-    def covariance(self, q, joint_std: float) -> np.ndarray:
+    def covariance(self, q: ArrayLike, joint_std: float) -> np.ndarray:
         """Noise covariance (3, 3) of z from independent encoder noise of std ``joint_std``."""
         jac = self.with_jacobian(q)[1]
         return joint_std**2 * (jac @ jac.T) + POSE_NOISE_FLOOR**2 * np.eye(3)

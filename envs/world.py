@@ -75,10 +75,11 @@ class WorldConfig:
         return self.dt * self.substeps
 
 
-def _rod_mass_properties(segments: list[tuple[FloatArray, FloatArray, float]]):
+def _rod_mass_properties(
+        segments: list[tuple[FloatArray, FloatArray, float]]) -> tuple[float, FloatArray, float]:
     """Total mass, centre of mass and moment about it of uniform rods (start, end, mass)."""
-    total = sum(m for _, _, m in segments)
-    com = sum(m * (a + b) / 2 for a, b, m in segments) / total
+    total = float(sum(m for _, _, m in segments))
+    com = np.asarray(sum(m * (a + b) / 2 for a, b, m in segments) / total, dtype=float)
     moment = 0.0
     for a, b, m in segments:
         length2 = float(np.sum((b - a) ** 2))
@@ -298,7 +299,8 @@ class World:
             self._checks.append(check)
         return c
 
-    def _pivot(self, a, la, b, lb, measured: bool = True) -> pymunk.PivotJoint:
+    def _pivot(self, a: pymunk.Body, la: tuple[float, float], b: pymunk.Body,
+               lb: tuple[float, float], measured: bool = True) -> pymunk.PivotJoint:
         c = pymunk.PivotJoint(a, b, la, lb)
         self._add(c, self.force_constraints if measured else None, Check("pivot", a, la, b, lb))
         return c

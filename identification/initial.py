@@ -19,6 +19,7 @@ equations), so they need no prior and no random restarts on well-excited data:
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .chain import ChainModel
 from .se2 import FloatArray, wrap_angle
@@ -158,7 +159,7 @@ def initial_joints(model: ChainModel, x: FloatArray, z: FloatArray) -> FloatArra
     phi = z[:, 2]
     l = z.shape[0]
 
-    def e(angle):
+    def e(angle: ArrayLike) -> FloatArray:
         angle = np.asarray(angle, dtype=float)
         return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 

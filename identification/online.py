@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -276,7 +277,7 @@ class OnlineIdentifier:
         self._started = False
         self._settled = False
         self._confirmed = 0  # samples at the last check of every rival
-        self._restart_at = 2 * MIN_SAMPLES
+        self._restart_at = 2.0 * MIN_SAMPLES
         self._restarted = np.zeros(n)  # samples at each candidate's last restart
         self.relinearizations = 0
         self._probs = np.full(n, 1.0 / n)
@@ -371,10 +372,10 @@ class OnlineIdentifier:
         """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
         lay = self._layout
         h = self._info + lay.prior_matrix
-        step = np.linalg.solve(h, self._grad[..., None])[..., 0] * lay.const
+        step = np.asarray(np.linalg.solve(h, self._grad[..., None])[..., 0] * lay.const, float)
         chi2 = (self._chi0 - 2.0 * np.einsum("ci,ci->c", self._grad, step)
                 + np.einsum("ci,cij,cj->c", step, self._info, step))
-        return step, np.maximum(chi2, 0.0)
+        return step, np.asarray(np.maximum(chi2, 0.0), dtype=float)
 
     def _publish(self) -> None:
         """Relinearize candidates whose estimate moved away, then form the posterior."""
@@ -409,7 +410,7 @@ class OnlineIdentifier:
         # Only a posterior whose rivals were checked at this very sample may be confident.
         self._settled = self._settled and self._confirmed == self.n_samples
 
-    def _settle(self, which, step: FloatArray,
+    def _settle(self, which: Iterable[int], step: FloatArray,
                 chi2: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Relinearize each candidate in ``which`` until its estimate and linearization point
         agree (at most ``MAX_LEADER_ITERATIONS`` times); rivals with a poor fit are restarted."""
