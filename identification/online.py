@@ -105,6 +105,10 @@ RESTART_SCHEDULE = 4.0
 have grown by this factor (besides every check before a claimed identification): a restart
 costs tens of milliseconds, and later ones rarely change the leader before that check."""
 
+DEGENERATE_FRACTION = 0.5
+"""A leader with a constant whose std is still above this fraction of the prior's, after
+``2 MIN_SAMPLES`` samples, is degenerate: the poses do not determine that constant at all."""
+
 RESTART_GROWTH = 2.0
 """Between checks before a claim, a candidate is restarted again only once its samples have
 grown by this factor since its last restart: a wrong candidate stays stuck however often it is
@@ -511,11 +515,21 @@ class OnlineIdentifier:
         return np.flatnonzero(flexible & worse)
 
     def _poor_fit(self) -> bool:
-        """Whether even the leading candidate explains the poses worse than the noise would
-        (its chi-square beyond :func:`_chi2_bound`): then the true structure's fit is stuck
-        somewhere, whatever its flexibility."""
+        """Whether the leading candidate is suspect, so that the true structure's fit may be
+        stuck somewhere, whatever its flexibility: the leader explains the poses worse than the
+        noise would (its chi-square beyond :func:`_chi2_bound`), or some of its constants are
+        still at the prior's spread (``DEGENERATE_FRACTION`` of ``PRIOR_STD``) although it
+        leads on enough samples -- a more flexible chain mimicking a simpler one, such as an RR
+        chain with links metres long standing in for a slide."""
         _, chi2 = self._solve()
-        return bool(chi2[self._leader(chi2)] > _chi2_bound(self.n_samples))
+        top = self._leader(chi2)
+        if chi2[top] > _chi2_bound(self.n_samples):
+            return True
+        slots = self._layout.param_slots[top]
+        if self.n_samples < 2 * MIN_SAMPLES or not len(slots):
+            return False
+        std = self._constant_std(top) * self._layout.lever[slots]
+        return bool(np.max(std) > DEGENERATE_FRACTION * PRIOR_STD)
 
     def _restart_stuck(self, every: bool = False, force: bool = False) -> None:
         """Stuck candidates (see :meth:`_stuck`; ``every`` suspect rival if asked) are fitted

@@ -226,13 +226,16 @@ def test_the_record_judges_identifications():
 @pytest.mark.parametrize(("recording", "truth"), [
     ("pr_chain_rr_trap.npz", "PR"),  # paper-pipeline, Linkage-v0 seed 1018
     ("rr_chain_pr_trap.npz", "RR"),  # info-seeking, Linkage-v0 seed 1080
+    ("rp_chain_rr_mimic.npz", "RP"),  # info-seeking, Linkage-v0 seed 5
 ])
 def test_a_stuck_true_structure_blocks_a_false_claim(recording, truth):
     """Relative poses recorded from episodes where the true structure's fit sat in a local
     minimum while a wrong one led: the PR chain's PR fit, with RR (one constant more flexible)
     leading; the RR chain's RR fit, which led with a poor fit until a restart of the others
-    handed the lead to PR.  Before a claim every rival that fits worse is restarted, until the
-    leader stays, so no wrong structure is ever claimed."""
+    handed the lead to PR; the RP chain's RP fit diverged while RR mimicked the slide with
+    links 18 m long.  Before a claim, and whenever the leader fits poorly or leaves a constant
+    undetermined, every rival that fits worse is restarted, so no wrong structure is claimed
+    and the true one leads by the end of the recording."""
     data = np.load(ROOT / "tests" / "data" / recording)
     ident = OnlineIdentifier(tuple(str(c) for c in data["candidates"]), tuple(data["noise"]))
     for z, joints, cov in zip(data["z"], data["joints"], data["covariance"], strict=True):
