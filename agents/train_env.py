@@ -169,12 +169,16 @@ class LoadPenalty(gym.Wrapper):
 def make_training_env(env_id: str, env_kwargs: dict | None = None, *,
                       shaping: RewardShaping | None = None) -> gym.Env:
     """The stable-baselines3 environment a policy trains and is scored on (the package's one
-    SB3 builder): Box(8) actions (through the safety
-    :mod:`~kinexplore.agents.shield` if ``shaping.shield``), flat observations scaled to
+    SB3 builder): ``gym.make(env_id, **env_kwargs)`` in :func:`wrap_training_env`."""
+    return wrap_training_env(gym.make(env_id, **(env_kwargs or {})), shaping)
+
+
+def wrap_training_env(env: gym.Env, shaping: RewardShaping | None = None) -> gym.Env:
+    """The package's SB3 wrappers around a made environment: Box(8) actions (through the
+    safety :mod:`~kinexplore.agents.shield` if ``shaping.shield``), flat observations scaled to
     [-1, 1], and the optional training-only reward terms of ``shaping`` (the observation is the
-    same whatever the reward)."""
+    same whatever the reward).  ``env`` may be wrapped already (SB3's ``Monitor``, for one)."""
     shaping = shaping or RewardShaping()
-    env = gym.make(env_id, **(env_kwargs or {}))
     if shaping.shield:
         env = ShieldedActions(env)
     env = BoxActionWrapper(env)
