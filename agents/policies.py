@@ -57,7 +57,8 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
 
 
 class ModelFileError(ValueError):
-    """A model file that cannot be used: missing, not an SB3 zip, or without its config."""
+    """A model file that cannot be used: missing, not an SB3 zip, or without the record of its
+    training."""
 
 
 SB3_ZIP_MEMBER = "data"
@@ -98,12 +99,35 @@ def learned_agent_factory(path: str | Path) -> LearnedAgentFactory:
     """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``.
 
     The model is loaded here, once, so that a bad file is reported before any episode runs
-    (:class:`ModelFileError`); the observation layout and the shield come from the
-    ``config.json`` saved beside the model.
+    (:class:`ModelFileError`); the observation layout and the shield come from the record
+    saved beside the model (:func:`training_record`).
     The factory pickles without its loaded model, so parallel evaluation ships the path and
     every worker process loads the model once.
     """
     return LearnedAgentFactory(path)
+
+
+def training_record(path: Path) -> dict[str, Any]:
+    """How the model at ``path`` was trained, as far as scoring it needs (``algo``, the
+    ``observation`` layout, ``shield``): the ``config.json`` that ``kinexplore train`` saved
+    beside it, else the run record rl-zoo3 saved there
+    (:func:`~kinexplore.agents.zoo.read_zoo_run`)."""
+    from .zoo import WRAPPER, ZooRunError, read_zoo_run
+
+    try:
+        config = read_saved_config(path)
+    except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
+        raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
+    if config is None:
+        try:
+            config = read_zoo_run(path)
+        except ZooRunError as err:
+            raise ModelFileError(f"{path}: {err}") from err
+    if not isinstance(config, dict) or "observation" not in config:
+        raise ModelFileError(f"no config.json with an 'observation' entry and no rl-zoo3 run "
+                             f"record beside {path}: models must come from `kinexplore "
+                             f"train`, or from rl-zoo3 with the env_wrapper {WRAPPER}")
+    return config
 
 
 class LearnedAgentFactory:
@@ -112,13 +136,7 @@ class LearnedAgentFactory:
     def __init__(self, path: str | Path) -> None:
         require_sb3()
         path = check_model_file(path)
-        try:
-            config = read_saved_config(path)
-        except (OSError, ValueError) as err:  # json.JSONDecodeError is a ValueError
-            raise ModelFileError(f"cannot read the config.json beside {path}: {err}") from err
-        if not isinstance(config, dict) or "observation" not in config:
-            raise ModelFileError(f"no config.json with an 'observation' entry beside {path}: "
-                                 "models must come from `kinexplore train`")
+        config = training_record(path)
         try:
             self.scaler = ObservationScaler(rebuild_dict_space(config["observation"]))
         except (KeyError, TypeError, ValueError) as err:

@@ -1,0 +1,31 @@
+# rl-zoo3 hyperparameters: PPO on kinexplore/Linkage-v0 through the package's own SB3 wrappers
+# (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's).
+#
+#   python -m rl_zoo3.train --algo ppo --env kinexplore/Linkage-v0 --gym-packages kinexplore \
+#       -conf THIS_FILE -f logs --num-threads 1
+#   kinexplore evaluate --agent logs/ppo/kinexplore-Linkage-v0_1/kinexplore-Linkage-v0.zip \
+#       --env kinexplore/Linkage-v0 --episodes 100 --seed 200
+#
+# THIS_FILE: python -c "from kinexplore.agents.zoo import HYPERPARAMETERS; print(HYPERPARAMETERS)"
+# `kinexplore evaluate` reads the run record rl-zoo3 saves beside the zip; it scores runs whose
+# only env_wrapper is kinexplore.agents.zoo.training_wrappers (whose arguments are the
+# RewardShaping fields: information_weight, load_penalty_weight, load_penalty_start,
+# excursion_weight, shield), without normalize or frame_stack.
+kinexplore/Linkage-v0:
+  policy: MlpPolicy
+  n_timesteps: 300000
+  n_envs: 4
+  learning_rate: 0.0003
+  n_steps: 512
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -0.5
+  env_wrapper:
+    - kinexplore.agents.zoo.training_wrappers:
+        shield: false
