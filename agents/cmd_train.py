@@ -24,7 +24,9 @@ def add_parser(sub: Subcommands) -> None:
     p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")
     p.add_argument("--timesteps", type=int, metavar="N", help="total environment steps")
     p.add_argument("--seed", type=int, metavar="S", help="seed of the model and environments")
-    p.add_argument("--n-envs", type=int, metavar="K", help="parallel environments")
+    p.add_argument("--n-envs", type=int, metavar="K",
+                   help="parallel environments (more than one run in subprocesses unless "
+                   "--vec-env dummy)")
     p.add_argument("--vec-env", choices=VEC_ENVS, help="DummyVecEnv or SubprocVecEnv")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
     p.add_argument("--config", metavar="FILE|NAME",
@@ -48,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config, {
         "algo": args.algo, "env": args.env, "timesteps": args.timesteps, "seed": args.seed,
-        "n_envs": args.n_envs, "vec_env": args.vec_env})
+        "n_envs": args.n_envs, "vec_env": vec_env_choice(args.n_envs, args.vec_env)})
     if config.env not in ENV_IDS:
         raise CliError(f"unknown environment {config.env!r}; expected one of "
                        f"{', '.join(ENV_IDS)}")
@@ -75,3 +77,11 @@ def run(args: argparse.Namespace) -> int:
                   f"false identifications {last['false_identification_rate']:.0%}")
         print(f"wrote {path} and {summary['config']}", file=sys.stderr)
     return 0
+
+
+def vec_env_choice(n_envs: int | None, vec_env: str | None) -> str | None:
+    """The vector env the command line asks for: ``--vec-env`` if given, else subprocesses
+    when ``--n-envs`` asks for more than one environment (None leaves the recipe's choice)."""
+    if vec_env is not None:
+        return vec_env
+    return "subproc" if n_envs is not None and n_envs > 1 else None

@@ -1,10 +1,13 @@
-"""PPO training frames per second on kinexplore/Linkage-v0 against Pendulum-v1, in one run.
+"""PPO training frames per second on kinexplore/Linkage-v0 with 1 and 2 environments against
+Pendulum-v1, in one run.
 
-The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, DummyVecEnv,
-one torch thread) learn for the same number of steps on each environment; fps is steps over the
-wall time of ``model.learn``.  Linkage-v0 is the recipe's training environment, with the online
-identifier updating its posterior at every step.  Goal: Linkage-v0 at least 0.8x
-Pendulum-v1.  Usage::
+The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, one torch
+thread) learn for the same number of steps: Pendulum-v1 and Linkage-v0 with one environment
+(DummyVecEnv), then Linkage-v0 with two environments in subprocesses (SubprocVecEnv, what
+``kinexplore train --n-envs 2`` runs); fps is steps over the wall time of ``model.learn``.
+Linkage-v0 is the recipe's training environment, with the online identifier updating its
+posterior at every step.  Goals: two environments at least 1.5x one, and Linkage-v0 at least
+0.8x Pendulum-v1.  Usage::
 
     python benchmarks/bench_train_fps.py --steps 16384 \
         --out benchmarks/results/train_fps.json
@@ -20,8 +23,10 @@ from pathlib import Path
 
 import gymnasium as gym
 import torch
+from common import short_commit
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from kinexplore.agents.train_config import load_config
 from kinexplore.agents.train_env import make_training_env
@@ -29,8 +34,9 @@ from kinexplore.agents.train_env import make_training_env
 RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_ppo.json"
 
 
-def ppo_fps(make, steps: int, config, seed: int) -> float:
-    venv = make_vec_env(make, n_envs=config.n_envs, seed=seed)
+def ppo_fps(make, steps: int, config, seed: int, n_envs: int = 1) -> float:
+    vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    venv = make_vec_env(make, n_envs=n_envs, seed=seed, vec_env_cls=vec_env_cls)
     try:
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
                     **config.algo_kwargs())
@@ -49,23 +55,30 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = load_config(RECIPE, {})
+    linkage = functools.partial(make_training_env, "kinexplore/Linkage-v0", config.env_kwargs,
+                                shaping=config.shaping())
     runs = {
-        "Pendulum-v1": functools.partial(gym.make, "Pendulum-v1"),
-        "kinexplore/Linkage-v0 (the training env of the recipe)": functools.partial(
-            make_training_env, "kinexplore/Linkage-v0", config.env_kwargs,
-            shaping=config.shaping()),
+        "Pendulum-v1, 1 env": (functools.partial(gym.make, "Pendulum-v1"), 1),
+        "kinexplore/Linkage-v0 (the recipe's training env), 1 env": (linkage, 1),
+        "kinexplore/Linkage-v0, 2 envs in subprocesses": (linkage, 2),
     }
-    fps = {name: ppo_fps(make, args.steps, config, args.seed) for name, make in runs.items()}
-    base = fps["Pendulum-v1"]
-    lines = [f"{'environment':<70} {'PPO fps':>8} {'vs Pendulum':>11}"]
-    lines += [f"{name:<70} {v:8.0f} {v / base:10.2f}x" for name, v in fps.items()]
-    lines.append(f"({args.steps} steps each; n_envs={config.n_envs}, n_steps="
-                 f"{config.algo_kwargs()['n_steps']}, batch {config.algo_kwargs()['batch_size']}, "
-                 f"{config.algo_kwargs()['n_epochs']} epochs, DummyVecEnv, 1 torch thread)")
+    fps = {name: ppo_fps(make, args.steps, config, args.seed, n)
+           for name, (make, n) in runs.items()}
+    base = fps["Pendulum-v1, 1 env"]
+    one = fps["kinexplore/Linkage-v0 (the recipe's training env), 1 env"]
+    two = fps["kinexplore/Linkage-v0, 2 envs in subprocesses"]
+    lines = [f"{'environment':<62} {'PPO fps':>8} {'vs Pendulum':>11}"]
+    lines += [f"{name:<62} {v:8.0f} {v / base:10.2f}x" for name, v in fps.items()]
+    lines.append(f"2 envs against 1: {two / one:.2f}x (goal at least 1.5x)")
+    lines.append(f"({args.steps} steps each; n_steps={config.algo_kwargs()['n_steps']} per env, "
+                 f"batch {config.algo_kwargs()['batch_size']}, "
+                 f"{config.algo_kwargs()['n_epochs']} epochs, 1 torch thread; "
+                 f"commit {short_commit()})")
     text = "\n".join(lines)
     print(text)
     if args.out:
-        payload = {"steps": args.steps, "n_envs": config.n_envs, "fps": fps,
+        payload = {"commit": short_commit(), "steps": args.steps, "fps": fps,
+                   "two_envs_over_one": two / one,
                    "ratio_to_pendulum": {k: v / base for k, v in fps.items()},
                    "torch": torch.__version__, "table": lines}
         args.out.write_text(json.dumps(payload, indent=2) + "\n")

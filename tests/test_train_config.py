@@ -147,3 +147,11 @@ def test_schema_keys_are_arguments_of_the_sb3_constructors_and_policies():
         policy = cls.policy_aliases["MlpPolicy"]
         assert set(HYPERPARAMETERS[algo]) <= set(inspect.signature(cls.__init__).parameters)
         assert set(POLICY_KWARGS[algo]) <= set(inspect.signature(policy.__init__).parameters)
+
+
+def test_more_than_one_env_on_the_command_line_runs_in_subprocesses():
+    from kinexplore.agents.cmd_train import vec_env_choice
+
+    assert vec_env_choice(2, None) == "subproc"
+    assert vec_env_choice(2, "dummy") == "dummy"
+    assert vec_env_choice(1, None) is None and vec_env_choice(None, None) is None
