@@ -1,198 +1,321 @@
 """The paper's mobility search (section 3.2), which the paper itself never simulated.
 
-Start from the conservative assumption p = 0 (mobility m0 = 2r - d = 1), pick a primary
-actuator set of m joints and test it:
+Start from the conservative assumption p = 0 (mobility m0 = 2r - d = 1) with a primary actuator
+set S of one joint, and grow it.  Whether S is the whole mobility is asked of the chain by
+pushing each secondary joint k in turn, lightly: k is made primary and driven a small step
+(``push_amplitude``) while S holds, held there, then released (zero torque again):
 
-1. *hold*: the PAS holds still for ``hold_steps``; the secondary (zero-torque) joints are
-   watched.  Too few primary joints leave the chain loose, and the small disturbances every
-   real object feels make it drift: a large displacement of a secondary joint means
-   under-constrained.
-2. *probe*: the PAS makes a small back-and-forth displacement (``probe_amplitude``) in both
-   directions.  Too many primary joints fight the closure: the joints barely move while their
-   efforts climb (over-constrained).  A chain that follows in at least one direction is not
-   over-constrained (one blocked direction is a joint limit of the object).
+* **under-constrained** (m > |S|): the chain lets k go with no lasting effort, and released, k
+  stays where it was pushed (or drifts on under the outside pushes) instead of coming back --
+  the paper's non-repeatable secondary displacement.  Then p grows by one: the next primary set
+  is S plus k, a set just seen to move the chain freely.
+* **over-constrained** (|S| + 1 > m): S already fixes the chain, so driving the |S| + 1 primary
+  joints of S and k makes the efforts rise against the closure -- the paper's high PAS
+  currents -- while k barely moves, and released, k springs back.  The push stops as soon as
+  the efforts pass ``effort_cap`` (or any primary joint the robot's strain effort), so the
+  search never forces the chain.
 
-A PAS that drifts is retried with the next choice (a poor choice may be nearly singular and
-let the chain sway although it is determined); when every choice of size m drifts, p grows by
-one.  A PAS that is blocked is not trusted alone either (it may be singular, or meet an object
-limit both ways): every choice of that size is tested and the majority verdict decides.
-A loose test stops as soon as the drift is plain, so the chain never wanders far.  The
-probe also returns to where it started: a determined chain's secondary joints come back with
-it, a loose chain's do not (non-repeatable displacements count as under-constrained).  The
-first m whose PAS holds and follows the probe is the mobility; if the probe says
-over-constrained, the mobility is m - 1.
-Efforts above the back-off level end a probe early, so the search never forces the chain.
+When every secondary joint is blocked, S fixes the chain: the mobility is |S| and S is the
+primary set.  A set grown from a free push can drive the chain in every direction of its own
+joints, so it is never itself over-constrained; one free push is enough to call S loose, but a
+set is called determined only when every secondary joint has been pushed and blocked.
+
+Efforts are judged once the push is held (``hold_steps``), from their mean over the hold, so
+neither the inertia of a chain set in motion nor the outside disturbances' jolts pass for a
+static strain; the test needs no disturbance at all.  A push whose signs disagree (a joint limit
+of the object, a dynamic jolt) is repeated the other way; one that is still unclear leaves the
+verdict to the next secondary joint, and a set with no clear verdict (a near-singular choice)
+gives way to the next primary set of its size.  Every one of the C(4, m) sets is available, in
+the order :func:`partitions` documents.
 """
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass, field
+from itertools import combinations
 
 import numpy as np
 
 from ..constants import N_JOINTS
 from ..identification.kinematics import Actuation
-from .motion import PAS_CHOICES, pas_mask
-
-PROBE_PATTERN = np.array([1.0, -0.6, -0.8, 0.4])
-"""Relative speeds of the probed joints: generic on purpose.  A symmetric pattern such as
-(+1, -1, +1, -1) moves two identical arms' hands alike, which every object allows."""
+from .contract import Observation
+from .motion import pas_mask
 
 MAX_MOBILITY = 3
 """Largest mobility searched (p = 2 hidden joints; with p > d the chain cannot be explored)."""
 
+JOINT_PREFERENCE = (0, 1, 2, 3)
+"""Order in which joints join the primary set and are pushed: arm 1's shoulder and elbow,
+then arm 2's.  Growing from arm 1's shoulder gives the paper's own sets when the pushes are
+clear: arm 1 for m = 2 (Example 1: arm 1 leads, arm 2 complies) and arm 1 plus arm 2's shoulder
+for m = 3 (Example 2)."""
+
+FREE_TRAVEL = 0.7
+"""Least fraction of the commanded push a joint must travel to count as yielding."""
+
+EFFORT_NOISE_FLOOR = 0.05
+"""N m: least effort noise assumed (a little above the torque sensors' default 0.02 N m)."""
+
+SIGNIFICANCE = 3.0
+"""Standard deviations by which a held effort rise must stand out of the effort noise."""
+
+NOISY_SCALE = 2
+"""How much larger, and how much longer held, a push is when the effort noise is too large for
+the plain push to tell a yield from a block (strong outside pushes)."""
+
+Step = tuple[np.ndarray, np.ndarray]
+"""One action of the search: the PAS mask (4,) int8 and the normalized move (4,)."""
+
+
+def partitions(m: int) -> tuple[tuple[int, ...], ...]:
+    """Every primary set of ``m`` joints (all C(4, m)), in the order the search tries them:
+    lexicographic in :data:`JOINT_PREFERENCE`, so that sets holding arm 1 come first."""
+    if not 1 <= m <= N_JOINTS:
+        raise ValueError(f"a primary set has 1 to {N_JOINTS} joints, got {m}")
+    return tuple(combinations(JOINT_PREFERENCE, m))
+
 
 @dataclass
-class TestRecord:
-    mobility: int
-    pas: tuple[int, ...]
-    drift: float  # rad: largest secondary-joint excursion during the hold
-    travel: float  # fraction of the commanded probe displacement achieved (best direction)
-    peak_effort: float  # N m
-    verdict: str  # "under", "over" or "consistent"
+class PushRecord:
+    """One push of a secondary joint while a primary set holds."""
+
+    mobility: int  # the mobility assumed: the size of the primary set
+    pas: tuple[int, ...]  # the primary set that held
+    joint: int  # the secondary joint pushed
+    sign: float  # the direction of the push
+    travel: float  # rad: how far the pushed joint went
+    fraction: float  # travel over the commanded push
+    stiffness: float  # N m / rad: held effort rise per radian pushed
+    stayed: float  # fraction of the travel still there after the release
+    peak_effort: float  # N m: largest primary effort rise during the push
+    quiet: bool  # whether the effort noise let this push decide alone
+    verdict: str  # "under" (k yields: S loose), "over" (the efforts rose: S fixes it), "unclear"
 
 
-def _level_verdict(verdicts: list[str]) -> str:
-    """What the tests of one PAS size say together.
+def _verdict_of_pushes(pushes: list[PushRecord]) -> str:
+    """What the pushes of one secondary joint say, in the order made.  The last push decides
+    if it was clear and quiet; otherwise two pushes must agree."""
+    last = pushes[-1]
+    if last.verdict != "unclear" and last.quiet:
+        return last.verdict
+    if len(pushes) > 1 and len({r.verdict for r in pushes}) == 1:
+        return last.verdict
+    return "unclear"
 
-    Without an "over" the first consistent set decides.  One blocked set can be a singular
-    choice or meet an object limit both ways, so once a set says "over" every choice of the
-    size is tested and the most frequent verdict wins (ties: consistent, then over).
-    """
-    if "over" not in verdicts:
-        return "consistent" if "consistent" in verdicts else "under"
-    counts = {v: verdicts.count(v) for v in ("consistent", "over", "under")}
-    return max(counts, key=lambda v: counts[v])  # dicts keep order: ties go to the first
+
+def _verdict_of_set(verdicts: list[str]) -> str:
+    """What the pushes of one primary set's secondary joints say together: loose if any
+    secondary joint yields, determined ("over" for one joint more) if every one is blocked,
+    else unclear."""
+    if "under" in verdicts:
+        return "under"
+    if verdicts and all(v == "over" for v in verdicts):
+        return "over"
+    return "unclear"
 
 
 @dataclass
 class MobilitySearch:
     """A sub-policy: ``act(obs)`` returns actions until :attr:`result` is set.
 
-    ``actuation`` is the robot's (``robot.actuation``): probes are timed by its speed and
-    control period and end early above its strain effort."""
+    ``actuation`` is the robot's (``robot.actuation``): pushes are timed by its top speed and
+    control period, and end early above its strain effort."""
 
     actuation: Actuation
-    settle_steps: int = 10
-    hold_steps: int = 30
-    drift_threshold: float = 0.01  # rad
-    probe_amplitude: float = 0.06  # rad
-    probe_speed: float = 0.25  # normalized
-    return_steps: int = 25
-    return_tolerance: float = 0.002  # rad
-    travel_threshold: float = 0.4  # fraction of the commanded displacement
-    choices_per_mobility: int = 3
+    push_amplitude: float = 0.04  # rad: small against any joint range, large against noise
+    push_speed: float = 0.1  # normalized mean speed of a push: slow, so inertia stays small
+    settle_steps: int = 3  # steps the partition of a push holds still before it
+    hold_steps: int = 4  # steps the push is held (twice as many when the efforts are noisy)
+    release_steps: int = 4  # steps after the release before the pushed joint is read
+    yield_stiffness: float = 20.0  # N m/rad: below it, the push left no lasting effort
+    block_stiffness: float = 40.0  # N m/rad: above it, the chain resisted the push
+    stay_fraction: float = 0.6  # released, a yielding joint keeps at least this share
+    return_fraction: float = 0.5  # released, a blocked joint keeps less than this share
+    effort_cap: float = 3.5  # N m: a push stops once its effort rise passes this
+    max_pushes: int = 12  # test moves before the search settles for its best answer
     result: int | None = None
-    pas: tuple[int, ...] | None = None  # the primary set that held the chain at the result
-    records: list[TestRecord] = field(default_factory=list)
-
-    def _least_loose(self, m: int) -> tuple[int, ...]:
-        """Of the sets of size m tried, the one that drifted least."""
-        tried = [r for r in self.records if r.mobility == m]
-        return min(tried, key=lambda r: r.drift).pas if tried else PAS_CHOICES[m][0]
+    pas: tuple[int, ...] | None = None  # the primary set that fixed the chain at the result
+    records: list[PushRecord] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self._plan = self._tests()
-        self._action: tuple[np.ndarray, np.ndarray] | None = None
-        self._feedback = None
+        for name in ("push_amplitude", "push_speed", "yield_stiffness", "block_stiffness",
+                     "effort_cap"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.yield_stiffness > self.block_stiffness:
+            raise ValueError("yield_stiffness must not exceed block_stiffness")
+        self._plan = self._search()
+        self._started = False
+        self._noise: list[list[float]] = [[] for _ in range(N_JOINTS)]  # N m, per hold
+
+    def _effort_noise(self, efforts: list[np.ndarray], primary: np.ndarray) -> np.ndarray:
+        """N m: the effort noise per joint, the median over the holds before every move so far
+        (a hold still ringing from the move before is one of many)."""
+        spread = np.std(np.asarray(efforts), axis=0, ddof=1)
+        for j in np.flatnonzero(primary):
+            self._noise[j].append(float(spread[j]))
+        typical = np.array([np.median(seen) if seen else 0.0 for seen in self._noise])
+        return np.maximum(typical, EFFORT_NOISE_FLOOR)
 
     @property
     def done(self) -> bool:
         return self.result is not None
 
-    def act(self, obs: dict) -> dict[str, np.ndarray] | None:
+    @property
+    def push_steps(self) -> int:
+        """Steps of one push: its amplitude at ``push_speed`` of the arms' top speed."""
+        act = self.actuation
+        return max(int(round(self.push_amplitude / (self.push_speed * act.max_speed
+                                                    * act.control_period))), 2)
+
+    def act(self, obs: Observation) -> dict[str, np.ndarray] | None:
         """The next action of the search, or None once the mobility is decided."""
         if self.done:
             return None
         try:
-            pas, move = self._plan.send(obs) if self._action is not None else next(self._plan)
+            pas, move = self._plan.send(obs) if self._started else next(self._plan)
         except StopIteration:
             return None
-        self._action = (pas, move)
-        return {"pas": pas.copy(), "move": np.asarray(move, dtype=np.float32)}
+        self._started = True
+        return {"pas": pas.astype(np.int8), "move": np.asarray(move, dtype=np.float32)}
 
-    # A generator that yields actions and receives the observation that followed each.
-    def _tests(self):
-        obs = yield (pas_mask((0,)), np.zeros(N_JOINTS))  # first action: hold the shoulder
-        for m in range(1, MAX_MOBILITY + 2):
-            verdicts = []
-            for joints in PAS_CHOICES[m][: self.choices_per_mobility]:
-                record = yield from self._test(m, joints, obs)
-                obs = self._last_obs
+    # -- the search: a generator that yields actions and receives the observation after each
+
+    def _search(self) -> Generator[Step, Observation, None]:
+        obs = yield (pas_mask(JOINT_PREFERENCE[:1]), np.zeros(N_JOINTS))
+        self._obs = obs
+        size, chosen = 1, JOINT_PREFERENCE[:1]
+        tried: dict[int, list[tuple[int, ...]]] = {1: [chosen]}
+        while True:
+            verdict, freed = yield from self._judge(chosen)
+            if verdict == "over":
+                self._finish(size, chosen)
+                return
+            if verdict == "under" and size < MAX_MOBILITY:
+                size, chosen = size + 1, tuple(sorted((*chosen, freed)))
+                tried.setdefault(size, []).append(chosen)
+                continue
+            # Unclear, or a loose set of the largest size (a near-singular choice): the next
+            # set of this size.
+            untried = [s for s in partitions(size) if s not in tried[size]]
+            if untried and len(self.records) < self.max_pushes:
+                chosen = untried[0]
+                tried[size].append(chosen)
+                continue
+            self._finish(size, self._best_set(size))
+            return
+
+    def _finish(self, mobility: int, joints: tuple[int, ...]) -> None:
+        self.pas = joints
+        self.result = mobility
+
+    def _best_set(self, size: int) -> tuple[int, ...]:
+        """Of the sets of ``size`` pushed, the one whose pushes were most often blocked."""
+        sets = [r.pas for r in self.records if r.mobility == size]
+        if not sets:
+            return partitions(size)[0]
+        return max(dict.fromkeys(sets), key=lambda s: sum(
+            r.verdict == "over" for r in self.records if r.pas == s))
+
+    def _judge(self, joints: tuple[int, ...]) -> Generator[Step, Observation, tuple[str, int]]:
+        """Push each secondary joint of the primary set ``joints`` until one yields; the set's
+        verdict and the joint that yielded (or -1).
+
+        A push whose verdict is unclear is repeated the other way.  When the efforts are too
+        noisy for one push to tell a yield from a block (strong outside pushes), a verdict
+        stands only once the push the other way agrees."""
+        verdicts = []
+        for k in JOINT_PREFERENCE:
+            if k in joints:
+                continue
+            pushes: list[PushRecord] = []
+            for sign in (1.0, -1.0):
+                record = yield from self._move(joints, k, sign)
                 self.records.append(record)
-                verdicts.append(record.verdict)
-                if record.verdict == "consistent" and "over" not in verdicts:
-                    break  # one PAS that holds the chain and follows the probe is enough
-            verdict = _level_verdict(verdicts)
-            if verdict == "consistent" and m <= MAX_MOBILITY:
-                self.result = m
-                self.pas = next(r.pas for r in reversed(self.records)
-                                if r.mobility == m and r.verdict == "consistent")
-                return
-            if verdict == "over" or m == MAX_MOBILITY + 1:
-                # m = 4 (every joint primary) only serves to confirm that 3 was not too small.
-                self.result = max(min(m - 1, MAX_MOBILITY), 1)
-                self.pas = self._least_loose(self.result)
-                return
-
-    def _test(self, m: int, joints: tuple[int, ...], obs: dict):
-        pas = pas_mask(joints)
-        primary = pas.astype(bool)
-        still = np.zeros(N_JOINTS)
-        for _ in range(self.settle_steps):
-            obs = yield (pas, still)
-        start = np.asarray(obs["joint_pos"], dtype=float)
-        low, high = start.copy(), start.copy()
-        drift = 0.0
-        for _ in range(self.hold_steps):
-            obs = yield (pas, still)
-            q = np.asarray(obs["joint_pos"], dtype=float)
-            low, high = np.minimum(low, q), np.maximum(high, q)
-            drift = float(np.max((high - low)[~primary])) if np.any(~primary) else 0.0
-            if drift > self.drift_threshold:  # loose: no need to let it wander further
-                self._last_obs = obs
-                return TestRecord(m, joints, drift, float("nan"), 0.0, "under")
-        # Probe: +A, back through 0 to -A, back to 0 (both directions, a joint limit blocks one).
-        act = self.actuation
-        steps = max(int(round(self.probe_amplitude / (self.probe_speed * act.max_speed
-                                                      * act.control_period))), 1)
-        signs = PROBE_PATTERN
-        base = np.asarray(obs["joint_pos"], dtype=float)
-        best_plus = best_minus = 0.0
-        peak = 0.0
-        for direction, count in ((1.0, steps), (-1.0, 2 * steps), (1.0, steps)):
-            for _ in range(count):
-                move = np.where(primary, direction * self.probe_speed * signs, 0.0)
-                obs = yield (pas, move)
-                effort = float(np.abs(np.asarray(obs["joint_effort"], dtype=float))[primary].max())
-                peak = max(peak, effort)
-                shift = ((np.asarray(obs["joint_pos"], dtype=float) - base)[primary]
-                         / signs[primary])  # in units of the commanded displacement
-                best_plus = max(best_plus, float(np.min(shift)))
-                best_minus = max(best_minus, float(np.min(-shift)))
-                if effort > act.strain_effort:  # back off: this direction strains the chain
+                pushes.append(record)
+                if record.verdict != "unclear" and record.quiet:
                     break
-        travel = max(best_plus, best_minus) / self.probe_amplitude
-        # Bring the primary joints back to where the probe started (closed loop), then compare:
-        # a determined chain's secondary joints are back too; a loose one's free motion has been
-        # stirred by the probe and ends elsewhere.
-        for _ in range(self.return_steps):
-            q = np.asarray(obs["joint_pos"], dtype=float)
-            error = np.where(primary, base - q, 0.0)
-            if np.max(np.abs(error)) < self.return_tolerance:
+            verdict = _verdict_of_pushes(pushes)
+            if verdict == "under":
+                return "under", k
+            verdicts.append(verdict)
+            if verdict == "unclear" and len(self.records) >= self.max_pushes:
                 break
-            step = act.max_speed * act.control_period
-            obs = yield (pas, np.clip(error / step, -self.probe_speed, self.probe_speed))
-        for _ in range(self.settle_steps // 2):
-            obs = yield (pas, still)
-        end = np.asarray(obs["joint_pos"], dtype=float)
-        returned = float(np.max(np.abs(end - base)[~primary])) if np.any(~primary) else 0.0
-        drift = max(drift, returned)
-        if drift > self.drift_threshold:
+        return _verdict_of_set(verdicts), -1
+
+    def _move(self, joints: tuple[int, ...], k: int,
+              sign: float) -> Generator[Step, Observation, PushRecord]:
+        """Push secondary joint ``k`` by ``sign`` times the amplitude while ``joints`` hold,
+        hold it there, release it, and judge what the chain did."""
+        act = self.actuation
+        pushing = pas_mask((*joints, k))
+        primary = pushing.astype(bool)
+        direction = np.zeros(N_JOINTS)
+        direction[k] = sign
+        still = np.zeros(N_JOINTS)
+        efforts = []
+        obs = self._obs
+        for _ in range(self.settle_steps):
+            obs = yield (pushing, still)
+            efforts.append(np.asarray(obs["joint_effort"], dtype=float))
+        baseline = np.mean(efforts, axis=0)
+        noise = float(self._effort_noise(efforts, primary)[primary].max())
+        # Noisy efforts (strong outside pushes): a move twice as large, held twice as long.
+        quiet = (SIGNIFICANCE * noise * np.sqrt(2.0 / self.hold_steps) / self.push_amplitude
+                 < self.block_stiffness - self.yield_stiffness)
+        scale = 1 if quiet else NOISY_SCALE
+        amplitude = self.push_amplitude * scale
+        start = np.asarray(obs["joint_pos"], dtype=float)
+        # A raised-cosine speed profile: the move starts and ends gently.
+        n = self.push_steps
+        profile = 1.0 - np.cos(2.0 * np.pi * (np.arange(n) + 0.5) / n)
+        profile *= amplitude / (profile.sum() * act.max_speed * act.control_period)
+        peak = 0.0
+        recent: list[np.ndarray] = []
+        for speed in profile:
+            obs = yield (pushing, speed * direction)
+            effort = np.asarray(obs["joint_effort"], dtype=float)
+            recent = [*recent[-2:], effort]
+            rise = float(np.abs(np.mean(recent, axis=0) - baseline)[primary].max())
+            peak = max(peak, rise)
+            if ((rise > self.effort_cap and len(recent) > 1)  # one jolt alone does not count
+                    or np.abs(effort)[primary].max() > act.strain_effort):
+                break  # the chain resists: stop before it strains
+        travel = self._along(obs, start, direction)
+        holding = []
+        for _ in range(self.hold_steps * scale):
+            obs = yield (pushing, still)
+            effort = np.asarray(obs["joint_effort"], dtype=float)
+            holding.append(effort)
+            if np.abs(effort)[primary].max() > act.strain_effort:
+                break
+        window = holding[1:] if len(holding) > 1 else holding  # the first step still settles
+        static = float(np.abs(np.mean(window, axis=0) - baseline)[primary].max())
+        pushed = self._along(obs, start, direction)
+        # A move cut short at once (a jolt, or a stiff chain) is judged over a quarter move,
+        # so that the effort noise over a tiny travel does not pass for stiffness.
+        moved = max(abs(pushed), abs(travel), 0.25 * amplitude)
+        stiffness = static / moved
+        fraction = abs(travel) / amplitude
+        for _ in range(self.release_steps):
+            obs = yield (pas_mask(joints), still)
+        stayed = self._along(obs, start, direction) / moved
+        self._obs = obs
+        # Noisy efforts leave the yield to the released joint staying put, unless the held
+        # effort plainly says the chain resisted.
+        if (fraction >= FREE_TRAVEL and stayed > self.stay_fraction
+                and stiffness < (self.yield_stiffness if quiet else self.block_stiffness)):
             verdict = "under"
-        elif travel < self.travel_threshold:
+        elif stiffness > self.block_stiffness and stayed < self.return_fraction:
             verdict = "over"
         else:
-            verdict = "consistent"
-        self._last_obs = obs
-        return TestRecord(m, joints, drift, travel, peak, verdict)
+            verdict = "unclear"
+        return PushRecord(len(joints), tuple(joints), k, sign, travel, fraction, stiffness,
+                          stayed, peak, bool(quiet), verdict)
+
+    @staticmethod
+    def _along(obs: Observation, start: np.ndarray, direction: np.ndarray) -> float:
+        """rad: how far the joints moved from ``start`` along the unit-peak ``direction``."""
+        q = np.asarray(obs["joint_pos"], dtype=float)
+        return float(np.dot(q - start, direction) / np.dot(direction, direction))

@@ -1,4 +1,4 @@
-"""Motion primitives for scripted agents: PAS choices, Cartesian tracking, force back-off.
+"""Motion primitives for scripted agents: PAS masks, Cartesian tracking, force back-off.
 
 Agents command normalized joint velocities (a move of 1 is the arm's top joint speed).  The
 arms' top speed, control period and strain level are properties of the public robot
@@ -13,17 +13,6 @@ import numpy as np
 from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray
-
-PAS_CHOICES: dict[int, tuple[tuple[int, ...], ...]] = {
-    # joints by index in JOINT_NAMES: 0 = arm 1 q1, 1 = arm 1 q2, 2 = arm 2 q1, 3 = arm 2 q2
-    1: ((0,), (2,), (1,)),
-    2: ((0, 1), (2, 3), (0, 2)),
-    3: ((0, 1, 2), (0, 2, 3), (0, 1, 3)),
-    4: ((0, 1, 2, 3),),
-}
-"""Primary actuator sets tried for each mobility, preferred first: for m = 2 arm 1 leads and
-arm 2 complies (Example 1); for m = 3 arm 1 leads and arm 2's proximal joint is held
-(Example 2)."""
 
 MAX_SECONDARY_RATE = 0.8
 """rad/s: a compliant (secondary) arm joint swinging faster than this means the chain is near

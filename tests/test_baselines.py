@@ -157,17 +157,6 @@ def test_evaluate_bad_arguments(args, capsys):
     assert len(lines) == 1 and "error" in lines[0]
 
 
-def test_a_blocked_set_alone_does_not_decide_the_mobility():
-    from kinexplore.baselines.mobility import _level_verdict
-
-    assert _level_verdict(["under", "consistent"]) == "consistent"
-    assert _level_verdict(["under", "under", "under"]) == "under"
-    # one blocked set among drifting ones: the size is still too small (singular choice)
-    assert _level_verdict(["under", "over", "under"]) == "under"
-    assert _level_verdict(["over", "over", "consistent"]) == "over"
-    assert _level_verdict(["over", "consistent", "under"]) == "consistent"
-
-
 def test_exploration_brakes_when_a_compliant_joint_swings():
     from kinexplore.baselines.motion import MAX_SECONDARY_RATE, govern
 
