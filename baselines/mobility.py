@@ -17,16 +17,18 @@ pushing each secondary joint k in turn, lightly: k is made primary and driven a 
 
 When every secondary joint is blocked, S fixes the chain: the mobility is |S| and S is the
 primary set.  A set grown from a free push can drive the chain in every direction of its own
-joints, so it is never itself over-constrained; one free push is enough to call S loose, but a
-set is called determined only when every secondary joint has been pushed and blocked.
+joints, so it is never itself over-constrained.  One plain yield is enough to call S loose;
+a joint counts as blocked only when it is blocked both ways (an object's joint limit blocks
+one way only), and S is called determined only when every secondary joint is blocked.
 
 Efforts are judged once the push is held (``hold_steps``), from their mean over the hold, so
-neither the inertia of a chain set in motion nor the outside disturbances' jolts pass for a
-static strain; the test needs no disturbance at all.  A push whose signs disagree (a joint limit
-of the object, a dynamic jolt) is repeated the other way; one that is still unclear leaves the
-verdict to the next secondary joint, and a set with no clear verdict (a near-singular choice)
-gives way to the next primary set of its size.  Every one of the C(4, m) sets is available, in
-the order :func:`partitions` documents.
+neither the inertia of a chain set moving nor a jolt of the outside pushes passes for a static
+strain; the test needs no disturbance at all.  When the efforts are noisy (strong outside
+pushes, judged from the efforts while the chain holds still before each push) the push is
+twice as large and held twice as long, and a yield counts only if the push the other way was
+not blocked.  A joint with no clear verdict leaves it to the next secondary joint, and a set
+with none (a near-singular choice) gives way to the next primary set of its size: every one of
+the C(4, m) sets is available, in the order :func:`partitions` documents.
 """
 
 from __future__ import annotations
@@ -54,11 +56,15 @@ for m = 3 (Example 2)."""
 FREE_TRAVEL = 0.7
 """Least fraction of the commanded push a joint must travel to count as yielding."""
 
+SHORTEST_JUDGED = 0.25
+"""Least fraction of the commanded push its stiffness is judged over."""
+
 EFFORT_NOISE_FLOOR = 0.05
 """N m: least effort noise assumed (a little above the torque sensors' default 0.02 N m)."""
 
 SIGNIFICANCE = 3.0
-"""Standard deviations by which a held effort rise must stand out of the effort noise."""
+"""Standard deviations of the held effort's noise that must fit in the gap between the yield
+and block stiffness for one plain push to decide."""
 
 NOISY_SCALE = 2
 """How much larger, and how much longer held, a push is when the effort noise is too large for
@@ -94,13 +100,14 @@ class PushRecord:
 
 
 def _verdict_of_pushes(pushes: list[PushRecord]) -> str:
-    """What the pushes of one secondary joint say, in the order made.  The last push decides
-    if it was clear and quiet; otherwise two pushes must agree."""
-    last = pushes[-1]
-    if last.verdict != "unclear" and last.quiet:
-        return last.verdict
-    if len(pushes) > 1 and len({r.verdict for r in pushes}) == 1:
-        return last.verdict
+    """What the pushes of one secondary joint say, in the order made: it yields if a push
+    yielded and none was blocked; it is blocked only if it was blocked both ways (an object's
+    joint limit blocks one way only)."""
+    verdicts = [r.verdict for r in pushes]
+    if "under" in verdicts and "over" not in verdicts:
+        return "under"
+    if len(verdicts) > 1 and all(v == "over" for v in verdicts):
+        return "over"
     return "unclear"
 
 
@@ -147,16 +154,15 @@ class MobilitySearch:
             raise ValueError("yield_stiffness must not exceed block_stiffness")
         self._plan = self._search()
         self._started = False
-        self._noise: list[list[float]] = [[] for _ in range(N_JOINTS)]  # N m, per hold
+        self._noise: list[float] = []  # N m: effort std of each primary joint in each hold
 
-    def _effort_noise(self, efforts: list[np.ndarray], primary: np.ndarray) -> np.ndarray:
-        """N m: the effort noise per joint, the median over the holds before every move so far
-        (a hold still ringing from the move before is one of many)."""
+    def _effort_noise(self, efforts: list[np.ndarray], primary: np.ndarray) -> float:
+        """N m: the effort noise, the median of the primary joints' effort std over the holds
+        before every push so far (one joint's hold still ringing from the push before is one
+        value of many)."""
         spread = np.std(np.asarray(efforts), axis=0, ddof=1)
-        for j in np.flatnonzero(primary):
-            self._noise[j].append(float(spread[j]))
-        typical = np.array([np.median(seen) if seen else 0.0 for seen in self._noise])
-        return np.maximum(typical, EFFORT_NOISE_FLOOR)
+        self._noise.extend(float(v) for v in spread[primary])
+        return max(float(np.median(self._noise)), EFFORT_NOISE_FLOOR)
 
     @property
     def done(self) -> bool:
@@ -222,9 +228,9 @@ class MobilitySearch:
         """Push each secondary joint of the primary set ``joints`` until one yields; the set's
         verdict and the joint that yielded (or -1).
 
-        A push whose verdict is unclear is repeated the other way.  When the efforts are too
-        noisy for one push to tell a yield from a block (strong outside pushes), a verdict
-        stands only once the push the other way agrees."""
+        Each joint is pushed both ways unless the first push plainly yields: a block counts
+        only when it holds both ways, and when the efforts are noisy (strong outside pushes) a
+        yield only when the push the other way was not blocked."""
         verdicts = []
         for k in JOINT_PREFERENCE:
             if k in joints:
@@ -234,8 +240,8 @@ class MobilitySearch:
                 record = yield from self._move(joints, k, sign)
                 self.records.append(record)
                 pushes.append(record)
-                if record.verdict != "unclear" and record.quiet:
-                    break
+                if record.verdict == "under" and record.quiet:
+                    break  # a plain yield: no need to push the other way
             verdict = _verdict_of_pushes(pushes)
             if verdict == "under":
                 return "under", k
@@ -260,8 +266,10 @@ class MobilitySearch:
             obs = yield (pushing, still)
             efforts.append(np.asarray(obs["joint_effort"], dtype=float))
         baseline = np.mean(efforts, axis=0)
-        noise = float(self._effort_noise(efforts, primary)[primary].max())
-        # Noisy efforts (strong outside pushes): a move twice as large, held twice as long.
+        noise = self._effort_noise(efforts, primary)
+        # Quiet: the held effort's noise (a mean over hold_steps against one over the settle)
+        # is a small part of the stiffness gap at the plain amplitude.  Noisy efforts (strong
+        # outside pushes): a push twice as large (at twice the speed), held twice as long.
         quiet = (SIGNIFICANCE * noise * np.sqrt(2.0 / self.hold_steps) / self.push_amplitude
                  < self.block_stiffness - self.yield_stiffness)
         scale = 1 if quiet else NOISY_SCALE
@@ -293,19 +301,17 @@ class MobilitySearch:
         window = holding[1:] if len(holding) > 1 else holding  # the first step still settles
         static = float(np.abs(np.mean(window, axis=0) - baseline)[primary].max())
         pushed = self._along(obs, start, direction)
-        # A move cut short at once (a jolt, or a stiff chain) is judged over a quarter move,
-        # so that the effort noise over a tiny travel does not pass for stiffness.
-        moved = max(abs(pushed), abs(travel), 0.25 * amplitude)
+        # A push cut short at once (a stiff chain) is judged over SHORTEST_JUDGED of it, so
+        # that the effort noise over a tiny travel does not pass for stiffness.
+        moved = max(abs(pushed), abs(travel), SHORTEST_JUDGED * amplitude)
         stiffness = static / moved
         fraction = abs(travel) / amplitude
         for _ in range(self.release_steps):
             obs = yield (pas_mask(joints), still)
         stayed = self._along(obs, start, direction) / moved
         self._obs = obs
-        # Noisy efforts leave the yield to the released joint staying put, unless the held
-        # effort plainly says the chain resisted.
         if (fraction >= FREE_TRAVEL and stayed > self.stay_fraction
-                and stiffness < (self.yield_stiffness if quiet else self.block_stiffness)):
+                and stiffness < self.yield_stiffness):
             verdict = "under"
         elif stiffness > self.block_stiffness and stayed < self.return_fraction:
             verdict = "over"

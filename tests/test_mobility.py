@@ -94,12 +94,14 @@ def test_one_yield_makes_a_set_loose_and_only_blocks_everywhere_fix_the_chain():
     assert _verdict_of_set([]) == "unclear"
 
 
-def test_a_noisy_push_needs_the_push_the_other_way_to_agree():
+def test_a_joint_is_blocked_only_both_ways_and_yields_unless_blocked():
     assert _verdict_of_pushes([_record("under")]) == "under"
-    assert _verdict_of_pushes([_record("unclear"), _record("over")]) == "over"
-    assert _verdict_of_pushes([_record("under", False), _record("under", False)]) == "under"
+    assert _verdict_of_pushes([_record("unclear", False), _record("under", False)]) == "under"
+    # one blocked way is an object's joint limit, not a fixed chain
+    assert _verdict_of_pushes([_record("over")]) == "unclear"
+    assert _verdict_of_pushes([_record("over"), _record("unclear")]) == "unclear"
+    assert _verdict_of_pushes([_record("over"), _record("over")]) == "over"
     assert _verdict_of_pushes([_record("under", False), _record("over", False)]) == "unclear"
-    assert _verdict_of_pushes([_record("over", False)]) == "unclear"
 
 
 def test_a_chain_that_never_moves_is_not_called_loose():
