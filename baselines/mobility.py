@@ -191,7 +191,8 @@ class MobilitySearch:
     def _search(self) -> Generator[Step, Observation, None]:
         obs = yield (pas_mask(JOINT_PREFERENCE[:1]), np.zeros(N_JOINTS))
         self._obs = obs
-        size, chosen = 1, JOINT_PREFERENCE[:1]
+        size = 1
+        chosen: tuple[int, ...] = JOINT_PREFERENCE[:1]
         tried: dict[int, list[tuple[int, ...]]] = {1: [chosen]}
         while True:
             verdict, freed = yield from self._judge(chosen)
