@@ -126,8 +126,10 @@ class CompliantExplorer:
             self.left = DWELL
         self.left -= 1
         pas = pas_mask(self.partition)
-        direction = self.backoff.update(obs, pas)
-        self.phase += direction * 2.0 * math.pi / PERIOD
+        sign = self.backoff.sign
+        if self.backoff.update(obs, pas) != sign:  # strained: the swing turns back at once
+            self.phase += math.pi
+        self.phase += 2.0 * math.pi / PERIOD
         move = np.zeros(N_JOINTS)
         move[list(self.partition)] = AMPLITUDE * math.sin(self.phase)
         return {"pas": pas, "move": move.astype(np.float32)}

@@ -20,8 +20,16 @@ chi0 - 2 g^T d + d^T J d.  That is one Gauss-Newton step of Method II on all sam
 O(1) cost per sample.  When a candidate's estimate has moved more than about one standard
 deviation from its linearization point, the candidate is relinearized: every stored sample's
 joint variables are re-solved at the estimate and J, g, chi0 rebuilt in one vectorized pass
-(O(l), and rarer as the estimate settles).  A candidate whose fit is poor is restarted from the
-library's blind guess on a thinned subset at doubling sample counts.
+(O(l), and rarer as the estimate settles).
+
+A candidate whose fit may be stuck in a local minimum is restarted: fitted afresh by
+Levenberg-Marquardt on a thinned subset, from the library's blind guess and, unless that already
+explains the samples, from random starts, keeping the better of the old and the new fit.  Which
+candidates are suspect: at a few sample counts, the more flexible rivals that fit worse than the
+leader; whenever the leader itself fits worse than the noise explains or leaves a constant
+undetermined, every rival that fits worse (and the leader); and before every claim of an
+identification, every rival that fits worse, again after any restart that changes the leader.
+A wrong structure is then claimed only if the true one stays stuck through all of these.
 
 Structure probabilities come from the Bayesian information criterion with the known noise,
 chi^2 + (k + p l) ln(3 l), as in :func:`~kinexplore.identification.select_structure`.
