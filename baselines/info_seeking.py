@@ -34,6 +34,7 @@ import math
 import numpy as np
 
 from ..constants import N_JOINTS
+from ..identification.chain import chain_model
 from ..identification.kinematics import DualArmRobot
 from ..identification.scoring import IDENTIFIED_PROBABILITY, worst_std_ratio
 from .base import ObservedBelief
@@ -61,7 +62,7 @@ def information(belief: ObservedBelief | None) -> tuple[str | None, float]:
     constant, 1 / (std / tolerance)^2 (inf when nothing is left to learn)."""
     if belief is None or belief.probability < IDENTIFIED_PROBABILITY:
         return None, 0.0
-    names = list(belief.std)
+    names = chain_model(belief.structure).param_names
     ratio = worst_std_ratio(belief.structure, [belief.std[n] for n in names])
     return belief.structure, (math.inf if ratio <= 0.0 else ratio**-2)
 

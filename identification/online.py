@@ -342,12 +342,15 @@ class OnlineIdentifier:
                 self._start()
             return self._started
         self._update(z)
-        poor = self._poor_fit()
-        if len(self._z) >= self._restart_at or poor:
-            if len(self._z) >= self._restart_at:
+        step, chi2 = self._solve()
+        poor = self._poor_fit(chi2)
+        due = len(self._z) >= self._restart_at
+        if due or poor:
+            if due:
                 self._restart_at *= RESTART_SCHEDULE
             self._restart_stuck(every=poor)
-        self._publish()
+            step, chi2 = self._solve()
+        self._publish(step, chi2)
         return True
 
     def _update(self, z: FloatArray) -> None:
@@ -389,9 +392,9 @@ class OnlineIdentifier:
                 + np.einsum("ci,cij,cj->c", step, self._info, step))
         return step, np.asarray(np.maximum(chi2, 0.0), dtype=float)
 
-    def _publish(self) -> None:
-        """Relinearize candidates whose estimate moved away, then form the posterior."""
-        step, chi2 = self._solve()
+    def _publish(self, step: FloatArray, chi2: FloatArray) -> None:
+        """Relinearize candidates whose estimate moved away from their linearization points
+        (``step`` and ``chi2`` of :meth:`_solve`), then form the posterior."""
         due = self.n_samples >= RELINEARIZE_GROWTH * self._lin_samples
         far = np.flatnonzero((self._distances(step) > RELINEARIZE_STEP) & due)
         for c in far:
@@ -486,7 +489,7 @@ class OnlineIdentifier:
             self._relinearize(c, self._first_guess(c, z), fresh=True)
         self._started = True
         self._settle(range(len(self.candidates)), *self._solve())
-        self._publish()
+        self._publish(*self._solve())
 
     def _first_guess(self, c: int, z: FloatArray) -> FloatArray:
         """Padded symbol values of candidate c's first guess."""
@@ -514,8 +517,7 @@ class OnlineIdentifier:
         flexibility."""
         lay = self._layout
         top = self._leader(chi2)
-        spread = math.sqrt(2.0 * 3 * self.n_samples)  # std of a chi-square with 3l dof
-        worse = chi2 > chi2[top] + RESTART_SIGMAS * spread
+        worse = chi2 > chi2[top] + RESTART_SIGMAS * _chi2_spread(self.n_samples)
         if chi2[top] > _chi2_bound(self.n_samples):  # the leader explains the poses poorly
             worse[top] = True
         if every:
@@ -523,14 +525,13 @@ class OnlineIdentifier:
         flexible = (lay.p >= lay.p[top]) & (lay.n_params >= lay.n_params[top])
         return np.flatnonzero(flexible & worse)
 
-    def _poor_fit(self) -> bool:
+    def _poor_fit(self, chi2: FloatArray) -> bool:
         """Whether the leading candidate is suspect, so that the true structure's fit may be
         stuck somewhere, whatever its flexibility: the leader explains the poses worse than the
         noise would (its chi-square beyond :func:`_chi2_bound`), or some of its constants are
         still at the prior's spread (``DEGENERATE_FRACTION`` of ``PRIOR_STD``) although it
         leads on enough samples -- a more flexible chain mimicking a simpler one, such as an RR
-        chain with links metres long standing in for a slide."""
-        _, chi2 = self._solve()
+        chain with links metres long standing in for a slide.  ``chi2`` is :meth:`_solve`'s."""
         top = self._leader(chi2)
         if chi2[top] > _chi2_bound(self.n_samples):
             return True
@@ -704,11 +705,16 @@ class OnlineIdentifier:
         std[where] = self._std
         return self._probs, est, std, self._residual
 
+
+def _chi2_spread(n_samples: int) -> float:
+    """Standard deviation of a chi-square with 3 l degrees of freedom (l samples)."""
+    return math.sqrt(2.0 * 3 * n_samples)
+
+
 def _chi2_bound(n_samples: int) -> float:
     """A chi-square with 3 l degrees of freedom (l samples) exceeds this rarely: its mean plus
     ``RESTART_SIGMAS`` of its standard deviations."""
-    dof = 3 * n_samples
-    return dof + RESTART_SIGMAS * math.sqrt(2.0 * dof)
+    return 3 * n_samples + RESTART_SIGMAS * _chi2_spread(n_samples)
 
 
 class _Rows:
