@@ -7,10 +7,10 @@ import sys
 from .. import __version__
 from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_sweep, cmd_train
 from .cli_common import CliError, Parser
-from .optional import MissingTrainExtra
+from .optional import MissingExtra
 from .train_config import ConfigError
 
-USER_ERRORS = (CliError, ConfigError, MissingTrainExtra)
+USER_ERRORS = (CliError, ConfigError, MissingExtra)
 """What the commands report as one line with exit code 2: the CLI's own input errors and the
 library's errors about what the user asked for (any other exception is a bug: a traceback)."""
 

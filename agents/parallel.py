@@ -21,35 +21,19 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
-from types import ModuleType
 from typing import Any, TypeVar
 
 from .cli_common import CliError
+from .optional import require_ray
 
 BACKENDS = ("local", "ray")
 START_METHOD = "spawn"
 """Start method of the local worker processes (see the module docstring for why not fork)."""
 RAY_TASK_CPUS = 1
 """CPUs Ray reserves for one job: episodes and training runs are single-threaded Python loops."""
-DISTRIBUTED_HINT = 'pip install "kinexplore[distributed]"'
 
 J = TypeVar("J")
 R = TypeVar("R")
-
-
-class MissingDistributedExtra(CliError, ImportError):
-    """Ray is not installed (the ``distributed`` extra)."""
-
-
-def require_ray() -> ModuleType:
-    """Import and return ``ray``; :class:`MissingDistributedExtra` if it is missing."""
-    try:
-        import ray
-    except ImportError as err:
-        raise MissingDistributedExtra(
-            f"--backend ray needs the distributed extra (ray is not installed): "
-            f"{DISTRIBUTED_HINT}") from err
-    return ray
 
 
 def check_execution(workers: int, backend: str, address: str | None) -> None:
