@@ -2,7 +2,7 @@
 from every pose sample at every step.
 
 One bank of information filters, one per candidate structure, all written in one padded form
-of the chain (DESIGN, "The math"): the seven symbols theta0, a0, theta1, a1, theta2, a2, theta3,
+of the chain (:mod:`.padded`): the seven symbols theta0, a0, theta1, a1, theta2, a2, theta3,
 where a structure with fewer joints fixes its trailing symbols to zero.  Every candidate is thus
 evaluated in the same vectorized pass, whatever its joints.
 
@@ -23,8 +23,9 @@ joint variables are re-solved at the estimate and J, g, chi0 rebuilt in one vect
 (O(l), and rarer as the estimate settles).
 
 A candidate whose fit may be stuck in a local minimum is restarted: fitted afresh by
-Levenberg-Marquardt on a thinned subset, from the library's blind guess and, unless that already
-explains the samples, from random starts, keeping the better of the old and the new fit.  Which
+Levenberg-Marquardt on a thinned subset, from the library's blind guess and from random starts,
+keeping the better of the old and the new fit; every suspect candidate and every start is one
+chain of a single batched solve (:func:`~.padded.fit_padded`).  Which
 candidates are suspect: at a few sample counts, the more flexible rivals that fit worse than the
 leader; whenever the leader itself fits worse than the noise explains or leaves a constant
 undetermined, every rival that fits worse (and the leader); and before every claim of an
@@ -46,17 +47,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..constants import PARAM_SLOTS
-from .api import identify, random_start
+from .api import random_start
 from .block_solver import batched_inverse
 from .chain import CONST, FIXED, ChainModel, chain_model
-from .initial import blind_guess
-from .method2 import fit_joints
+from .initial import blind_guess, initial_joints
+from .padded import PAD, SYMBOLS, PaddedChains, fit_padded, padded_evaluate
 from .scoring import ANGLE_LEVER, POSITION_TOLERANCE, PRIOR_STD, is_confident
 from .se2 import FloatArray, wrap_angle
-from .validation import IdentificationError
 
-SYMBOLS: tuple[str, ...] = ("theta0", "a0", "theta1", "a1", "theta2", "a2", "theta3")
-"""The padded chain's symbols, in chain order."""
+__all__ = ["SYMBOLS", "OnlineIdentifier", "PoseSamples", "Posterior", "moved"]
 
 MIN_SAMPLES = 12
 """Samples before the first fit: fewer cannot tell a two-joint chain's 5 constants and 2
@@ -101,13 +100,19 @@ RESTART_SIGMAS = 4.0
 leader's by this many standard deviations of a chi-square with 3 l degrees of freedom."""
 
 RESTART_ITERATIONS = 15
-"""Solver iterations of a restart (the blind guess is algebraic and usually close)."""
+"""Levenberg-Marquardt iterations of a restart, rejected trial steps included (the blind guess
+is algebraic and usually close)."""
 
 RESTART_STARTS = 3
 """Random starts (besides the first guess) a restart tries."""
 
-RESTART_SAMPLES = 60
-"""Samples (evenly thinned) a restart fits: enough for the blind guess, cheap to solve."""
+RESTART_FTOL = 1e-4
+"""A restart's fit has converged once a step lowers its cost by less than this fraction: it
+only has to find the basin, which the Gauss-Newton relinearizations that follow settle."""
+
+RESTART_SAMPLES = 40
+"""Samples (evenly thinned) a restart fits: eight times what a two-joint chain's 5 constants
+and 2 joint variables per sample need (3 l > 5 + 2 l), cheap to solve for every start at once."""
 
 RESTART_SCHEDULE = 4.0
 """Stuck candidates are looked for at ``2 MIN_SAMPLES`` samples and then each time the samples
@@ -124,11 +129,16 @@ grown by this factor since its last restart: a wrong candidate stays stuck howev
 restarted, so its restarts are kept to O(log l).  The check before a claim restarts every
 suspect rival regardless (those checks are themselves spaced by ``CONFIRM_GROWTH``)."""
 
+FRESH_JOINT_ITERATIONS = 3
+"""Gauss-Newton steps on every sample's joint variables when a candidate is linearized at a new
+point: from the closed-form first values (:func:`~.initial.initial_joints`, exact for noiseless
+poses) they converge quadratically, to far below the noise after two or three."""
+
 RIDGE = 1e-12
 """Relative ridge (dimensionless) that keeps a sample's joint-variable block invertible when a
 candidate's fit makes two of its joints move alike."""
 
-_PAD = len(SYMBOLS)
+_PAD = PAD
 _SLOT_OF = {name: SYMBOLS.index(name) for name in SYMBOLS}
 
 
@@ -221,29 +231,6 @@ class _Layout:
         rows = np.repeat(np.arange(n)[:, None], 2, axis=1)
         self.var_index = (rows[self.has_var], self.var_slot[self.has_var])  # joint slots
         self.param_grid = [np.ix_(sl, sl) for sl in self.param_slots]
-
-
-def _padded_evaluate(values: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """z (n, 3) and dz/d(symbol) (n, 3, 7) of padded chains with symbol values (n, 7)."""
-    theta = np.cumsum(values[:, 0::2], axis=1)  # (n, 4): orientation after each angle
-    a = values[:, 1::2]  # (n, 3)
-    cos, sin = np.cos(theta[:, :3]), np.sin(theta[:, :3])
-    along_x, along_y = a * cos, a * sin
-    # position change from the origin of link i to the end: sum over links >= i
-    tail_x = np.cumsum(along_x[:, ::-1], axis=1)[:, ::-1]
-    tail_y = np.cumsum(along_y[:, ::-1], axis=1)[:, ::-1]
-    n = values.shape[0]
-    z = np.empty((n, 3))
-    z[:, 0] = tail_x[:, 0]
-    z[:, 1] = tail_y[:, 0]
-    z[:, 2] = theta[:, 3]
-    d = np.zeros((n, 3, _PAD))
-    d[:, 0, 0:6:2] = -tail_y
-    d[:, 1, 0:6:2] = tail_x
-    d[:, 2, 0::2] = 1.0
-    d[:, 0, 1::2] = cos
-    d[:, 1, 1::2] = sin
-    return z, d
 
 
 class OnlineIdentifier:
@@ -361,7 +348,7 @@ class OnlineIdentifier:
         q = (2.0 * last - prev) * lay.has_var
         values = self._lin.copy()
         values[lay.var_index] = q[lay.has_var]
-        z_hat, d = _padded_evaluate(values)
+        z_hat, d = padded_evaluate(values)
         r = z[None, :] - z_hat
         r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
         w = self._w.view()[-1]
@@ -543,53 +530,67 @@ class OnlineIdentifier:
 
     def _restart_stuck(self, every: bool = False, force: bool = False) -> None:
         """Stuck candidates (see :meth:`_stuck`; ``every`` suspect rival if asked) are fitted
-        again from the blind guess (Levenberg-Marquardt on a thinned subset); the better of the
-        two fits is kept.  Unless ``force``, a candidate is restarted at most once per
+        again from the blind guess and random starts (:meth:`_refit`); the better of the two
+        fits is kept.  Unless ``force``, a candidate is restarted at most once per
         ``RESTART_GROWTH`` growth of the samples."""
         _, chi2 = self._solve()
-        z = self.samples()
-        for c in self._stuck(chi2, every):
-            if not force and self.n_samples < RESTART_GROWTH * self._restarted[c]:
-                continue
+        suspects = [int(c) for c in self._stuck(chi2, every)
+                    if force or self.n_samples >= RESTART_GROWTH * self._restarted[c]]
+        if not suspects:
+            return
+        for c, values in zip(suspects, self._refit(suspects, self.samples()), strict=True):
             self._restarted[c] = self.n_samples
             before = float(chi2[c])
             saved = (self._lin[c].copy(), self._info[c].copy(), self._grad[c].copy(),
                      self._chi0[c], self._q.view()[:, c].copy())
-            self._restart(int(c), z)
-            self._settle([int(c)], *self._solve())
+            self._relinearize(c, values, fresh=True)
+            self._settle([c], *self._solve())
             _, after = self._solve()
             if after[c] >= before:
                 self._lin[c], self._info[c], self._grad[c], self._chi0[c], qs = saved
                 self._q.view()[:, c] = qs
 
-    def _restart(self, c: int, z: FloatArray) -> None:
-        """Fit candidate c afresh on a thinned subset: Levenberg-Marquardt from its first guess
-        and, unless that fit already explains the samples to within the noise, from
-        ``RESTART_STARTS`` random starts, keeping the lowest cost."""
-        model = self._layout.models[c]
+    def _refit(self, which: list[int], z: FloatArray) -> list[FloatArray]:
+        """Padded symbol values of each candidate in ``which`` fitted afresh on a thinned subset
+        of ``z``: Levenberg-Marquardt from its first guess and ``RESTART_STARTS`` random
+        starts, all of them in one batched solve, keeping each candidate's lowest cost."""
+        lay = self._layout
         thin = z
         if len(z) > RESTART_SAMPLES:
             thin = z[np.linspace(0, len(z) - 1, RESTART_SAMPLES).round().astype(int)]
-        rng = np.random.default_rng([c, len(z)])
-        starts = [self._first_guess(c, thin)[self._layout.param_slots[c]]]
-        starts += [random_start(model.structure, thin, rng) for _ in range(RESTART_STARTS)]
-        best = None
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
-            for x0 in starts:
-                try:
-                    fit = identify(thin, model.structure, x0=x0, noise=self.noise,
-                                   max_iter=RESTART_ITERATIONS, warn=False)
-                except (IdentificationError, np.linalg.LinAlgError, ValueError):
-                    continue
-                if np.all(np.isfinite(fit.x)) and (best is None or fit.cost < best.cost):
-                    best = fit
-                if best is not None and 2.0 * best.cost <= _chi2_bound(len(thin)):
-                    break
-        values = self._layout.fixed[c].copy()
-        if best is not None:
-            values[self._layout.param_slots[c]] = best.x
-        self._relinearize(c, values, fresh=True)
+        starts, joints, owner = [], [], []
+        for c in which:
+            model = lay.models[c]
+            slots = lay.param_slots[c]
+            rng = np.random.default_rng([c, len(z)])
+            first = self._first_guess(c, thin)
+            for k in range(1 + RESTART_STARTS):
+                values = first if k == 0 else lay.fixed[c].copy()
+                if k:
+                    values[slots] = random_start(model.structure, thin, rng)
+                q = np.zeros((len(thin), 2))
+                with np.errstate(all="ignore"):
+                    q[:, : model.p] = initial_joints(model, values[slots], thin)
+                starts.append(values)
+                joints.append(np.nan_to_num(q))
+                owner.append(c)
+        rows = np.array(owner)
+        chains = PaddedChains(lay.const[rows], lay.var_slot[rows], lay.has_var[rows])
+        fit = fit_padded(chains, thin, self._whiten, np.array(starts), np.array(joints),
+                         RESTART_ITERATIONS, ftol=RESTART_FTOL)
+        cost = np.where(np.all(np.isfinite(fit.values), axis=1), fit.cost, np.inf)
+        cost = np.where(np.isfinite(cost), cost, np.inf)
+        out = []
+        for c in which:
+            mine = np.flatnonzero(rows == c)
+            best = mine[np.argmin(cost[mine])]
+            values = lay.fixed[c].copy()
+            if np.isfinite(cost[best]):
+                model, slots = lay.models[c], lay.param_slots[c]
+                x = fit.values[best][slots]
+                values[slots] = model.canonical(x)[0] if model.n_params else x
+            out.append(values)
+        return out
 
     def _relinearize(self, c: int, values: FloatArray, fresh: bool = False) -> None:
         """Re-solve every sample's joint variables of candidate c at ``values`` and rebuild its
@@ -601,7 +602,10 @@ class OnlineIdentifier:
         z = self.samples()
         if model.p:
             if fresh or len(self._q) < len(z):
-                q = fit_joints(model.structure, x, z, weights=self._whiten, max_iter=20)
+                with np.errstate(all="ignore"):
+                    q = np.nan_to_num(initial_joints(model, x, z))
+                for _ in range(FRESH_JOINT_ITERATIONS - 1):
+                    q = self._newton_joints(model, x, q, z)
             else:
                 q = self._q.view()[:, c, : model.p]
             q = self._newton_joints(model, x, q, z)
