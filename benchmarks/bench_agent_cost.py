@@ -8,6 +8,11 @@ fresh environment with the same seed and only its physics (``LinkageEnv._simulat
 disturbance, every pymunk substep with its servo and force reads, the health check) is timed.
 The identifier draws no random numbers, so the replay is the same trajectory.  The record is the
 ratio of the two CPU times, per agent (goal: at most 3x), at benchmarks/results/agent_cost.txt.
+
+It also says where the rest goes: the CPU time inside the online identifier's updates
+(``OnlineIdentifier.add``) and inside ``reset`` (drawing the linkage and solving its start
+configuration), and what the ratio would be without the identifier -- the bound that any work
+on the agents, observation and wrappers alone could reach.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -28,13 +35,32 @@ GOAL = 3.0
 """Largest cost of a scripted episode, in units of the bare physics of its steps."""
 
 
-def episode_cost(name: str, env_id: str, seed: int) -> tuple[float, float, int]:
-    """CPU seconds of the whole episode and of its physics alone, and its steps."""
+class _Timed:
+    """Calls to ``fn`` with their CPU time summed in ``seconds``."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+        self.seconds = 0.0
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.process_time()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.seconds += time.process_time() - t0
+
+
+def episode_cost(name: str, env_id: str, seed: int) -> dict[str, float]:
+    """CPU seconds of the whole episode, of its identifier updates, of its reset and of its
+    physics alone, and its steps."""
     env = gym.make(env_id)
     agent = make_agent(SCRIPTED_AGENTS[name], env, seed)
     actions = []
+    identifier = env.unwrapped.identifier
+    identifier.add = timed_add = _Timed(identifier.add)  # type: ignore[method-assign]
     t0 = time.process_time()
     obs, _ = env.reset(seed=seed)
+    reset = time.process_time() - t0
     agent.reset()
     done, first = False, True
     while not done:
@@ -51,7 +77,8 @@ def episode_cost(name: str, env_id: str, seed: int) -> tuple[float, float, int]:
     for action in actions:
         replay._simulate(action)
     physics = time.process_time() - t0
-    return whole, physics, len(actions)
+    return {"episode_cpu_s": whole, "identifier_cpu_s": timed_add.seconds, "reset_cpu_s": reset,
+            "physics_cpu_s": physics, "steps": len(actions)}
 
 
 def main() -> int:
@@ -63,19 +90,26 @@ def main() -> int:
     args = parser.parse_args()
     rows = {}
     for name in SCRIPTED_AGENTS:
-        whole = physics = 0.0
-        steps = 0
+        total: dict[str, float] = {}
         for k in range(args.episodes):
-            w, p, n = episode_cost(name, args.env, args.seed + k)
-            whole, physics, steps = whole + w, physics + p, steps + n
-        rows[name] = {"episode_cpu_s": whole, "physics_cpu_s": physics, "steps": steps,
-                      "ratio": whole / physics}
+            for key, value in episode_cost(name, args.env, args.seed + k).items():
+                total[key] = total.get(key, 0.0) + value
+        physics = total["physics_cpu_s"]
+        total["ratio"] = total["episode_cpu_s"] / physics
+        total["ratio_without_identifier"] = (
+            total["episode_cpu_s"] - total["identifier_cpu_s"]) / physics
+        rows[name] = total
     lines = [f"{args.env}, {args.episodes} seeds from {args.seed} (commit {short_commit()}, "
              f"{time.strftime('%Y-%m-%d')})",
-             f"{'agent':<16} {'steps':>6} {'episode s':>10} {'physics s':>10} {'ratio':>6}"]
+             f"{'agent':<16} {'steps':>6} {'episode s':>10} {'identifier':>10} {'reset':>6} "
+             f"{'physics s':>10} {'ratio':>6} {'no id':>6}"]
     for name, r in rows.items():
-        lines.append(f"{name:<16} {r['steps']:>6} {r['episode_cpu_s']:10.2f} "
-                     f"{r['physics_cpu_s']:10.2f} {r['ratio']:5.2f}x")
+        lines.append(f"{name:<16} {r['steps']:>6.0f} {r['episode_cpu_s']:10.2f} "
+                     f"{r['identifier_cpu_s']:10.2f} {r['reset_cpu_s']:6.2f} "
+                     f"{r['physics_cpu_s']:10.2f} {r['ratio']:5.2f}x "
+                     f"{r['ratio_without_identifier']:5.2f}x")
+    lines.append("identifier: CPU s inside OnlineIdentifier.add; reset: inside env.reset; "
+                 "no id: the ratio without the identifier's share")
     worst = max(r["ratio"] for r in rows.values())
     lines.append(f"worst {worst:.2f}x of the bare physics (goal at most {GOAL:g}x): "
                  f"{'met' if worst <= GOAL else 'NOT met'}; CPU time of this process")
