@@ -21,12 +21,10 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from common import RESULTS, machine, short_commit
+from common import RESULTS, machine, short_commit, time_identifier
 
 from kinexplore.agents.harness import make_agent
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
@@ -35,29 +33,13 @@ GOAL = 3.0
 """Largest cost of a scripted episode, in units of the bare physics of its steps."""
 
 
-class _Timed:
-    """Calls to ``fn`` with their CPU time summed in ``seconds``."""
-
-    def __init__(self, fn: Callable[..., Any]) -> None:
-        self.fn = fn
-        self.seconds = 0.0
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        t0 = time.process_time()
-        try:
-            return self.fn(*args, **kwargs)
-        finally:
-            self.seconds += time.process_time() - t0
-
-
 def episode_cost(name: str, env_id: str, seed: int) -> dict[str, float]:
     """CPU seconds of the whole episode, of its identifier updates, of its reset and of its
     physics alone, and its steps."""
     env = gym.make(env_id)
     agent = make_agent(SCRIPTED_AGENTS[name], env, seed)
     actions = []
-    identifier = env.unwrapped.identifier
-    identifier.add = timed_add = _Timed(identifier.add)  # type: ignore[method-assign]
+    timed_add = time_identifier(env)
     t0 = time.process_time()
     obs, _ = env.reset(seed=seed)
     reset = time.process_time() - t0

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 import platform
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +24,28 @@ def glasses_samples(n: int, rng: np.random.Generator, noise: float = 1e-3):
     q = rng.uniform(-1.2, 1.2, (n, 2))
     z = chain_model("RR").predict(GLASSES, q)
     return z + rng.normal(0.0, noise, z.shape), q
+
+
+class CallTimer:
+    """Wraps ``fn``; the CPU time of every call is summed in ``seconds``."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+        self.seconds = 0.0
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.process_time()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.seconds += time.process_time() - t0
+
+
+def time_identifier(env: Any) -> CallTimer:
+    """Time the online identifier's updates of ``env`` (a made environment) from now on."""
+    identifier = env.unwrapped.identifier
+    identifier.add = timer = CallTimer(identifier.add)
+    return timer
 
 
 def machine() -> dict:
