@@ -1,21 +1,49 @@
-"""The ``kinexplore`` console script."""
+"""The ``kinexplore`` console script.
+
+Each command's module is imported only when that command runs (or when the help lists them
+all), so a command loads what it needs and no more: ``identify`` reads no environment, agent
+or training code.
+"""
 
 from __future__ import annotations
 
+import importlib
 import sys
+from types import ModuleType
 
 from .. import __version__
-from . import cmd_evaluate, cmd_identify, cmd_reproduce, cmd_sweep, cmd_train
 from .cli_common import CliError, Parser
 from .optional import MissingExtra
-from .train_config import ConfigError
 
-USER_ERRORS = (CliError, ConfigError, MissingExtra)
-"""What the commands report as one line with exit code 2: the CLI's own input errors and the
-library's errors about what the user asked for (any other exception is a bug: a traceback)."""
+COMMANDS = {"evaluate": "cmd_evaluate", "reproduce": "cmd_reproduce",
+            "identify": "cmd_identify", "train": "cmd_train", "sweep": "cmd_sweep"}
+"""Each command and its module in this package (``add_parser`` and the ``run`` it sets), in the
+order the help lists them."""
 
 
-def build_parser() -> Parser:
+def user_errors() -> tuple[type[Exception], ...]:
+    """What the commands report as one line with exit code 2: the CLI's own input errors and
+    the library's errors about what the user asked for (any other exception is a bug: a
+    traceback).  A training recipe's error counts only once the training code is loaded."""
+    errors: tuple[type[Exception], ...] = (CliError, MissingExtra)
+    train_config = sys.modules.get(f"{__package__}.train_config")
+    return (*errors, train_config.ConfigError) if train_config is not None else errors
+
+
+def command_module(name: str) -> ModuleType:
+    return importlib.import_module(f".{COMMANDS[name]}", __package__)
+
+
+def requested_command(argv: list[str]) -> str | None:
+    """The command ``argv`` names: its first word that is not an option (the top-level
+    options, ``--help`` and ``--version``, take no value), if it is one of :data:`COMMANDS`."""
+    first = next((arg for arg in argv if not arg.startswith("-")), None)
+    return first if first in COMMANDS else None
+
+
+def build_parser(only: str | None = None) -> Parser:
+    """The parser of every command, or of command ``only`` alone (which parses its own
+    arguments the same; the top-level help, which lists every command, needs them all)."""
     parser = Parser(
         prog="kinexplore",
         description="Explore unknown planar linkages with two robot arms "
@@ -25,20 +53,18 @@ def build_parser() -> Parser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    cmd_evaluate.add_parser(sub)
-    cmd_reproduce.add_parser(sub)
-    cmd_identify.add_parser(sub)
-    cmd_train.add_parser(sub)
-    cmd_sweep.add_parser(sub)
+    for name in COMMANDS if only is None else (only,):
+        command_module(name).add_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(requested_command(argv))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except USER_ERRORS as err:
+    except user_errors() as err:
         sys.stderr.write(f"kinexplore {args.command}: error: {err}\n")
         return 2
 

@@ -3,6 +3,7 @@ the environments are still registered for every user of Gymnasium."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -12,6 +13,13 @@ import pytest
 from conftest import sample_chain
 
 HEAVY = ("gymnasium", "pymunk")
+UNUSED_BY_IDENTIFY = ("scipy", "matplotlib", "torch")
+"""Packages ``identify`` needs no more than the environments' (it fits with numpy alone)."""
+OTHER_COMMANDS = ("kinexplore.agents.cmd_evaluate", "kinexplore.agents.cmd_reproduce",
+                  "kinexplore.agents.cmd_train", "kinexplore.agents.cmd_sweep",
+                  "kinexplore.agents.train_config", "kinexplore.agents.parallel",
+                  "kinexplore.baselines")
+"""The other commands' code, which the command line loads only for the command that runs."""
 
 
 def imported_modules(argv: list[str]) -> set[str]:
@@ -39,10 +47,34 @@ def rr_csv(tmp_path, rng):
     return str(path)
 
 
+def modules_after_command(args: list[str]) -> set[str]:
+    """Every module in ``sys.modules`` after the command line ran ``args`` in a fresh process
+    (the command modules that ``importlib`` loads by name are missing from ``-X importtime``'s
+    report, so it cannot tell which commands were loaded)."""
+    code = ("import json, sys\nfrom kinexplore.agents.cli import main\ntry:\n"
+            "    main(sys.argv[1:])\nfinally:\n"
+            "    sys.stderr.write('\\n' + json.dumps(sorted(sys.modules)))\n")
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return set(json.loads(proc.stderr.splitlines()[-1]))
+
+
 def test_identify_loads_neither_gymnasium_nor_pymunk(rr_csv):
     names = imported_modules(["-m", "kinexplore.agents.cli", "identify", rr_csv, "--structure",
                               "RR", "--json"])
-    assert not top_level(names) & set(HEAVY)
+    assert not top_level(names) & {*HEAVY, *UNUSED_BY_IDENTIFY}
+
+
+def test_identify_loads_no_other_command(rr_csv):
+    names = modules_after_command(["identify", rr_csv, "--structure", "RR", "--json"])
+    assert "kinexplore.agents.cmd_identify" in names
+    assert not names & set(OTHER_COMMANDS)
+
+
+def test_the_full_help_still_loads_every_command():
+    # the check above can fail: the help that lists every command loads each one's code
+    names = modules_after_command(["--help"])
+    assert set(OTHER_COMMANDS) <= names
 
 
 def test_reproduce_loads_neither_gymnasium_nor_pymunk():
