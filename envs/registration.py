@@ -9,12 +9,15 @@ reproduce``) never load Gymnasium.
 
 from __future__ import annotations
 
-import importlib.abc
 import importlib.util
 import sys
 from collections.abc import Sequence
 from importlib.machinery import ModuleSpec
 from types import ModuleType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # importlib.abc loads importlib.resources, tempfile and more at start-up
+    import importlib.abc
 
 ENTRY_POINT = "kinexplore.envs.linkage_env:LinkageEnv"
 MAX_EPISODE_STEPS = 500
