@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import io
 import sys
 import warnings
 from collections.abc import Sequence
@@ -81,33 +80,53 @@ def read_poses(path: str, columns: tuple[str, ...] = HEADER) -> np.ndarray:
     with its line number.
     """
     name = "<stdin>" if path == "-" else path
-    lines = [(number, line) for number, line in enumerate(_read_text(path).splitlines(), 1)
-             if line.strip() and not line.lstrip().startswith(COMMENT)]
+    lines = _read_text(path).splitlines()
+    first = next((i for i, line in enumerate(lines) if _is_content(line)), None)
     wanted = ",".join(columns)
-    if not lines:
+    if first is None:
         raise CliError(f"{name} is empty; expected a header with the columns {wanted}")
-    header_number, header_line = lines[0]
+    header_line = lines[first]
     header = [cell.strip().lower() for cell in _cells(header_line)]
     missing = [c for c in columns if c not in header]
     if missing:
-        raise CliError(f"{name}:{header_number}: header {header_line.strip()!r} has no column "
+        raise CliError(f"{name}:{first + 1}: header {header_line.strip()!r} has no column "
                        f"{', '.join(missing)}; expected {wanted} (name others with --columns)")
     index = [header.index(c) for c in columns]
-    if len(lines) == 1:
-        raise CliError(f"{name} has no samples")
-    body = lines[1:]
-    # every row at once with numpy's CSV parser when all cells are numbers; otherwise (or if
-    # anything is amiss) row by row, which names the first bad line
-    try:
-        table = np.loadtxt(io.StringIO("\n".join(line for _, line in body)), delimiter=",",
-                           quotechar='"', ndmin=2, dtype=float)
-    except ValueError:
-        table = None
-    if table is not None and table.shape == (len(body), len(header)):
+    rest = lines[first + 1:]
+    # every row at once with numpy's CSV parser when all cells are numbers: first the rows as
+    # they come (most files have no comment or blank line among them), then the rows left
+    # once those are dropped; otherwise (or if anything is amiss) row by row, which names the
+    # first bad line
+    table = _table(rest, len(header)) if rest and _is_content(rest[0]) else None
+    body = None
+    if table is None:
+        body = [(number, line) for number, line in enumerate(rest, first + 2)
+                if _is_content(line)]
+        if not body:
+            raise CliError(f"{name} has no samples")
+        table = _table([line for _, line in body], len(header))
+    if table is not None:
         data = table[:, index]
         if np.all(np.isfinite(data)):
             return data
+    if body is None:
+        body = list(enumerate(rest, first + 2))
     return _rows_one_by_one(name, body, header, index)
+
+
+def _is_content(line: str) -> bool:
+    """Whether a line of the file holds cells (it is neither blank nor a comment)."""
+    return bool(line.strip()) and not line.lstrip().startswith(COMMENT)
+
+
+def _table(rows: list[str], width: int) -> np.ndarray | None:
+    """``rows`` parsed at once by numpy's CSV parser, if each is ``width`` numbers (else None:
+    a cell that is no number, a row of another width, or a row the parser skipped)."""
+    try:
+        table = np.loadtxt(rows, delimiter=",", quotechar='"', ndmin=2, dtype=float)
+    except ValueError:
+        return None
+    return table if table.shape == (len(rows), width) else None
 
 
 def _rows_one_by_one(name: str, body: list[tuple[int, str]], header: list[str],

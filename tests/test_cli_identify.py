@@ -65,6 +65,15 @@ def test_an_all_numeric_logged_csv_reads_as_the_plain_one(tmp_path, poses):
     np.testing.assert_array_equal(read_poses(str(path)), poses)
 
 
+def test_comments_and_blank_lines_among_numeric_rows_are_skipped(tmp_path, poses):
+    lines = ["x,y,phi"] + [",".join(repr(v) for v in row) for row in poses.tolist()]
+    lines[5:5] = ["# the operator re-grasped here", "", "   "]
+    lines.append("")
+    path = tmp_path / "numeric.csv"
+    path.write_text("\n".join(lines) + "\n")
+    np.testing.assert_array_equal(read_poses(str(path)), poses)
+
+
 def test_columns_flag_names_the_pose_columns(tmp_path, poses, capsys):
     path = tmp_path / "named.csv"
     path.write_bytes(logged_csv(poses, names=("px", "py", "yaw")).encode("utf-8"))
