@@ -31,9 +31,20 @@ def residual_weights(noise: NoiseModel | None, angle_scale: float) -> FloatArray
 
 def pose_residuals(model: ChainModel, x: FloatArray, q: FloatArray, z: FloatArray) -> FloatArray:
     """z - z(x, q) with the angle difference wrapped, shape (l, 3)."""
-    r = z - model.predict(x, q)
+    return _pose_difference(z, model.predict(x, q))
+
+
+def _pose_difference(z: FloatArray, predicted: FloatArray) -> FloatArray:
+    """z - predicted, both (l, 3), with the angle difference wrapped."""
+    r = z - predicted
     r[:, 2] = wrap_angle(r[:, 2])
     return r
+
+
+def _weighted(planes: FloatArray, w: FloatArray) -> FloatArray:
+    """Residuals (3, l) or their derivatives (n, 3, l) with each of the 3 pose rows weighed by
+    ``w`` (the array itself when every weight is 1)."""
+    return planes if np.all(w == 1.0) else planes * w[:, None]
 
 
 def fit_method2(
@@ -68,16 +79,13 @@ def fit_method2(
     w = residual_weights(noise, angle_scale)
 
     z_planes = np.ascontiguousarray(z.T)
-    unit_weights = bool(np.all(w == 1.0))
 
     def residual_fn(x: FloatArray,
                     q_planes: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         predicted, a, b = model.evaluate_planes(x, q_planes)
         r = z_planes - predicted
         r[2] = wrap_angle(r[2])
-        if unit_weights:
-            return r, a, b
-        return r * w[:, None], a * w[None, :, None], b * w[None, :, None]
+        return _weighted(r, w), _weighted(a, w), _weighted(b, w)
 
     sol = solve_block_least_squares(residual_fn, x_start, q_start, damped=algorithm == "lm",
                                     max_iter=max_iter)
@@ -119,9 +127,9 @@ def finish_result(model: ChainModel, z: FloatArray, sol: BlockSolution, noise: N
     """Canonical estimate, residual statistics and covariance for a converged solve."""
     x, q = model.canonical(sol.x, sol.q)
     w = residual_weights(noise, angle_scale)
-    raw = pose_residuals(model, x, q, z)
-    _, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
-    info = reduced_information(a * w[None, :, None], b * w[None, :, None])
+    predicted, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
+    raw = _pose_difference(z, predicted.T)
+    info = reduced_information(_weighted(a, w), _weighted(b, w))
     whitened = raw * w
     ssr = float(np.sum(whitened**2))
     sigma2 = 1.0 if noise is not None else ssr / dof
