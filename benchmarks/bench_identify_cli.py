@@ -10,9 +10,15 @@ Run: python benchmarks/bench_identify_cli.py [--samples 50000] [--repeats 5]
   before the environments were registered on Gymnasium's import: what that costs;
 * scipy: ``least_squares(method="trf", jac_sparsity=..., x_scale="jac")`` on the same residuals
   and the same blind starting point, in this process (the baseline of
-  ``bench_method2_scaling.py``, imported from it), solve time only.
+  ``bench_method2_scaling.py``, imported from it), solve time only;
+* the floors under any command written with numpy: the interpreter alone (``python -c pass``),
+  the interpreter importing numpy, and that plus numpy's CSV parser reading the same file.
+  scipy's solve time over each is the most any numpy command could gain on it, whatever its
+  solver: if that is below the goal, the goal cannot be met by a numpy command.
 
-Best of ``--repeats`` for the command and of 3 for scipy, all in one run; goal: >= 10x.
+The processes are timed in ``--repeats`` rounds, each running every one of them once (so a
+change of the machine's load falls on all alike), best of the rounds; scipy best of 3; all in
+one run; goal: >= 10x.
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ def imported(argv: list[str]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=SAMPLES)
-    parser.add_argument("--repeats", type=int, default=5, help="runs of the command (best of)")
+    parser.add_argument("--repeats", type=int, default=5, help="rounds of the processes (best of)")
     args = parser.parse_args()
     if args.samples < 10 or args.repeats < 1:
         parser.error("--samples must be at least 10 and --repeats positive")
@@ -60,30 +66,59 @@ def main() -> None:
         np.savetxt(path, z, delimiter=",", header="x,y,phi", comments="")
         cli = [sys.executable, "-m", "kinexplore.agents.cli", "identify"]
         command = [*cli, str(path), "--structure", "RR", "--json"]
+        processes = {
+            "command": command,
+            "startup": [*cli, "--help"],
+            "with_gymnasium": [sys.executable, "-c", "import sys, runpy, gymnasium; "
+                               f"sys.argv[1:] = {command[3:]!r}; "
+                               "runpy.run_module('kinexplore.agents.cli', run_name='__main__')"],
+            "python": [sys.executable, "-c", "pass"],
+            "numpy": [sys.executable, "-c", "import numpy"],
+            "numpy_csv": [sys.executable, "-c", "import sys, numpy; numpy.loadtxt(sys.argv[1], "
+                          "delimiter=',', skiprows=1)", str(path)],
+        }
         load = os.getloadavg()[0]
-        t_cmd = min(timed(command) for _ in range(args.repeats))
-        t_start = min(timed([*cli, "--help"]) for _ in range(args.repeats))
-        with_gym = [sys.executable, "-c", "import sys, runpy, gymnasium; sys.argv[1:] = "
-                    f"{command[3:]!r}; runpy.run_module('kinexplore.agents.cli', "
-                    "run_name='__main__')"]
-        t_gym = min(timed(with_gym) for _ in range(args.repeats))
+        best = dict.fromkeys(processes, float("inf"))
+        for _ in range(args.repeats):
+            for name, argv in processes.items():
+                best[name] = min(best[name], timed(argv))
         loaded = imported(command[1:])
     t_scipy = min(scipy_trf(z)[1] for _ in range(SCIPY_REPEATS))
+    t_cmd = best["command"]
+    bound, bound_csv = t_scipy / best["numpy"], t_scipy / best["numpy_csv"]
     record = {"stamp": stamp("gymnasium", "pymunk"), "load_average_1min_at_start": load,
-              "samples": args.samples, "command_s": t_cmd, "command_startup_s": t_start,
-              "command_with_gymnasium_s": t_gym,
-              "scipy_trf_solve_s": t_scipy, "speedup": t_scipy / t_cmd, "goal": GOAL,
+              "samples": args.samples, "repeats": args.repeats, "command_s": t_cmd,
+              "command_startup_s": best["startup"],
+              "command_with_gymnasium_s": best["with_gymnasium"],
+              "python_alone_s": best["python"], "python_import_numpy_s": best["numpy"],
+              "python_import_numpy_read_csv_s": best["numpy_csv"],
+              "scipy_trf_solve_s": t_scipy, "speedup": t_scipy / t_cmd,
+              "speedup_bound_numpy_import": bound, "speedup_bound_numpy_import_read_csv": bound_csv,
+              "goal": GOAL, "goal_reachable_by_a_numpy_command": bound >= GOAL,
               "command_imports": loaded}
+    rounds = f"best of {args.repeats} rounds"
+
+    def row(what: str, seconds: float, note: str = "") -> str:
+        return f"  {what:<46} {seconds:7.3f} s{note}"
+
+    reachable = "reachable" if bound >= GOAL else "out of reach"
     text = "\n".join([
         f"`kinexplore identify` ({args.samples:,} RR samples, --structure RR --json) vs scipy "
         f"least_squares TRF + jac_sparsity, one run",
         stamp_line(record["stamp"]),
         f"load average (1 min) at start: {load:.2f}",
-        f"  {'whole command, best of ' + str(args.repeats):<42} {t_cmd:7.3f} s "
-        f"(start-up alone, `identify --help`: {t_start:.3f} s)",
-        f"  {'the same with Gymnasium imported first':<42} {t_gym:7.3f} s",
-        f"  {'scipy TRF solve alone, best of ' + str(SCIPY_REPEATS):<42} {t_scipy:7.3f} s",
+        f"processes, {rounds} (each round runs each once):",
+        row("whole command", t_cmd,
+            f" (start-up alone, `identify --help`: {best['startup']:.3f} s)"),
+        row("the same with Gymnasium imported first", best["with_gymnasium"]),
+        row("`python -c pass`", best["python"]),
+        row("`python -c 'import numpy'`", best["numpy"]),
+        row("the same + numpy.loadtxt of the CSV", best["numpy_csv"]),
+        row(f"scipy TRF solve alone, best of {SCIPY_REPEATS}", t_scipy),
         f"  speed-up {t_scipy / t_cmd:.1f}x (goal {GOAL:.0f}x)",
+        f"  the most a numpy command could reach, scipy's solve over `import numpy`: "
+        f"{bound:.1f}x ({GOAL:.0f}x is {reachable} for any numpy command)",
+        f"  the same over `import numpy` + parsing the CSV with numpy: {bound_csv:.1f}x",
         f"  of {', '.join(WATCHED)} the command imports: {', '.join(loaded) or 'none'}",
     ])
     save("identify_cli", record, text)
