@@ -8,6 +8,7 @@ or training code.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from types import ModuleType
 
@@ -19,6 +20,20 @@ COMMANDS = {"evaluate": "cmd_evaluate", "reproduce": "cmd_reproduce",
             "identify": "cmd_identify", "train": "cmd_train", "sweep": "cmd_sweep"}
 """Each command and its module in this package (``add_parser`` and the ``run`` it sets), in the
 order the help lists them."""
+
+
+SERIAL_BLAS_COMMANDS = ("identify",)
+"""Commands whose linear algebra works on matrices of a few rows (the at most 5 constants):
+BLAS threads cannot speed them up, while OpenBLAS starting its thread pool when numpy loads
+costs 20 ms of the command's start-up on an idle 2-core machine and 70 ms under load."""
+
+
+def serial_blas(command: str | None) -> None:
+    """One BLAS thread for a command of :data:`SERIAL_BLAS_COMMANDS` started afresh (numpy not
+    yet loaded), unless the user chose a number; a process that has loaded numpy, such as a
+    test calling :func:`main`, keeps its BLAS and its environment as they are."""
+    if command in SERIAL_BLAS_COMMANDS and "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def user_errors() -> tuple[type[Exception], ...]:
@@ -60,7 +75,9 @@ def build_parser(only: str | None = None) -> Parser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(requested_command(argv))
+    command = requested_command(argv)
+    serial_blas(command)
+    parser = build_parser(command)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

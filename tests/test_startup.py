@@ -4,11 +4,14 @@ the environments are still registered for every user of Gymnasium."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+
+from kinexplore.agents.cli import main
 
 from conftest import sample_chain
 
@@ -75,6 +78,27 @@ def test_the_full_help_still_loads_every_command():
     # the check above can fail: the help that lists every command loads each one's code
     names = modules_after_command(["--help"])
     assert set(OTHER_COMMANDS) <= names
+
+
+def blas_threads_after_identify(csv: str, env: dict[str, str]) -> str | None:
+    code = ("import os, sys\nfrom kinexplore.agents.cli import main\nmain(sys.argv[1:])\n"
+            "sys.stderr.write('\\n' + os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))\n")
+    proc = subprocess.run([sys.executable, "-c", code, "identify", csv, "--structure", "RR",
+                           "--json"], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stderr.splitlines()[-1]
+
+
+def test_identify_starts_numpy_with_one_blas_thread_unless_told(rr_csv):
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    assert blas_threads_after_identify(rr_csv, env) == "1"
+    assert blas_threads_after_identify(rr_csv, {**env, "OPENBLAS_NUM_THREADS": "2"}) == "2"
+
+
+def test_identify_leaves_a_process_with_numpy_loaded_as_it_is(rr_csv, monkeypatch, capsys):
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    assert main(["identify", rr_csv, "--structure", "RR", "--json"]) == 0
+    assert "OPENBLAS_NUM_THREADS" not in os.environ
 
 
 def test_reproduce_loads_neither_gymnasium_nor_pymunk():
