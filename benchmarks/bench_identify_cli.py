@@ -12,9 +12,10 @@ Run: python benchmarks/bench_identify_cli.py [--samples 50000] [--repeats 5]
   and the same blind starting point, in this process (the baseline of
   ``bench_method2_scaling.py``, imported from it), solve time only;
 * the floors under any command written with numpy: the interpreter alone (``python -c pass``),
-  the interpreter importing numpy, and that plus numpy's CSV parser reading the same file.
-  scipy's solve time over each is the most any numpy command could gain on it, whatever its
-  solver: if that is below the goal, the goal cannot be met by a numpy command.
+  the interpreter importing numpy (as it comes, and with one BLAS thread, as ``identify``
+  starts it), and that plus numpy's CSV parser reading the same file.  scipy's solve time over
+  the quicker numpy import, and over that import and the parse, is the most any numpy command
+  could gain on it, whatever its solver: below the goal, no numpy command can meet it.
 
 The processes are timed in ``--repeats`` rounds, each running every one of them once (so a
 change of the machine's load falls on all alike), best of the rounds; scipy best of 3; all in
@@ -40,6 +41,8 @@ SAMPLES = 50_000
 GOAL = 10.0
 """Speed-up of the whole command over scipy's solve that issue 14 asks for."""
 SCIPY_REPEATS = 3
+SERIAL = "import os; os.environ['OPENBLAS_NUM_THREADS'] = '1'"
+"""Python that makes the numpy imported after it start one BLAS thread."""
 WATCHED = ("gymnasium", "pymunk", "scipy", "matplotlib", "torch")
 """Packages whose import would show in the command's start-up."""
 
@@ -74,8 +77,9 @@ def main() -> None:
                                "runpy.run_module('kinexplore.agents.cli', run_name='__main__')"],
             "python": [sys.executable, "-c", "pass"],
             "numpy": [sys.executable, "-c", "import numpy"],
-            "numpy_csv": [sys.executable, "-c", "import sys, numpy; numpy.loadtxt(sys.argv[1], "
-                          "delimiter=',', skiprows=1)", str(path)],
+            "numpy_serial": [sys.executable, "-c", f"{SERIAL}; import numpy"],
+            "numpy_csv": [sys.executable, "-c", f"{SERIAL}; import sys, numpy; "
+                          "numpy.loadtxt(sys.argv[1], delimiter=',', skiprows=1)", str(path)],
         }
         load = os.getloadavg()[0]
         best = dict.fromkeys(processes, float("inf"))
@@ -85,12 +89,14 @@ def main() -> None:
         loaded = imported(command[1:])
     t_scipy = min(scipy_trf(z)[1] for _ in range(SCIPY_REPEATS))
     t_cmd = best["command"]
-    bound, bound_csv = t_scipy / best["numpy"], t_scipy / best["numpy_csv"]
+    t_numpy = min(best["numpy"], best["numpy_serial"])
+    bound, bound_csv = t_scipy / t_numpy, t_scipy / best["numpy_csv"]
     record = {"stamp": stamp("gymnasium", "pymunk"), "load_average_1min_at_start": load,
               "samples": args.samples, "repeats": args.repeats, "command_s": t_cmd,
               "command_startup_s": best["startup"],
               "command_with_gymnasium_s": best["with_gymnasium"],
               "python_alone_s": best["python"], "python_import_numpy_s": best["numpy"],
+              "python_import_numpy_one_blas_thread_s": best["numpy_serial"],
               "python_import_numpy_read_csv_s": best["numpy_csv"],
               "scipy_trf_solve_s": t_scipy, "speedup": t_scipy / t_cmd,
               "speedup_bound_numpy_import": bound, "speedup_bound_numpy_import_read_csv": bound_csv,
@@ -113,10 +119,11 @@ def main() -> None:
         row("the same with Gymnasium imported first", best["with_gymnasium"]),
         row("`python -c pass`", best["python"]),
         row("`python -c 'import numpy'`", best["numpy"]),
+        row("the same, one BLAS thread", best["numpy_serial"]),
         row("the same + numpy.loadtxt of the CSV", best["numpy_csv"]),
         row(f"scipy TRF solve alone, best of {SCIPY_REPEATS}", t_scipy),
         f"  speed-up {t_scipy / t_cmd:.1f}x (goal {GOAL:.0f}x)",
-        f"  the most a numpy command could reach, scipy's solve over `import numpy`: "
+        f"  the most a numpy command could reach, scipy's solve over the quicker `import numpy`: "
         f"{bound:.1f}x ({GOAL:.0f}x is {reachable} for any numpy command)",
         f"  the same over `import numpy` + parsing the CSV with numpy: {bound_csv:.1f}x",
         f"  of {', '.join(WATCHED)} the command imports: {', '.join(loaded) or 'none'}",
