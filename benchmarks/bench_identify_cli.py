@@ -17,9 +17,12 @@ Run: python benchmarks/bench_identify_cli.py [--samples 50000] [--repeats 5]
   the quicker numpy import, and over that import and the parse, is the most any numpy command
   could gain on it, whatever its solver: below the goal, no numpy command can meet it.
 
-The processes are timed in ``--repeats`` rounds, each running every one of them once (so a
-change of the machine's load falls on all alike), best of the rounds; scipy best of 3; all in
-one run; goal: >= 10x.
+The processes run with their byte code cached, as an installed package has it (in a
+temporary ``PYTHONPYCACHEPREFIX``, filled by one round that is not timed); the command is also
+timed in the environment the script was started in, which compiles kinexplore's source at each
+start where ``PYTHONDONTWRITEBYTECODE`` is set.  They are timed in ``--repeats`` rounds, each
+running every one of them once (so a change of the machine's load falls on all alike), best of
+the rounds; scipy best of 3; all in one run; goal: >= 10x.
 """
 
 from __future__ import annotations
@@ -81,11 +84,17 @@ def main() -> None:
             "numpy_csv": [sys.executable, "-c", f"{SERIAL}; import sys, numpy; "
                           "numpy.loadtxt(sys.argv[1], delimiter=',', skiprows=1)", str(path)],
         }
+        cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        cached["PYTHONPYCACHEPREFIX"] = str(Path(tmp) / "pycache")
+        envs = dict.fromkeys(processes, cached)
+        processes["command_inherited_env"], envs["command_inherited_env"] = command, None
+        for name, argv in processes.items():  # fills the byte-code cache
+            timed(argv, envs[name])
         load = os.getloadavg()[0]
         best = dict.fromkeys(processes, float("inf"))
         for _ in range(args.repeats):
             for name, argv in processes.items():
-                best[name] = min(best[name], timed(argv))
+                best[name] = min(best[name], timed(argv, envs[name]))
         loaded = imported(command[1:])
     t_scipy = min(scipy_trf(z)[1] for _ in range(SCIPY_REPEATS))
     t_cmd = best["command"]
@@ -95,6 +104,8 @@ def main() -> None:
               "samples": args.samples, "repeats": args.repeats, "command_s": t_cmd,
               "command_startup_s": best["startup"],
               "command_with_gymnasium_s": best["with_gymnasium"],
+              "command_inherited_env_s": best["command_inherited_env"],
+              "inherited_PYTHONDONTWRITEBYTECODE": os.environ.get("PYTHONDONTWRITEBYTECODE"),
               "python_alone_s": best["python"], "python_import_numpy_s": best["numpy"],
               "python_import_numpy_one_blas_thread_s": best["numpy_serial"],
               "python_import_numpy_read_csv_s": best["numpy_csv"],
@@ -113,10 +124,12 @@ def main() -> None:
         f"least_squares TRF + jac_sparsity, one run",
         stamp_line(record["stamp"]),
         f"load average (1 min) at start: {load:.2f}",
-        f"processes, {rounds} (each round runs each once):",
+        f"processes, byte code cached, {rounds} (each round runs each once):",
         row("whole command", t_cmd,
             f" (start-up alone, `identify --help`: {best['startup']:.3f} s)"),
         row("the same with Gymnasium imported first", best["with_gymnasium"]),
+        row("the same in the inherited environment", best["command_inherited_env"],
+            f" (PYTHONDONTWRITEBYTECODE={os.environ.get('PYTHONDONTWRITEBYTECODE', 'unset')})"),
         row("`python -c pass`", best["python"]),
         row("`python -c 'import numpy'`", best["numpy"]),
         row("the same, one BLAS thread", best["numpy_serial"]),

@@ -67,9 +67,10 @@ def scipy_trf(z):
     return sol, elapsed, peak
 
 
-def timed(argv: list[str]) -> float:
+def timed(argv: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall time of the process ``argv`` (in environment ``env``, by default this one's)."""
     t0 = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True)
+    subprocess.run(argv, check=True, capture_output=True, env=env)
     return time.perf_counter() - t0
 
 
