@@ -75,8 +75,9 @@ def blind_guess(model: ChainModel, z: FloatArray) -> FloatArray:
         x = [a0, t0, circular_mean(phi - t0 - HALF_PI)]
     elif s == "RR":
         q = pos * np.conj(e)
+        # columns stored as contiguous rows: the normal equations' products run over them
         m = np.stack([2 * pos.real, 2 * pos.imag, 2 * q.real, 2 * q.imag,
-                      -2 * np.cos(phi), -2 * np.sin(phi), np.ones_like(phi)], axis=1)
+                      -2 * e.real, -2 * e.imag, np.ones_like(phi)]).T
         sol = _least_squares(m, np.abs(pos) ** 2)
         c = sol[0] + 1j * sol[1]
         u = sol[2] + 1j * sol[3]
