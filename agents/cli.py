@@ -50,10 +50,10 @@ def command_module(name: str) -> ModuleType:
 
 
 def requested_command(argv: list[str]) -> str | None:
-    """The command ``argv`` names: its first word that is not an option (the top-level
-    options, ``--help`` and ``--version``, take no value), if it is one of :data:`COMMANDS`."""
-    first = next((arg for arg in argv if not arg.startswith("-")), None)
-    return first if first in COMMANDS else None
+    """The command ``argv`` starts with, if it is one of :data:`COMMANDS` (anything before it
+    is a top-level option, ``--help`` or ``--version``, which needs the parser of every
+    command)."""
+    return argv[0] if argv and argv[0] in COMMANDS else None
 
 
 def build_parser(only: str | None = None) -> Parser:

@@ -74,9 +74,10 @@ def test_identify_loads_no_other_command(rr_csv):
     assert not names & set(OTHER_COMMANDS)
 
 
-def test_the_full_help_still_loads_every_command():
+@pytest.mark.parametrize("args", [["--help"], ["--help", "identify"]])
+def test_the_full_help_still_loads_every_command(args):
     # the check above can fail: the help that lists every command loads each one's code
-    names = modules_after_command(["--help"])
+    names = modules_after_command(args)
     assert set(OTHER_COMMANDS) <= names
 
 
