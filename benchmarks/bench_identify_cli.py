@@ -111,14 +111,14 @@ def main() -> None:
               "python_import_numpy_read_csv_s": best["numpy_csv"],
               "scipy_trf_solve_s": t_scipy, "speedup": t_scipy / t_cmd,
               "speedup_bound_numpy_import": bound, "speedup_bound_numpy_import_read_csv": bound_csv,
-              "goal": GOAL, "goal_reachable_by_a_numpy_command": bound >= GOAL,
+              "goal": GOAL, "goal_within_the_floors": bound_csv >= GOAL,
               "command_imports": loaded}
     rounds = f"best of {args.repeats} rounds"
 
     def row(what: str, seconds: float, note: str = "") -> str:
         return f"  {what:<46} {seconds:7.3f} s{note}"
 
-    reachable = "reachable" if bound >= GOAL else "out of reach"
+    verdict = "rule out" if bound_csv < GOAL else "do not rule out"
     text = "\n".join([
         f"`kinexplore identify` ({args.samples:,} RR samples, --structure RR --json) vs scipy "
         f"least_squares TRF + jac_sparsity, one run",
@@ -136,9 +136,9 @@ def main() -> None:
         row("the same + numpy.loadtxt of the CSV", best["numpy_csv"]),
         row(f"scipy TRF solve alone, best of {SCIPY_REPEATS}", t_scipy),
         f"  speed-up {t_scipy / t_cmd:.1f}x (goal {GOAL:.0f}x)",
-        f"  the most a numpy command could reach, scipy's solve over the quicker `import numpy`: "
-        f"{bound:.1f}x ({GOAL:.0f}x is {reachable} for any numpy command)",
-        f"  the same over `import numpy` + parsing the CSV with numpy: {bound_csv:.1f}x",
+        f"  the most any numpy command could reach, scipy's solve over the quicker `import "
+        f"numpy`: {bound:.1f}x; over that import and parsing the CSV with numpy: "
+        f"{bound_csv:.1f}x (these floors {verdict} {GOAL:.0f}x)",
         f"  of {', '.join(WATCHED)} the command imports: {', '.join(loaded) or 'none'}",
     ])
     save("identify_cli", record, text)
