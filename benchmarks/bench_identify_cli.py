@@ -21,8 +21,8 @@ The processes run with their byte code cached, as an installed package has it (i
 temporary ``PYTHONPYCACHEPREFIX``, filled by one round that is not timed); the command is also
 timed in the environment the script was started in, which compiles kinexplore's source at each
 start where ``PYTHONDONTWRITEBYTECODE`` is set.  They are timed in ``--repeats`` rounds, each
-running every one of them once (so a change of the machine's load falls on all alike), best of
-the rounds; scipy best of 3; all in one run; goal: >= 10x.
+running every one of them once and scipy's solve once (so a change of the machine's load falls
+on all alike), best of the rounds; all in one run; goal: >= 10x.
 """
 
 from __future__ import annotations
@@ -43,7 +43,6 @@ from common import glasses_samples, save, stamp, stamp_line  # noqa: E402
 SAMPLES = 50_000
 GOAL = 10.0
 """Speed-up of the whole command over scipy's solve that issue 14 asks for."""
-SCIPY_REPEATS = 3
 SERIAL = "import os; os.environ['OPENBLAS_NUM_THREADS'] = '1'"
 """Python that makes the numpy imported after it start one BLAS thread."""
 WATCHED = ("gymnasium", "pymunk", "scipy", "matplotlib", "torch")
@@ -91,12 +90,13 @@ def main() -> None:
         for name, argv in processes.items():  # fills the byte-code cache
             timed(argv, envs[name])
         load = os.getloadavg()[0]
-        best = dict.fromkeys(processes, float("inf"))
+        best = dict.fromkeys([*processes, "scipy"], float("inf"))
         for _ in range(args.repeats):
             for name, argv in processes.items():
                 best[name] = min(best[name], timed(argv, envs[name]))
+            best["scipy"] = min(best["scipy"], scipy_trf(z)[1])
         loaded = imported(command[1:])
-    t_scipy = min(scipy_trf(z)[1] for _ in range(SCIPY_REPEATS))
+    t_scipy = best["scipy"]
     t_cmd = best["command"]
     t_numpy = min(best["numpy"], best["numpy_serial"])
     bound, bound_csv = t_scipy / t_numpy, t_scipy / best["numpy_csv"]
@@ -124,7 +124,7 @@ def main() -> None:
         f"least_squares TRF + jac_sparsity, one run",
         stamp_line(record["stamp"]),
         f"load average (1 min) at start: {load:.2f}",
-        f"processes, byte code cached, {rounds} (each round runs each once):",
+        f"byte code cached, {rounds} (each round runs each process and scipy once):",
         row("whole command", t_cmd,
             f" (start-up alone, `identify --help`: {best['startup']:.3f} s)"),
         row("the same with Gymnasium imported first", best["with_gymnasium"]),
@@ -134,7 +134,7 @@ def main() -> None:
         row("`python -c 'import numpy'`", best["numpy"]),
         row("the same, one BLAS thread", best["numpy_serial"]),
         row("the same + numpy.loadtxt of the CSV", best["numpy_csv"]),
-        row(f"scipy TRF solve alone, best of {SCIPY_REPEATS}", t_scipy),
+        row("scipy TRF solve alone, in this process", t_scipy),
         f"  speed-up {t_scipy / t_cmd:.1f}x (goal {GOAL:.0f}x)",
         f"  the most any numpy command could reach, scipy's solve over the quicker `import "
         f"numpy`: {bound:.1f}x; over that import and parsing the CSV with numpy: "
