@@ -311,8 +311,32 @@ class LinkageEnv(gym.Env[Obs, Act]):
         return reading
 
     def step(self, action: Act) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
+        return self.conclude_step(*self._simulate(action))
+
+    def _simulate(self, action: Act) -> tuple[np.ndarray, str]:
+        """Push, step the physics (stopping at a damaging substep), check its health."""
+        effort = self._sim().step(*self.command(action))
+        return effort, self.physics_failure()
+
+    # -- the parts of a step ------------------------------------------------------------------
+    # step() is command(), the physics, physics_failure(), conclude_step(); the vector env
+    # (kinexplore.envs.vector) runs the same parts with the physics of many envs batched.
+
+    def command(self, action: Act) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+        """Parse the action and queue the step's push; return what :meth:`World.step` takes:
+        the PAS flags, the commanded joint rates (rad/s) and the damage limits (N, N m)."""
+        pas, move = parse_action(action)
         world = self._sim()
-        effort, failure = self._simulate(action)
+        world.kick(self.disturbance.draw(self.np_random, len(world.object_bodies),
+                                         world.config.control_period))
+        self._pas = pas
+        return pas, move * self.physics.max_speed, (self.damage_force, self.damage_torque)
+
+    def conclude_step(self, effort: np.ndarray, failure: str
+                      ) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
+        """The step's result once the physics has run: its mean efforts (4,, N m) and
+        :meth:`physics_failure`."""
+        world = self._sim()
         if self._is_truncated(failure):
             terms = {"time": -self.weights["time"]}
             info = self._info(terms, failure=failure, damaged=False)
@@ -328,26 +352,18 @@ class LinkageEnv(gym.Env[Obs, Act]):
         info = self._info(terms, failure="", damaged=damaged)
         return (obs, float(sum(terms.values())), self._is_terminated(damaged), False, info)
 
-    # -- the parts of a step ------------------------------------------------------------------
-
-    def _simulate(self, action: Act) -> tuple[np.ndarray, str]:
-        """Push, step the physics (stopping at a damaging substep), check its health."""
-        pas, move = parse_action(action)
+    def physics_failure(self) -> str:
+        """Why the physics failed in the step just run ("" if it did not)."""
         world = self._sim()
-        world.kick(self.disturbance.draw(self.np_random, len(world.object_bodies),
-                                         world.config.control_period))
-        effort = world.step(pas, move * self.physics.max_speed,
-                            (self.damage_force, self.damage_torque))
-        self._pas = pas
         self._drift = (math.inf, math.inf)
         if not world.is_finite():
-            return effort, "non-finite state"
+            return "non-finite state"
         drift, angle = self._drift = world.closure_drift()
         if drift > self.drift_tolerance:
-            return effort, f"closure drift {drift * 1e3:.2f} mm"
+            return f"closure drift {drift * 1e3:.2f} mm"
         if angle > self.angle_tolerance:
-            return effort, f"closure angle drift {angle:.3g} rad"
-        return effort, ""
+            return f"closure angle drift {angle:.3g} rad"
+        return ""
 
     @property
     def partition(self) -> np.ndarray:

@@ -17,6 +17,9 @@ from importlib.machinery import ModuleSpec
 from types import ModuleType
 
 ENTRY_POINT = "kinexplore.envs.linkage_env:LinkageEnv"
+VECTOR_ENTRY_POINT = "kinexplore.envs.vector:LinkageVectorEnv"
+"""What ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds: N
+environments with their physics batched."""
 MAX_EPISODE_STEPS = 500
 """Default episode length: 500 steps of 0.04 s (20 s)."""
 
@@ -30,8 +33,8 @@ def register_envs() -> None:
 
     for env_id, linkage in zip(ENV_IDS, ("scissors", "glasses", "random"), strict=True):
         if env_id not in registry:
-            register(id=env_id, entry_point=ENTRY_POINT, kwargs={"linkage": linkage},
-                     max_episode_steps=MAX_EPISODE_STEPS)
+            register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                     kwargs={"linkage": linkage}, max_episode_steps=MAX_EPISODE_STEPS)
 
 
 def register_when_gymnasium_loads() -> None:

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pymunk
+import pymunk.batch
 
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray
@@ -178,6 +179,7 @@ class World:
             c.error_bias = self.config.error_bias
         self._force_impulses = tuple(self.force_constraints)
         self._torque_impulses = tuple(self.torque_constraints)
+        self.constraints = tuple(self.space.constraints)  # in the order the solver sweeps them
 
         # Servo state
         self.reference = self.joint_positions()
@@ -480,3 +482,160 @@ class World:
             out.append([np.array([body.local_to_world(a), body.local_to_world(b)])
                         for a, b in rods])
         return out
+
+
+_READ = pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+"""What :class:`WorldBatch` reads of every body each substep (packed angle, then rate)."""
+_PUSH = pymunk.batch.BodyFields.FORCE | pymunk.batch.BodyFields.TORQUE
+"""What it writes in a step's first substep (force x, y, then torque); later ones: torques."""
+
+
+class WorldBatch:
+    """Many worlds stepped together: every chain in one pymunk Space, their servos in numpy.
+
+    The chains share no body and have no collision shapes, so they never interact, and the
+    constraint solver (a sweep over the space's constraints, each touching its two bodies only)
+    does for each chain exactly what that chain's own space does, provided the chain's
+    constraints keep their order: they are added in each world's construction order, and the
+    space is rebuilt whole whenever its set of chains changes (Chipmunk removes an object by
+    moving the last one into its place, which would reorder the others).  Warm starting scales
+    a chain's cached impulses by the ratio of this substep to the space's last one; a fresh
+    chain's are zero either way, so it starts as it would in its own space.
+
+    :meth:`step` applies :meth:`World.step`'s servo and bookkeeping to all chains at once, with
+    one read of every body's angle and rate and one write of the torques per substep; a chain
+    damaged at a substep leaves the space at once (its bodies keep the state of that substep)
+    while the others go on.  Each world's ``effort``, ``peak``, ``reference``,
+    ``damaged_substep`` and ``time`` end as :meth:`World.step` would leave them.
+    """
+
+    def __init__(self) -> None:
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self._members: list[World] = []
+        self._read = pymunk.batch.Buffer()
+        self._arm_rows = np.zeros((0, 4), dtype=np.intp)  # rows of each member's arm links
+        self._object_rows: list[list[int]] = []
+        self._n_rows = 0
+
+    def _hold(self, worlds: list[World]) -> None:
+        """Make the space hold exactly ``worlds``' chains, in this order."""
+        if len(worlds) == len(self._members) and all(
+                a is b for a, b in zip(worlds, self._members, strict=True)):
+            return
+        space = self.space
+        for world in self._members:
+            space.remove(*world.constraints, *world.bodies)
+        for world in worlds:
+            if world.bodies[0].space is not None:  # still in its own space
+                world.space.remove(*world.constraints, *world.bodies)
+            space.add(*world.bodies, *world.constraints)
+        self._members = list(worlds)
+        ids = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, ids)
+        row_of = {body_id: row for row, body_id
+                  in enumerate(memoryview(ids.int_buf()).cast("P"))}
+        self._n_rows = len(row_of)
+        self._arm_rows = np.array([[row_of[b.id] for b in w.bodies[:4]] for w in worlds],
+                                  dtype=np.intp).reshape(-1, 4)
+        self._object_rows = [[row_of[b.id] for b in w.object_bodies] for w in worlds]
+
+    def _arm_state(self) -> tuple[FloatArray, FloatArray]:
+        """The members' arm link angles and rates, (members, 4) each."""
+        self._read.clear()
+        pymunk.batch.get_space_bodies(self.space, _READ, self._read)
+        flat = np.frombuffer(self._read.float_buf(), dtype=np.float64)
+        return flat[2 * self._arm_rows], flat[2 * self._arm_rows + 1]
+
+    def _write(self, torques: FloatArray, pushes: list[list | None] | None) -> None:
+        """The members' arm joint torques (members, 4) as body torques (the object's links
+        get none); in a step's first substep, ``pushes`` adds each member's queued kick."""
+        links = np.stack([torques[:, 0] - torques[:, 1], torques[:, 1],
+                          torques[:, 2] - torques[:, 3], torques[:, 3]], axis=1)
+        if pushes is None or not any(pushes):
+            out = np.zeros(self._n_rows)
+            out[self._arm_rows] = links
+            fields = pymunk.batch.BodyFields.TORQUE
+        else:  # as World.step: the push's force, and its torque added to the servo's
+            out = np.zeros((self._n_rows, 3))
+            out[self._arm_rows, 2] = links
+            for rows, push in zip(self._object_rows, pushes, strict=True):
+                for row, (_, force, torque) in zip(rows, push or (), strict=False):
+                    out[row, :2] = force
+                    out[row, 2] += torque
+            fields = _PUSH
+        buffer = pymunk.batch.Buffer()
+        buffer.set_float_buf(out.reshape(-1))
+        pymunk.batch.set_space_bodies(self.space, fields, buffer)
+
+    def step(self, worlds: list[World], pas: FloatArray, velocity: FloatArray,
+             limits: FloatArray) -> FloatArray:
+        """Advance every world one control period, as :meth:`World.step` does each with its
+        row of ``pas`` (n, 4), ``velocity`` (n, 4, rad/s) and ``limits`` (n, 2: N, N m);
+        return the mean applied joint torques (n, 4) in N m.  The worlds share one
+        :class:`WorldConfig` and one :class:`ArmPhysics`."""
+        n = len(worlds)
+        if not n:
+            return np.zeros((0, 4))
+        phys, cfg = worlds[0].physics, worlds[0].config
+        if any(w.config != cfg or w.physics != phys for w in worlds):
+            raise ValueError("a WorldBatch steps worlds of one WorldConfig and ArmPhysics")
+        self.space.iterations = cfg.iterations
+        dt = cfg.dt
+        kp, kd, lim, lag = phys.stiffness, phys.damping, phys.torque_limit, phys.max_lag
+        self._hold(worlds)
+        active = np.asarray(pas, dtype=bool).reshape(n, 4)
+        vel = np.where(active, np.asarray(velocity, dtype=float).reshape(n, 4), 0.0)
+        heading = np.array([w._headings for w in worlds]).reshape(n, 2)
+        impulse_limits = np.asarray(limits, dtype=float).reshape(n, 2) * dt  # N s, N m s
+        ref = np.array([w.reference for w in worlds], dtype=float).reshape(n, 4)
+        total = np.zeros((n, 4))
+        pushes: list[list | None] | None = [w._pending_push for w in worlds]
+        for w in worlds:
+            w._pending_push = None
+            w.damaged_substep = None
+        peak = np.zeros((n, 2))  # largest impulses (N s, N m s)
+        done = np.zeros(n, dtype=int)
+        live = np.arange(n)  # the worlds in the space, in its order
+        for substep in range(cfg.substeps):
+            angles, rates = self._arm_state()
+            h = heading[live]
+            q = np.stack([angles[:, 0] - h[:, 0], angles[:, 1] - angles[:, 0],
+                          angles[:, 2] - h[:, 1], angles[:, 3] - angles[:, 2]], axis=1)
+            qd = np.stack([rates[:, 0], rates[:, 1] - rates[:, 0],
+                           rates[:, 2], rates[:, 3] - rates[:, 2]], axis=1)
+            moving, v = active[live], vel[live]
+            r = ref[live]
+            if substep == 0:  # a joint just made primary starts from where it is
+                r = np.where(moving, r, q)
+            r = np.where(moving, np.minimum(q + lag, np.maximum(q - lag, r + v * dt)), r)
+            ref[live] = r
+            t = kp * (r - q) + kd * (v - qd)
+            tau = np.where(moving, np.minimum(lim, np.maximum(-lim, t)), 0.0)
+            total[live] += tau
+            self._write(tau, None if pushes is None else [pushes[k] for k in live.tolist()])
+            pushes = None
+            self.space.step(dt)
+            done[live] += 1
+            broken = []
+            for k in live.tolist():
+                world = worlds[k]
+                f = max(c.impulse for c in world._force_impulses)
+                tq = max(c.impulse for c in world._torque_impulses)
+                peak[k, 0] = f if f > peak[k, 0] else peak[k, 0]
+                peak[k, 1] = tq if tq > peak[k, 1] else peak[k, 1]
+                if f > impulse_limits[k, 0] or tq > impulse_limits[k, 1]:
+                    world.damaged_substep = substep
+                    broken.append(k)
+            if broken:
+                live = np.array([k for k in live.tolist() if k not in broken], dtype=np.intp)
+                self._hold([worlds[k] for k in live.tolist()])
+                if not len(live):
+                    break
+        effort = total / done[:, None]
+        for i, w in enumerate(worlds):
+            w.time += dt * int(done[i])
+            w.peak = (float(peak[i, 0]) / dt, float(peak[i, 1]) / dt)
+            w.reference = ref[i].copy()
+            w.effort = effort[i].copy()
+        return effort
