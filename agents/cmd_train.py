@@ -27,7 +27,9 @@ def add_parser(sub: Subcommands) -> None:
     p.add_argument("--n-envs", type=int, metavar="K",
                    help="parallel environments (more than one run in subprocesses unless "
                    "--vec-env dummy)")
-    p.add_argument("--vec-env", choices=VEC_ENVS, help="DummyVecEnv or SubprocVecEnv")
+    p.add_argument("--vec-env", choices=VEC_ENVS,
+                   help="DummyVecEnv, SubprocVecEnv, or the native vector env (the envs in "
+                   "one process, their physics batched)")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
     p.add_argument("--config", metavar="FILE|NAME",
                    help="JSON training recipe: a file, or the name of a shipped recipe "

@@ -12,6 +12,8 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
+
 from .cli_common import dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
@@ -107,9 +109,23 @@ def run_record(config: TrainConfig) -> dict[str, Any]:
 
 
 def make_vec_env(config: TrainConfig) -> VecEnv:
+    """The training envs of ``config``: ``n_envs`` training envs in a DummyVecEnv or a
+    SubprocVecEnv, or the native vector env behind SB3's API (``vec_env="native"``), each env
+    seeded ``seed + i`` and its episodes recorded by SB3's monitor."""
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    if config.vec_env == "native":
+        from ..envs.vector import LinkageVectorEnv
+        from .vec_env import NativeVecEnv
+
+        vector = gym.make_vec(config.env, num_envs=config.n_envs,
+                              vectorization_mode="vector_entry_point", **config.env_kwargs)
+        if not isinstance(vector, LinkageVectorEnv):
+            raise TypeError(f"{config.env} has no native vector env")
+        native = NativeVecEnv(vector, config.shaping())
+        native.seed(config.seed)
+        return VecMonitor(native)
     make = functools.partial(make_training_env, config.env, config.env_kwargs,
                              shaping=config.shaping())
     cls = SubprocVecEnv if config.vec_env == "subproc" else DummyVecEnv

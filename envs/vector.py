@@ -12,6 +12,12 @@ from .linkage_env import Act, LinkageEnv, Obs
 from .registration import MAX_EPISODE_STEPS
 from .world import WorldBatch
 
+BATCH_MIN_ENVS = 8
+"""Fewest envs whose chains are stepped in one shared Space (:class:`WorldBatch`) by default;
+fewer step their own worlds one after the other.  A batched substep has a fixed numpy cost of
+about 30 us and saves about 6 us of Python per chain, so it pays from about 5-8 chains
+(physics-only rows of benchmarks/bench_vector_env.py); both ways give the same trajectories."""
+
 
 class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
     """
@@ -61,6 +67,8 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
 
     - `num_envs`: N.
     - `max_episode_steps`: step budget of an episode (None: none).
+    - `batch_physics`: step the chains in one shared Space (True) or each in its own (False);
+      None (default) batches from `BATCH_MIN_ENVS` envs.  The trajectories are the same.
     - every other keyword is `LinkageEnv`'s (`linkage`, `noise`, `damage_force`, ...);
       `render_mode` may be None or `"rgb_array"` (`render()` returns one frame per env).
 
@@ -74,6 +82,7 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
 
     def __init__(self, num_envs: int = 1, *,
                  max_episode_steps: int | None = MAX_EPISODE_STEPS,
+                 batch_physics: bool | None = None,
                  render_mode: str | None = None, **env_kwargs: Any) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
@@ -90,7 +99,9 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._batch = WorldBatch()
+        if batch_physics is None:
+            batch_physics = self.num_envs >= BATCH_MIN_ENVS
+        self._batch = WorldBatch() if batch_physics else None
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._obs: list[Obs | None] = [None] * self.num_envs
@@ -113,50 +124,69 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
         if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
             raise ValueError(f"options['reset_mask'] must be a bool array ({self.num_envs},)")
         infos: dict[str, Any] = {}
-        for i in np.flatnonzero(mask):
-            self._obs[i], info = self.envs[i].reset(seed=seeds[i], options=options)
-            self._elapsed[i] = 0
-            self._autoreset[i] = False
-            infos = self._add_info(infos, info, int(i))
+        for i in np.flatnonzero(mask).tolist():
+            infos = self._add_info(infos, self.reset_env(i, seed=seeds[i], options=options)[1],
+                                   i)
         return self._batched_obs(), infos
+
+    def reset_env(self, i: int, *, seed: int | None = None,
+                  options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
+        """Reset env ``i`` alone (it will not autoreset at the next step); its observation and
+        info."""
+        obs, info = self.envs[i].reset(seed=seed, options=options)
+        self._obs[i] = obs
+        self._elapsed[i] = 0
+        self._autoreset[i] = False
+        return obs, info
 
     def step(self, actions: Act) -> tuple[Obs, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
-        n = self.num_envs
-        if any(o is None for o in self._obs):
-            raise RuntimeError("call reset() before step()")
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
-        infos_of: list[dict[str, Any]] = [{}] * n
+        results = self.step_envs(list(iterate(self.action_space, actions)))
+        infos: dict[str, Any] = {}
+        for i, result in enumerate(results):
+            infos = self._add_info(infos, result[4], i)
+        return (self._batched_obs(), np.array([r[1] for r in results], dtype=np.float64),
+                np.array([r[2] for r in results], dtype=bool),
+                np.array([r[3] for r in results], dtype=bool), infos)
+
+    def step_envs(self, actions: list[Act]) -> list[tuple[Obs, float, bool, bool,
+                                                           dict[str, Any]]]:
+        """:meth:`step` unbatched: one Dict action per env in, each env's (observation, reward,
+        terminated, truncated, info) out, with the same next-step autoreset."""
+        if any(o is None for o in self._obs) or len(actions) != self.num_envs:
+            raise RuntimeError("call reset() before step(), with one action per env")
+        results: list[tuple[Obs, float, bool, bool, dict[str, Any]]] = []
         stepping: list[int] = []
         commands = []
-        for i, action in enumerate(iterate(self.action_space, actions)):
+        for i, action in enumerate(actions):
             env = self.envs[i]
             if self._autoreset[i]:
-                self._obs[i], infos_of[i] = env.reset()
-                self._elapsed[i] = 0
+                obs, info = self.reset_env(i)
+                results.append((obs, 0.0, False, False, info))
             else:
+                results.append(({}, 0.0, False, False, {}))  # filled in below
                 commands.append(env.command(action))
                 stepping.append(i)
         if stepping:
-            efforts = self._batch.step([self.envs[i]._sim() for i in stepping],
-                                       np.array([c[0] for c in commands]),
-                                       np.array([c[1] for c in commands]),
-                                       np.array([c[2] for c in commands]))
+            worlds = [self.envs[i]._sim() for i in stepping]
+            if self._batch is None:
+                efforts = [w.step(*c) for w, c in zip(worlds, commands, strict=True)]
+            else:
+                efforts = list(self._batch.step(worlds, np.array([c[0] for c in commands]),
+                                                np.array([c[1] for c in commands]),
+                                                np.array([c[2] for c in commands])))
             for i, effort in zip(stepping, efforts, strict=True):
                 env = self.envs[i]
-                (self._obs[i], rewards[i], terminated[i], truncated[i],
-                 infos_of[i]) = env.conclude_step(effort, env.physics_failure())
+                obs, reward, terminated, truncated, info = env.conclude_step(
+                    effort, env.physics_failure())
+                self._obs[i] = obs
                 self._elapsed[i] += 1
                 if self.max_episode_steps is not None and (
                         self._elapsed[i] >= self.max_episode_steps):
-                    truncated[i] = True
-        self._autoreset = terminated | truncated
-        infos: dict[str, Any] = {}
-        for i, info in enumerate(infos_of):
-            infos = self._add_info(infos, info, i)
-        return self._batched_obs(), rewards, terminated, truncated, infos
+                    truncated = True
+                self._autoreset[i] = terminated or truncated
+                results[i] = (obs, reward, terminated, truncated, info)
+        return results
 
     def _batched_obs(self) -> Obs:
         out = cast(Obs, create_empty_array(self.single_observation_space, self.num_envs))

@@ -21,6 +21,7 @@ impulse reads of the measured constraints (the load is judged on every substep).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -514,16 +515,16 @@ class WorldBatch:
         self.space.gravity = (0.0, 0.0)
         self._members: list[World] = []
         self._read = pymunk.batch.Buffer()
-        self._arm_rows = np.zeros((0, 4), dtype=np.intp)  # rows of each member's arm links
-        self._object_rows: list[list[int]] = []
-        self._n_rows = 0
+        self._torques = np.zeros(0)  # every body's torque, in the space's order
+        self._write = pymunk.batch.Buffer()
+        self._hold([])
 
     def _hold(self, worlds: list[World]) -> None:
-        """Make the space hold exactly ``worlds``' chains, in this order."""
-        if len(worlds) == len(self._members) and all(
+        """Make the space hold exactly ``worlds``' chains, in this order, and index them."""
+        space = self.space
+        if self._members and len(worlds) == len(self._members) and all(
                 a is b for a, b in zip(worlds, self._members, strict=True)):
             return
-        space = self.space
         for world in self._members:
             space.remove(*world.constraints, *world.bodies)
         for world in worlds:
@@ -535,38 +536,54 @@ class WorldBatch:
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, ids)
         row_of = {body_id: row for row, body_id
                   in enumerate(memoryview(ids.int_buf()).cast("P"))}
-        self._n_rows = len(row_of)
-        self._arm_rows = np.array([[row_of[b.id] for b in w.bodies[:4]] for w in worlds],
-                                  dtype=np.intp).reshape(-1, 4)
+        m, n_rows = len(worlds), len(row_of)
+        arms = np.array([[row_of[b.id] for b in w.bodies[:4]] for w in worlds],
+                        dtype=np.intp).reshape(m, 4)
+        self._arm_rows = arms.reshape(-1)
         self._object_rows = [[row_of[b.id] for b in w.object_bodies] for w in worlds]
+        # The joint angles and rates are differences over the read records extended by each
+        # member's two base headings and a zero: q = ext[a] - ext[b], qd = ext[ad] - ext[bd].
+        heading = 2 * n_rows + 2 * np.arange(m)
+        zero = np.full(m, 2 * n_rows + 2 * m)
+        self._extra = np.append(np.array([w._headings for w in worlds], dtype=float), 0.0)
+        self._a = (2 * arms).reshape(-1)
+        self._b = np.stack([heading, 2 * arms[:, 0], heading + 1, 2 * arms[:, 2]],
+                           axis=1).reshape(-1)
+        self._ad = self._a + 1
+        self._bd = np.stack([zero, 2 * arms[:, 0] + 1, zero, 2 * arms[:, 2] + 1],
+                            axis=1).reshape(-1)
+        self._torques = np.zeros(n_rows)
+        self._write = pymunk.batch.Buffer()
+        self._write.set_float_buf(self._torques)
 
-    def _arm_state(self) -> tuple[FloatArray, FloatArray]:
-        """The members' arm link angles and rates, (members, 4) each."""
+    def _joints(self) -> tuple[FloatArray, FloatArray]:
+        """The members' arm joint angles and rates, (4 members,) each, as World.step has them."""
         self._read.clear()
         pymunk.batch.get_space_bodies(self.space, _READ, self._read)
-        flat = np.frombuffer(self._read.float_buf(), dtype=np.float64)
-        return flat[2 * self._arm_rows], flat[2 * self._arm_rows + 1]
+        ext = np.concatenate((np.frombuffer(self._read.float_buf(), dtype=np.float64),
+                              self._extra))
+        return ext[self._a] - ext[self._b], ext[self._ad] - ext[self._bd]
 
-    def _write(self, torques: FloatArray, pushes: list[list | None] | None) -> None:
-        """The members' arm joint torques (members, 4) as body torques (the object's links
-        get none); in a step's first substep, ``pushes`` adds each member's queued kick."""
-        links = np.stack([torques[:, 0] - torques[:, 1], torques[:, 1],
-                          torques[:, 2] - torques[:, 3], torques[:, 3]], axis=1)
+    def _apply(self, tau: FloatArray, pushes: list[list | None] | None) -> None:
+        """The members' joint torques (4 members,) as body torques (each joint's torque on its
+        link, its reaction on the link before); ``pushes``: the members' queued kicks."""
+        links = tau.copy()
+        links[0::4] -= tau[1::4]
+        links[2::4] -= tau[3::4]
         if pushes is None or not any(pushes):
-            out = np.zeros(self._n_rows)
-            out[self._arm_rows] = links
-            fields = pymunk.batch.BodyFields.TORQUE
-        else:  # as World.step: the push's force, and its torque added to the servo's
-            out = np.zeros((self._n_rows, 3))
-            out[self._arm_rows, 2] = links
-            for rows, push in zip(self._object_rows, pushes, strict=True):
-                for row, (_, force, torque) in zip(rows, push or (), strict=False):
-                    out[row, :2] = force
-                    out[row, 2] += torque
-            fields = _PUSH
+            self._torques[self._arm_rows] = links
+            pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.TORQUE,
+                                          self._write)
+            return
+        out = np.zeros((len(self._torques), 3))  # force x, y and torque, as World.step sets
+        out[self._arm_rows, 2] = links
+        for rows, push in zip(self._object_rows, pushes, strict=True):
+            for row, (_, force, torque) in zip(rows, push or (), strict=False):
+                out[row, :2] = force
+                out[row, 2] += torque
         buffer = pymunk.batch.Buffer()
         buffer.set_float_buf(out.reshape(-1))
-        pymunk.batch.set_space_bodies(self.space, fields, buffer)
+        pymunk.batch.set_space_bodies(self.space, _PUSH, buffer)
 
     def step(self, worlds: list[World], pas: FloatArray, velocity: FloatArray,
              limits: FloatArray) -> FloatArray:
@@ -584,58 +601,66 @@ class WorldBatch:
         dt = cfg.dt
         kp, kd, lim, lag = phys.stiffness, phys.damping, phys.torque_limit, phys.max_lag
         self._hold(worlds)
-        active = np.asarray(pas, dtype=bool).reshape(n, 4)
-        vel = np.where(active, np.asarray(velocity, dtype=float).reshape(n, 4), 0.0)
-        heading = np.array([w._headings for w in worlds]).reshape(n, 2)
-        impulse_limits = np.asarray(limits, dtype=float).reshape(n, 2) * dt  # N s, N m s
-        ref = np.array([w.reference for w in worlds], dtype=float).reshape(n, 4)
-        total = np.zeros((n, 4))
+        # State of the chains still in the space, flat over their joints (4 per chain).
+        live = list(range(n))
+        moving = np.asarray(pas, dtype=bool).reshape(-1)
+        v = np.where(moving, np.asarray(velocity, dtype=float).reshape(-1), 0.0)
+        vdt = v * dt
+        ref = np.concatenate([np.asarray(w.reference, dtype=float) for w in worlds])
+        total = np.zeros(4 * n)
+        impulse_limits = (np.asarray(limits, dtype=float).reshape(n, 2) * dt).tolist()
+        measured = [(w._force_impulses, w._torque_impulses) for w in worlds]
+        peaks = [[0.0, 0.0] for _ in range(n)]  # largest impulses (N s, N m s)
+        done = [0] * n
+        result_ref, result_total = np.zeros((n, 4)), np.zeros((n, 4))
         pushes: list[list | None] | None = [w._pending_push for w in worlds]
         for w in worlds:
             w._pending_push = None
             w.damaged_substep = None
-        peak = np.zeros((n, 2))  # largest impulses (N s, N m s)
-        done = np.zeros(n, dtype=int)
-        live = np.arange(n)  # the worlds in the space, in its order
+        impulse = operator.attrgetter("impulse")
         for substep in range(cfg.substeps):
-            angles, rates = self._arm_state()
-            h = heading[live]
-            q = np.stack([angles[:, 0] - h[:, 0], angles[:, 1] - angles[:, 0],
-                          angles[:, 2] - h[:, 1], angles[:, 3] - angles[:, 2]], axis=1)
-            qd = np.stack([rates[:, 0], rates[:, 1] - rates[:, 0],
-                           rates[:, 2], rates[:, 3] - rates[:, 2]], axis=1)
-            moving, v = active[live], vel[live]
-            r = ref[live]
+            q, qd = self._joints()
             if substep == 0:  # a joint just made primary starts from where it is
-                r = np.where(moving, r, q)
-            r = np.where(moving, np.minimum(q + lag, np.maximum(q - lag, r + v * dt)), r)
-            ref[live] = r
-            t = kp * (r - q) + kd * (v - qd)
+                ref = np.where(moving, ref, q)
+            ref = np.where(moving, np.minimum(q + lag, np.maximum(q - lag, ref + vdt)), ref)
+            t = kp * (ref - q) + kd * (v - qd)
             tau = np.where(moving, np.minimum(lim, np.maximum(-lim, t)), 0.0)
-            total[live] += tau
-            self._write(tau, None if pushes is None else [pushes[k] for k in live.tolist()])
+            total += tau
+            self._apply(tau, pushes)
             pushes = None
             self.space.step(dt)
-            done[live] += 1
             broken = []
-            for k in live.tolist():
-                world = worlds[k]
-                f = max(c.impulse for c in world._force_impulses)
-                tq = max(c.impulse for c in world._torque_impulses)
-                peak[k, 0] = f if f > peak[k, 0] else peak[k, 0]
-                peak[k, 1] = tq if tq > peak[k, 1] else peak[k, 1]
-                if f > impulse_limits[k, 0] or tq > impulse_limits[k, 1]:
-                    world.damaged_substep = substep
+            for k, i in enumerate(live):
+                forces, torques = measured[i]
+                f, tq = max(map(impulse, forces)), max(map(impulse, torques))
+                done[i] += 1
+                peak = peaks[i]
+                if f > peak[0]:
+                    peak[0] = f
+                if tq > peak[1]:
+                    peak[1] = tq
+                if f > impulse_limits[i][0] or tq > impulse_limits[i][1]:
+                    worlds[i].damaged_substep = substep
                     broken.append(k)
-            if broken:
-                live = np.array([k for k in live.tolist() if k not in broken], dtype=np.intp)
-                self._hold([worlds[k] for k in live.tolist()])
-                if not len(live):
+            if broken:  # those chains stop here; the others go on without them
+                keep = np.ones(len(live), dtype=bool)
+                keep[broken] = False
+                for k in broken:
+                    result_ref[live[k]] = ref[4 * k:4 * k + 4]
+                    result_total[live[k]] = total[4 * k:4 * k + 4]
+                joints = np.repeat(keep, 4)
+                moving, v, vdt = moving[joints], v[joints], vdt[joints]
+                ref, total = ref[joints], total[joints]
+                live = [i for k, i in enumerate(live) if keep[k]]
+                self._hold([worlds[i] for i in live])
+                if not live:
                     break
-        effort = total / done[:, None]
+        result_ref[live] = ref.reshape(-1, 4)
+        result_total[live] = total.reshape(-1, 4)
+        effort = result_total / np.array(done, dtype=float)[:, None]
         for i, w in enumerate(worlds):
-            w.time += dt * int(done[i])
-            w.peak = (float(peak[i, 0]) / dt, float(peak[i, 1]) / dt)
-            w.reference = ref[i].copy()
+            w.time += dt * done[i]
+            w.peak = (peaks[i][0] / dt, peaks[i][1] / dt)
+            w.reference = result_ref[i].copy()
             w.effort = effort[i].copy()
         return effort

@@ -55,11 +55,12 @@ def reference_run(env_id: str, n: int, seed: int, actions: list[dict[str, np.nda
     return out
 
 
+@pytest.mark.parametrize("batch_physics", [True, False], ids=["one-space", "own-spaces"])
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_same_trajectories_as_separate_envs(env_id: str) -> None:
+def test_same_trajectories_as_separate_envs(env_id: str, batch_physics: bool) -> None:
     n, steps, seed = 3, 30, 11
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        **BREAKABLE)
+                        batch_physics=batch_physics, **BREAKABLE)
     assert isinstance(venv, LinkageVectorEnv)
     venv.action_space.seed(seed)
     actions = [list(iterate(venv.action_space, venv.action_space.sample()))
@@ -111,7 +112,8 @@ def test_vector_contract() -> None:
 
 def test_a_damaged_chain_stops_alone() -> None:
     """Damage stops that chain's step at its substep; the other chain runs all substeps."""
-    venv = LinkageVectorEnv(2, linkage="scissors", damage_force=1e9, damage_torque=1e9)
+    venv = LinkageVectorEnv(2, linkage="scissors", batch_physics=True, damage_force=1e9,
+                            damage_torque=1e9)
     venv.reset(seed=0)
     venv.envs[0].damage_force = 1e-6  # any load breaks env 0
     action = {"pas": np.ones((2, 4), np.int8), "move": np.full((2, 4), 0.5, np.float32)}
