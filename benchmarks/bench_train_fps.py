@@ -36,7 +36,13 @@ RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_p
 
 def ppo_fps(make, steps: int, config, seed: int, n_envs: int = 1) -> float:
     vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    venv = make_vec_env(make, n_envs=n_envs, seed=seed, vec_env_cls=vec_env_cls)
+    return learn_fps(make_vec_env(make, n_envs=n_envs, seed=seed, vec_env_cls=vec_env_cls),
+                     steps, config, seed)
+
+
+def learn_fps(venv, steps: int, config, seed: int) -> float:
+    """PPO frames per second of ``model.learn`` on ``venv`` with ``config``'s settings (the
+    vector env is closed afterwards)."""
     try:
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
                     **config.algo_kwargs())

@@ -136,7 +136,7 @@ def physics_only(env_id: str, n: int, seed: int, batched: bool) -> float:
 def training_fps(env_id: str, vec_env: str, steps: int, seed: int) -> float:
     """PPO frames per second of ``kinexplore train``'s vector env ``vec_env`` (4 envs)."""
     import torch
-    from stable_baselines3 import PPO
+    from bench_train_fps import learn_fps
 
     from kinexplore.agents.train import make_vec_env
     from kinexplore.agents.train_config import load_config
@@ -144,15 +144,7 @@ def training_fps(env_id: str, vec_env: str, steps: int, seed: int) -> float:
     torch.set_num_threads(1)
     config = load_config(None, {"env": env_id, "n_envs": TRAIN_ENVS, "vec_env": vec_env,
                                 "seed": seed})
-    venv = make_vec_env(config)
-    try:
-        model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
-                    **config.algo_kwargs())
-        start = time.perf_counter()
-        model.learn(total_timesteps=steps)
-        return model.num_timesteps / (time.perf_counter() - start)
-    finally:
-        venv.close()
+    return learn_fps(make_vec_env(config), steps, config, seed)
 
 
 def main() -> int:
