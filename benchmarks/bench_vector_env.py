@@ -2,7 +2,7 @@
 run, and where a step's time goes.
 
 Run: python benchmarks/bench_vector_env.py [--env kinexplore/Linkage-v0] [--steps 150]
-    [--rounds 2] [--train-steps 2048]
+    [--rounds 3] [--train-steps 2048]
 
 Every env of every configuration takes ``--steps`` steps with random actions from a seeded
 action space (episodes reset as they end; the vector env autoresets), so that all envs are at
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -72,10 +73,11 @@ def measure(run: Callable[[], int]) -> dict[str, float]:
     per env-step in the physics and in the identifier."""
     for clock in CLOCKS:
         CLOCKS[clock] = 0.0
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     steps = run()
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {"env_steps": steps, "seconds": wall, "env_steps_per_s": steps / wall,
+            "env_steps_per_cpu_s": steps / cpu,
             "physics_ms_per_step": 1e3 * CLOCKS["physics"] / steps,
             "identifier_ms_per_step": 1e3 * CLOCKS["identifier"] / steps}
 
@@ -153,10 +155,11 @@ def main() -> int:
     parser.add_argument("--env", default="kinexplore/Linkage-v0")
     parser.add_argument("--steps", type=int, default=150, help="steps of every env")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--train-steps", type=int, default=2048,
                         help="PPO steps of each training measurement (0 skips the table)")
     args = parser.parse_args()
+    load = os.getloadavg()
     configurations: dict[str, Callable[[], int]] = {
         "one plain env": functools.partial(plain_envs, args.env, 1, args.seed, args.steps)}
     for n in SIZES:
@@ -187,29 +190,35 @@ def main() -> int:
     one = runs["one plain env"]["env_steps_per_s"]
     lines = [f"{args.env}, random actions, {args.steps} steps of every env, fastest of "
              f"{args.rounds} rounds",
-             f"{'configuration':<38} {'steps/s':>8} {'vs one env':>10} {'physics ms':>10} "
-             f"{'identifier ms':>13}"]
+             f"{'configuration':<38} {'steps/s':>8} {'vs one env':>10} {'per CPU s':>9} "
+             f"{'physics ms':>10} {'identifier ms':>13}"]
     for name, r in runs.items():
         lines.append(f"{name:<38} {r['env_steps_per_s']:8.1f} "
-                     f"{r['env_steps_per_s'] / one:9.2f}x {r['physics_ms_per_step']:10.3f} "
-                     f"{r['identifier_ms_per_step']:13.3f}")
-    single = runs["one plain env"]
-    step_ms = 1e3 / single["env_steps_per_s"]
-    bound = step_ms / single["identifier_ms_per_step"]
-    no_physics = step_ms / (step_ms - single["physics_ms_per_step"])
-    sixteen = runs["vector env, N=16"]["env_steps_per_s"] / one
+                     f"{r['env_steps_per_s'] / one:9.2f}x {r['env_steps_per_cpu_s']:9.1f} "
+                     f"{r['physics_ms_per_step']:10.3f} {r['identifier_ms_per_step']:13.3f}")
+    vector16, plain16 = runs["vector env, N=16"], runs["16 plain envs, one after the other"]
+    sixteen = vector16["env_steps_per_s"] / one
+    fair = {clock: vector16[clock] / plain16[clock]
+            for clock in ("env_steps_per_s", "env_steps_per_cpu_s")}
+    step_ms = 1e3 / plain16["env_steps_per_s"]
+    bound = step_ms / plain16["identifier_ms_per_step"]
+    no_physics = step_ms / (step_ms - plain16["physics_ms_per_step"])
     peers = {n: runs[f"vector env, N={n}"]["env_steps_per_s"]
              / runs[f"{n} plain envs, one after the other"]["env_steps_per_s"] for n in SIZES}
     lines += [
-        f"16 envs against one env: {sixteen:.2f}x (goal at least 3x: "
-        f"{'met' if sixteen >= 3 else 'not met'})",
+        f"16 envs against one env: {sixteen:.2f}x against seed {args.seed}'s env; against one "
+        f"env over the same 16 seeds (16 plain envs one after the other) "
+        f"{fair['env_steps_per_s']:.2f}x in wall time, {fair['env_steps_per_cpu_s']:.2f}x in "
+        f"CPU time (goal at least 3x: {'met' if min(sixteen, *fair.values()) >= 3 else 'not met'})",
         "vector env against the same envs stepped one after the other (same trajectories): "
         + ", ".join(f"N={n} {r:.2f}x" for n, r in peers.items()),
-        f"one env's step: {step_ms:.2f} ms, of which physics {single['physics_ms_per_step']:.2f}"
-        f" ms and the online identifier {single['identifier_ms_per_step']:.2f} ms (per env, "
-        "not batched)",
+        f"one env's step over those 16 seeds: {step_ms:.2f} ms, of which physics "
+        f"{plain16['physics_ms_per_step']:.2f} ms and the online identifier "
+        f"{plain16['identifier_ms_per_step']:.2f} ms (per env, not batched)",
         f"bounds on one core: physics free -> {no_physics:.2f}x; everything but the identifier "
         f"free -> {bound:.2f}x",
+        f"load average (1 min) at the start and end: {load[0]:.2f}, {os.getloadavg()[0]:.2f} "
+        f"on {os.cpu_count()} CPUs",
     ]
     lines += ["", f"physics alone ({PHYSICS_STEPS} steps, fixed random commands): ms per "
               "env-step"]
@@ -225,7 +234,9 @@ def main() -> int:
                   + f"; native / subproc {train['native'] / train['subproc']:.2f}x"]
     lines.append(stamp_line(stamp("gymnasium", "pymunk", "numpy", "stable_baselines3")))
     payload = {"env": args.env, "steps_per_env": args.steps, "seed": args.seed,
-               "runs": runs, "sixteen_over_one": sixteen, "goal": 3.0,
+               "runs": runs, "sixteen_over_one": sixteen,
+               "sixteen_over_one_same_seeds": fair, "goal": 3.0,
+               "load_average": [load[0], os.getloadavg()[0]],
                "vector_over_same_plain_envs": {str(n): r for n, r in peers.items()},
                "bound_physics_free": no_physics, "bound_identifier_only": bound,
                "physics_only_s_per_env_step": physics, "training_fps": train,
