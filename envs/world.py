@@ -416,6 +416,8 @@ class World:
         (force N, torque N m) are the object's damage thresholds: the step stops at the first
         substep whose load crosses one, and :attr:`damaged_substep` says which (else None).
         """
+        if self.bodies[0].space is not self.space:
+            raise RuntimeError("this world's chain has moved to a WorldBatch; step it there")
         phys, cfg = self.physics, self.config
         dt = cfg.dt
         kp, kd, lim, lag = phys.stiffness, phys.damping, phys.torque_limit, phys.max_lag
@@ -507,7 +509,8 @@ class WorldBatch:
     one read of every body's angle and rate and one write of the torques per substep; a chain
     damaged at a substep leaves the space at once (its bodies keep the state of that substep)
     while the others go on.  Each world's ``effort``, ``peak``, ``reference``,
-    ``damaged_substep`` and ``time`` end as :meth:`World.step` would leave them.
+    ``damaged_substep`` and ``time`` end as :meth:`World.step` would leave them.  A world once
+    stepped here is stepped here only (its own ``World.step`` refuses).
     """
 
     def __init__(self) -> None:

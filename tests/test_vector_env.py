@@ -125,3 +125,13 @@ def test_a_damaged_chain_stops_alone() -> None:
     assert worlds[0].damaged_substep == 0
     assert worlds[1].time == pytest.approx(worlds[1].config.control_period)
     assert worlds[0].time == pytest.approx(worlds[0].config.dt)
+
+
+def test_a_batched_world_refuses_its_own_step() -> None:
+    venv = LinkageVectorEnv(2, linkage="glasses", batch_physics=True)
+    venv.reset(seed=1)
+    venv.step(venv.action_space.sample())
+    world = venv.envs[0].world
+    assert world is not None
+    with pytest.raises(RuntimeError, match="WorldBatch"):
+        world.step(np.ones(4, bool), np.zeros(4))
