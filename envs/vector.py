@@ -14,9 +14,10 @@ from .world import WorldBatch
 
 BATCH_MIN_ENVS = 8
 """Fewest envs whose chains are stepped in one shared Space (:class:`WorldBatch`) by default;
-fewer step their own worlds one after the other.  A batched substep has a fixed numpy cost of
-about 30 us and saves about 6 us of Python per chain, so it pays from about 5-8 chains
-(physics-only rows of benchmarks/bench_vector_env.py); both ways give the same trajectories."""
+fewer step their own worlds one after the other.  A batched substep has a fixed numpy cost and
+saves each chain's Python servo: at 1, 4, 8 and 16 worlds the batch ran 0.46x, 1.00x, 1.23x and
+1.48x as fast as World.step on each (benchmarks/results/vector_env.txt).  Both ways give the
+same trajectories."""
 
 
 class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
@@ -25,14 +26,14 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
 
     `num_envs` copies of :class:`~kinexplore.envs.linkage_env.LinkageEnv` (same arguments) in
     one object, made by `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`
-    for every kinexplore id.  The chains are stepped together: all of them live in one pymunk
-    `Space` (:class:`~kinexplore.envs.world.WorldBatch`), with one batched read of the arm links'
-    angles and rates and one batched write of the servo torques per substep, the servo itself
-    in numpy over all N x 4 joints.  Everything else stays per environment: each has its own
-    random generator, linkage, disturbances, sensor noise, online identifier, observation,
-    reward and episode end, so that env i gives exactly the trajectory `gym.make(id)` gives with
-    the same seed and actions (tests/test_vector_env.py).  A chain that is damaged at a substep
-    stops at that substep while the others finish the step.
+    for every kinexplore id.  From `BATCH_MIN_ENVS` envs the chains are stepped together: all of
+    them live in one pymunk `Space` (:class:`~kinexplore.envs.world.WorldBatch`), with one
+    batched read of the arm links' angles and rates and one batched write of the servo torques
+    per substep, the servo itself in numpy over all N x 4 joints.  Everything else stays per
+    environment: each has its own random generator, linkage, disturbances, sensor noise, online
+    identifier, observation, reward and episode end, so that env i gives exactly the trajectory
+    `gym.make(id)` gives with the same seed and actions (tests/test_vector_env.py).  A chain
+    that is damaged at a substep stops at that substep while the others finish the step.
 
     ## Action Space
 

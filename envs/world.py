@@ -563,8 +563,10 @@ class WorldBatch:
         """The members' arm joint angles and rates, (4 members,) each, as World.step has them."""
         self._read.clear()
         pymunk.batch.get_space_bodies(self.space, _READ, self._read)
-        ext = np.concatenate((np.frombuffer(self._read.float_buf(), dtype=np.float64),
-                              self._extra))
+        records = np.frombuffer(self._read.float_buf(), dtype=np.float64)
+        if len(records) != 2 * len(self._torques):  # a body the index does not know of
+            raise RuntimeError("the batch's space holds bodies of no member world")
+        ext = np.concatenate((records, self._extra))
         return ext[self._a] - ext[self._b], ext[self._ad] - ext[self._bd]
 
     def _apply(self, tau: FloatArray, pushes: list[list | None] | None) -> None:
