@@ -12,13 +12,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space, iterate
 
 import kinexplore  # noqa: F401  (registers the environments)
+from kinexplore.envs.linkage_env import LinkageEnv
 from kinexplore.envs.registration import ENV_IDS
 from kinexplore.envs.vector import LinkageVectorEnv
 
-BREAKABLE = {"damage_force": 20.0, "damage_torque": 2.5, "max_episode_steps": 12}
+BREAKABLE = {"damage_force": 20.0, "damage_torque": 2.5}
 """Damage thresholds (N, N m) below the peaks random actions reach (about 30 N and 3 N m, the
-median step loads 10 N and 1 N m) and a short episode (steps), so that episodes end both ways,
-by damage and by the step budget, within a few dozen steps."""
+median step loads 10 N and 1 N m), so that episodes end by damage within a few dozen steps.
+The step budget is left at the registration's 500: rl_zoo3, which other tests import, patches
+Gymnasium's TimeLimit (an extra info key, no truncation when the last step also terminates),
+so budget truncation is checked against an unwrapped env below instead."""
 
 
 def env_info(infos: dict[str, Any], i: int) -> dict[str, Any]:
@@ -71,7 +74,7 @@ def test_same_trajectories_as_separate_envs(env_id: str, batch_physics: bool) ->
     for batch in actions:
         action = {k: np.stack([a[k] for a in batch]) for k in batch[0]}
         got.append(venv.step(action))
-    ends = {"damaged": 0, "truncated": 0}
+    ends = {"damaged": 0, "reset": 0}
     for t, (want_row, result) in enumerate(zip(expected, got, strict=True)):
         obs, infos = result[0], result[-1]
         for i, want in enumerate(want_row):
@@ -81,9 +84,32 @@ def test_same_trajectories_as_separate_envs(env_id: str, batch_physics: bool) ->
             if len(want) == 5:
                 assert (result[1][i], result[2][i], result[3][i]) == want[1:4], (t, i)
                 ends["damaged"] += bool(want[-1].get("damaged"))
-                ends["truncated"] += bool(want[3])
-    assert ends["damaged"] and ends["truncated"], ends  # both kinds of episode end were met
+                ends["reset"] += t > 0 and "reward_terms" in want[-1] and not want[-1][
+                    "reward_terms"]  # a reset's info has no reward terms
+    assert ends["damaged"] and ends["reset"], ends  # episodes ended and envs were reset
     venv.close()
+
+
+def test_the_step_budget_truncates_and_the_next_step_resets() -> None:
+    kwargs = {"linkage": "scissors", "damage_force": 1e9, "damage_torque": 1e9,
+              "terminate_on_identified": False}
+    venv = LinkageVectorEnv(2, max_episode_steps=3, **kwargs)
+    alone = LinkageEnv(**kwargs)  # env 1 of the vector env, without any step budget
+    venv.reset(seed=[4, 7])
+    alone.reset(seed=7)
+    action = {"pas": np.ones((2, 4), np.int8), "move": np.full((2, 4), 0.2, np.float32)}
+    for t in range(3):
+        _, reward, terminated, truncated, _ = venv.step(action)
+        want = alone.step({k: v[1] for k, v in action.items()})
+        assert reward[1] == want[1] and not terminated.any()
+        assert list(truncated) == [t == 2, t == 2]
+    obs, reward, terminated, truncated, infos = venv.step(action)  # the autoreset
+    first, _ = alone.reset()
+    np.testing.assert_array_equal(obs["joint_pos"][1], first["joint_pos"])
+    assert list(reward) == [0.0, 0.0] and not (terminated.any() or truncated.any())
+    assert infos["reward_terms"] == {}  # both infos are a reset's: no reward terms
+    _, _, _, truncated, _ = venv.step(action)
+    assert not truncated.any()  # the budget counts from the reset
 
 
 def test_vector_contract() -> None:
