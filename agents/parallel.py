@@ -15,12 +15,18 @@ its own arguments.
 
 ``fn`` must be a top-level function and the jobs plain picklable values (tuples of names,
 numbers, classes or picklable objects) for the two parallel backends.
+
+Worker processes start with one BLAS thread (:func:`single_threaded_children`), as Ray's tasks
+of one CPU do: every matrix of an episode has a few rows, so threads cannot speed it up, while
+two workers each running OpenBLAS's default pool on 2 cores oversubscribe them.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+import contextlib
+import os
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
 from .cli_common import CliError
@@ -31,6 +37,10 @@ START_METHOD = "spawn"
 """Start method of the local worker processes (see the module docstring for why not fork)."""
 RAY_TASK_CPUS = 1
 """CPUs Ray reserves for one job: episodes and training runs are single-threaded Python loops."""
+
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Environment variables that set the thread count of numpy's BLAS (OpenBLAS, or MKL) and of
+OpenMP, read when a process loads numpy."""
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -96,6 +106,22 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
         return _processes(fn, jobs, min(workers, len(jobs)), advance)
 
 
+@contextlib.contextmanager
+def single_threaded_children() -> Iterator[None]:
+    """Child processes started inside this block load numpy with one BLAS thread (each of
+    :data:`BLAS_THREAD_VARIABLES` not set by the user is set to 1 for the block; this process
+    keeps the BLAS it has).  On 2 cores, PPO with two SubprocVecEnv workers trained at 0.92x one
+    env without it and 1.31x with it (``bench_train_fps.py``)."""
+    added = [name for name in BLAS_THREAD_VARIABLES if name not in os.environ]
+    for name in added:
+        os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def _processes(fn: Callable[[J], R], jobs: list[J], workers: int,
                advance: Callable[[J], None]) -> list[R]:
     import multiprocessing  # here, not at the top: the command line starts without them
@@ -103,7 +129,8 @@ def _processes(fn: Callable[[J], R], jobs: list[J], workers: int,
 
     context = multiprocessing.get_context(START_METHOD)
     results: list[Any] = [None] * len(jobs)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with single_threaded_children(), ProcessPoolExecutor(max_workers=workers,
+                                                         mp_context=context) as pool:
         index = {pool.submit(fn, job): k for k, job in enumerate(jobs)}
         pending = set(index)
         try:

@@ -17,6 +17,7 @@ import gymnasium as gym
 from .cli_common import dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
+from .parallel import single_threaded_children
 from .policies import check_model_file
 from .train_config import ConfigError, TrainConfig
 from .train_env import make_training_env
@@ -128,8 +129,12 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
         return VecMonitor(native)
     make = functools.partial(make_training_env, config.env, config.env_kwargs,
                              shaping=config.shaping())
-    cls = SubprocVecEnv if config.vec_env == "subproc" else DummyVecEnv
-    return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed, vec_env_cls=cls)
+    if config.vec_env != "subproc":
+        return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
+                                vec_env_cls=DummyVecEnv)
+    with single_threaded_children():  # the workers' numpy: one BLAS thread each
+        return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
+                                vec_env_cls=SubprocVecEnv)
 
 
 def build_model(config: TrainConfig, venv: VecEnv, tb_dir: Path,

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 
 from kinexplore.agents.cli import main
 from kinexplore.agents.cli_common import CliError
 from kinexplore.agents.harness import evaluate
-from kinexplore.agents.parallel import run_jobs
+from kinexplore.agents.parallel import BLAS_THREAD_VARIABLES, run_jobs
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 SCISSORS = "kinexplore/Scissors-v0"
@@ -104,3 +105,18 @@ def test_missing_ray_names_the_distributed_extra(monkeypatch, capsys):
                  "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert 'pip install "kinexplore[distributed]"' in err and len(err.strip().splitlines()) == 1
+
+
+def _blas_settings(_: int) -> dict[str, str | None]:
+    return {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
+
+
+def test_workers_start_with_one_blas_thread_and_the_parent_keeps_its_own(monkeypatch):
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")  # a user's own choice is kept
+    seen = run_jobs(_blas_settings, [0, 1], workers=2, progress=False)
+    expected = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
+    assert seen == [expected, expected]
+    assert _blas_settings(0) == {"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None,
+                                 "MKL_NUM_THREADS": "3"}
