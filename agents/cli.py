@@ -22,10 +22,13 @@ COMMANDS = {"evaluate": "cmd_evaluate", "reproduce": "cmd_reproduce",
 order the help lists them."""
 
 
-SERIAL_BLAS_COMMANDS = ("identify",)
-"""Commands whose linear algebra works on matrices of a few rows (the at most 5 constants):
-BLAS threads cannot speed them up, while OpenBLAS starting its thread pool when numpy loads
-costs 20 ms of the command's start-up on an idle 2-core machine and 70 ms under load."""
+SERIAL_BLAS_COMMANDS = tuple(COMMANDS)
+"""Every command: its linear algebra works on matrices of a few rows (the at most 5 constants of a
+chain, an episode's per-sample blocks, SB3's rollout buffers; the policy's own arithmetic is
+torch's): BLAS threads cannot speed them up.  OpenBLAS starting its thread pool when numpy
+loads costs 20 ms of ``identify``'s start-up on an idle 2-core machine and 70 ms under load,
+and a pool that spins between calls takes the cores that worker processes need (PPO on two
+subprocess envs trained at 1.07x one env with it in the main process, 1.22x without)."""
 
 
 def serial_blas(command: str | None) -> None:

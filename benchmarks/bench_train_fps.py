@@ -1,6 +1,8 @@
 """PPO training frames per second on kinexplore/Linkage-v0 with 1 and 2 environments against
 Pendulum-v1, in one run.
 
+The process starts as ``kinexplore train`` does (numpy with one BLAS thread), and Linkage-v0's
+vector envs are the ones ``kinexplore train`` builds (``kinexplore.agents.train.make_vec_env``).
 The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, one torch
 thread) learn for the same number of steps: Pendulum-v1 and Linkage-v0 with one environment
 (DummyVecEnv), then Linkage-v0 with two environments in subprocesses (SubprocVecEnv, what
@@ -21,23 +23,28 @@ import json
 import time
 from pathlib import Path
 
-import gymnasium as gym
-import torch
-from common import short_commit
-from stable_baselines3 import PPO
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from kinexplore.agents.cli import serial_blas
 
-from kinexplore.agents.train_config import load_config
-from kinexplore.agents.train_env import make_training_env
+serial_blas("train")  # before numpy loads: the BLAS that `kinexplore train` starts with
+
+import gymnasium as gym  # noqa: E402
+import torch  # noqa: E402
+from common import short_commit  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+
+from kinexplore.agents.train import make_vec_env as training_vec_env  # noqa: E402
+from kinexplore.agents.train_config import load_config  # noqa: E402
 
 RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_ppo.json"
 
 
-def ppo_fps(make, steps: int, config, seed: int, n_envs: int = 1) -> float:
-    vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    return learn_fps(make_vec_env(make, n_envs=n_envs, seed=seed, vec_env_cls=vec_env_cls),
-                     steps, config, seed)
+def linkage_fps(steps: int, config, n_envs: int) -> float:
+    """PPO fps on the recipe's training envs as ``kinexplore train --n-envs N`` builds them."""
+    runs = load_config(RECIPE, {"seed": config.seed, "n_envs": n_envs,
+                                "vec_env": "subproc" if n_envs > 1 else "dummy"})
+    return learn_fps(training_vec_env(runs), steps, config, config.seed)
 
 
 def learn_fps(venv, steps: int, config, seed: int) -> float:
@@ -60,16 +67,13 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    config = load_config(RECIPE, {})
-    linkage = functools.partial(make_training_env, "kinexplore/Linkage-v0", config.env_kwargs,
-                                shaping=config.shaping())
-    runs = {
-        "Pendulum-v1, 1 env": (functools.partial(gym.make, "Pendulum-v1"), 1),
-        "kinexplore/Linkage-v0 (the recipe's training env), 1 env": (linkage, 1),
-        "kinexplore/Linkage-v0, 2 envs in subprocesses": (linkage, 2),
-    }
-    fps = {name: ppo_fps(make, args.steps, config, args.seed, n)
-           for name, (make, n) in runs.items()}
+    config = load_config(RECIPE, {"seed": args.seed})
+    pendulum = make_vec_env(functools.partial(gym.make, "Pendulum-v1"), n_envs=1,
+                            seed=args.seed, vec_env_cls=DummyVecEnv)
+    fps = {"Pendulum-v1, 1 env": learn_fps(pendulum, args.steps, config, args.seed),
+           "kinexplore/Linkage-v0 (the recipe's training env), 1 env":
+               linkage_fps(args.steps, config, 1),
+           "kinexplore/Linkage-v0, 2 envs in subprocesses": linkage_fps(args.steps, config, 2)}
     base = fps["Pendulum-v1, 1 env"]
     one = fps["kinexplore/Linkage-v0 (the recipe's training env), 1 env"]
     two = fps["kinexplore/Linkage-v0, 2 envs in subprocesses"]
