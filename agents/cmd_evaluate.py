@@ -22,11 +22,13 @@ ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 def add_parser(sub: Subcommands) -> None:
     from ..baselines.agents import SCRIPTED_AGENTS
     from ..envs.registration import ENV_IDS
+    from .pretrained import PRETRAINED
 
     p = sub.add_parser(
         "evaluate",
         help="score agents on seeded episodes (the main job)",
-        description="Score scripted agents (by name) and trained policies (a model.zip path) on "
+        description="Score scripted agents and shipped policies (by name) and trained policies "
+        "(a model.zip path) on "
         "the same seeded episodes of every environment: an episode ends at a confident "
         "identification, which is a success when it is right and within 1 mm / 0.5 deg with "
         "nothing damaged; success rates, median steps to success, damage and false "
@@ -34,8 +36,10 @@ def add_parser(sub: Subcommands) -> None:
         "success-against-budget figure.",
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
-                   help="a scripted agent name or a trained model .zip (repeatable; default: "
-                   f"every scripted agent); scripted agents: {', '.join(SCRIPTED_AGENTS)}")
+                   help="a scripted agent or shipped policy by name, or a trained model .zip "
+                   "(repeatable; default: every scripted agent); scripted agents: "
+                   f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
+                   f"{', '.join(PRETRAINED)}")
     p.add_argument("--env", action="append", metavar="ID",
                    help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)})")
     p.add_argument("--env-kwargs", metavar="JSON",
@@ -56,7 +60,10 @@ def add_parser(sub: Subcommands) -> None:
 
 
 def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
+    """Factories by name: scripted agents and shipped policies by name, trained models by the
+    path of their ``.zip`` (the default: every scripted agent)."""
     from ..baselines.agents import SCRIPTED_AGENTS
+    from .pretrained import PRETRAINED
 
     if not names:
         return dict(SCRIPTED_AGENTS)
@@ -64,18 +71,23 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
     for name in names:
         if name in SCRIPTED_AGENTS:
             out[name] = SCRIPTED_AGENTS[name]
-        elif name.endswith(".zip") or Path(name).suffix == ".zip":
-            from .policies import ModelFileError, learned_agent_factory
-
-            try:
-                factory = learned_agent_factory(name)
-            except ModelFileError as err:
-                raise CliError(str(err)) from err
-            out[Path(name).stem if Path(name).stem != "model" else str(Path(name).parent.name)
-                or "model"] = factory
-        else:
+            continue
+        if name not in PRETRAINED and not (name.endswith(".zip") or Path(name).suffix == ".zip"):
             raise CliError(f"unknown agent {name!r}; expected one of "
-                           f"{', '.join(SCRIPTED_AGENTS)} or a path to a model .zip")
+                           f"{', '.join((*SCRIPTED_AGENTS, *PRETRAINED))} or a path to a "
+                           "model .zip")
+        from .policies import ModelFileError, learned_agent_factory
+        from .pretrained import pretrained_agent_factory
+
+        try:
+            if name in PRETRAINED:
+                out[name] = pretrained_agent_factory(name)
+                continue
+            factory = learned_agent_factory(name)
+        except ModelFileError as err:
+            raise CliError(str(err)) from err
+        out[Path(name).stem if Path(name).stem != "model" else str(Path(name).parent.name)
+            or "model"] = factory
     return out
 
 

@@ -99,8 +99,9 @@ def load_model(path: str | Path, algo: str | None = None) -> BaseAlgorithm:
     raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
 
 
-def learned_agent_factory(path: str | Path) -> LearnedAgentFactory:
-    """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``.
+def learned_agent_factory(path: str | Path, shielded: bool | None = None) -> LearnedAgentFactory:
+    """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``
+    (behind the shield if ``shielded``; by default as it was trained).
 
     The model is loaded here, once, so that a bad file is reported before any episode runs
     (:class:`ModelFileError`); the observation layout and the shield come from the record
@@ -108,7 +109,7 @@ def learned_agent_factory(path: str | Path) -> LearnedAgentFactory:
     The factory pickles without its loaded model, so parallel evaluation ships the path and
     every worker process loads the model once.
     """
-    return LearnedAgentFactory(path)
+    return LearnedAgentFactory(path, shielded)
 
 
 def training_record(path: Path) -> dict[str, Any]:
@@ -137,7 +138,7 @@ def training_record(path: Path) -> dict[str, Any]:
 class LearnedAgentFactory:
     """The factory :func:`learned_agent_factory` returns (a class, so that it pickles)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, shielded: bool | None = None) -> None:
         require_sb3()
         path = check_model_file(path)
         config = training_record(path)
@@ -148,7 +149,7 @@ class LearnedAgentFactory:
                                  f"'observation' entry ({err})") from err
         self.path = str(path)
         self.config = config
-        self.shielded = bool(config.get("shield", False))
+        self.shielded = bool(config.get("shield", False)) if shielded is None else shielded
         self._model: BaseAlgorithm | None = None
         self.model()  # a bad model is reported now, before any episode
 

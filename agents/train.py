@@ -19,7 +19,7 @@ from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
 from .optional import require_sb3
 from .parallel import single_threaded_children
 from .policies import check_model_file
-from .train_config import ConfigError, TrainConfig
+from .train_config import RECORD_KEYS, ConfigError, TrainConfig
 from .train_env import make_training_env
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported when training runs
@@ -102,11 +102,12 @@ def run_record(config: TrainConfig) -> dict[str, Any]:
         observation = dict_space_of(probe)
     finally:
         probe.close()
-    return {**config.to_json(), "observation": observation,
-            "observation_scaling": "flatten, then bounds to [-1, 1]",
-            "versions": {"python": platform.python_version(), "torch": torch.__version__,
-                         "stable_baselines3": stable_baselines3.__version__,
-                         "gymnasium": gymnasium.__version__}}
+    record = dict(zip(RECORD_KEYS, (
+        observation, "flatten, then bounds to [-1, 1]",
+        {"python": platform.python_version(), "torch": torch.__version__,
+         "stable_baselines3": stable_baselines3.__version__,
+         "gymnasium": gymnasium.__version__}), strict=True))
+    return {**config.to_json(), **record}
 
 
 def make_vec_env(config: TrainConfig) -> VecEnv:

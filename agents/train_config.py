@@ -259,16 +259,23 @@ def load_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConf
     return config_from_values(read_config_file(path) if path is not None else {}, overrides)
 
 
+RECORD_KEYS = ("observation", "observation_scaling", "versions")
+"""Keys that a run's saved ``config.json`` adds to its settings (``agents.train.run_record``):
+what scoring the model needs and the versions that trained it.  A saved config read as a recipe
+leaves them out, so that ``kinexplore train --config RUN/config.json`` trains that run again."""
+
+
 def read_config_file(path: str | Path) -> dict[str, Any]:
-    """A JSON recipe's keys (``_comment``-style keys left out) from a file or a shipped
-    recipe's name; a clear error if unreadable."""
+    """A JSON recipe's keys (``_comment``-style keys and a saved run's :data:`RECORD_KEYS` left
+    out) from a file or a shipped recipe's name; a clear error if unreadable."""
     try:
         values = json.loads(resolve_recipe(path).read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise ConfigError(f"cannot read config {path}: {err}") from err
     if not isinstance(values, dict):
         raise ConfigError(f"config {path} must hold a JSON object")
-    return {k: v for k, v in values.items() if not k.startswith("_")}  # _comment keys
+    return {k: v for k, v in values.items()
+            if not k.startswith("_") and k not in RECORD_KEYS}
 
 
 def config_from_values(values: dict[str, Any], overrides: dict[str, Any]) -> TrainConfig:

@@ -24,10 +24,9 @@ import time
 import numpy as np
 from common import RESULTS, machine, short_commit
 
-from kinexplore.agents.cmd_evaluate import write_outputs
+from kinexplore.agents.cmd_evaluate import resolve_agents, write_outputs
 from kinexplore.agents.harness import evaluate
 from kinexplore.agents.summary import format_table, plot_success
-from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 CALIBRATION_SIGMAS = 3.0
 """A constant counts as calibrated when within this many reported std of the truth."""
@@ -55,15 +54,16 @@ def main() -> int:
     parser.add_argument("--env", default="kinexplore/Linkage-v0")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1000)
-    parser.add_argument("--agent", action="append", help="default: every scripted agent")
+    parser.add_argument("--agent", action="append",
+                        help="a scripted agent or shipped policy (default: every scripted agent)")
     parser.add_argument("--name", default="pipeline", help="record folder under results/")
     parser.add_argument("--workers", type=int, default=1,
                         help="local worker processes (the same episodes as serial)")
     args = parser.parse_args()
-    names = args.agent or list(SCRIPTED_AGENTS)
+    agents = resolve_agents(args.agent)  # scripted agents and shipped policies by name
     t0 = time.perf_counter()
-    episodes, summary = evaluate({n: SCRIPTED_AGENTS[n] for n in names}, [args.env],
-                                 args.episodes, args.seed, workers=args.workers)
+    episodes, summary = evaluate(agents, [args.env], args.episodes, args.seed,
+                                 workers=args.workers)
     elapsed = time.perf_counter() - t0
     calib = calibration(episodes)
     stamp = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"), "versions": machine(),

@@ -1,0 +1,56 @@
+"""Policies shipped with the package, scored by name like the scripted agents.
+
+Each lives in ``agents/pretrained/<name>/`` as ``kinexplore train`` left it: ``model.zip`` and
+the ``config.json`` it was trained with (the observation layout and shield that scoring needs),
+with ``provenance.json`` beside them: the commit of the code that trained it, the training seed,
+the training command, and how it was chosen among the sweep's runs.  ``kinexplore evaluate
+--agent ppo-linkage`` loads one (``ppo-linkage-shielded``: the same policy behind the safety
+shield); it needs the ``train`` extra (stable-baselines3 and torch).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .policies import LearnedAgentFactory, ModelFileError, learned_agent_factory
+
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+"""Where the shipped policies are (package data)."""
+
+SHIPPED: tuple[str, ...] = ("ppo-linkage",)
+"""The shipped policies (a folder of :data:`PRETRAINED_DIR` each)."""
+
+PRETRAINED: dict[str, tuple[str, bool | None]] = {
+    "ppo-linkage": ("ppo-linkage", None),
+    "ppo-linkage-shielded": ("ppo-linkage", True),
+}
+"""Agent names of the shipped policies: the policy as it was trained, and the same policy
+behind the safety shield (:mod:`.shield`), each by its folder and shield setting (None: as
+trained)."""
+
+
+def pretrained_path(name: str) -> Path:
+    """The ``model.zip`` of the shipped policy ``name`` (an agent name of :data:`PRETRAINED`);
+    ModelFileError if it is not shipped."""
+    if name not in PRETRAINED:
+        raise ModelFileError(f"no shipped policy {name!r}; shipped: {', '.join(PRETRAINED)}")
+    path = PRETRAINED_DIR / PRETRAINED[name][0] / "model.zip"
+    if not path.is_file():
+        raise ModelFileError(f"the shipped policy {name!r} is missing from this installation "
+                             f"(expected {path.name} in its package data)")
+    return path
+
+
+def pretrained_agent_factory(name: str) -> LearnedAgentFactory:
+    """The harness factory of the shipped policy ``name`` (needs the ``train`` extra)."""
+    return learned_agent_factory(pretrained_path(name), PRETRAINED[name][1])
+
+
+def provenance(name: str) -> dict[str, Any]:
+    """Where the shipped policy ``name`` comes from (its ``provenance.json``)."""
+    data = json.loads((pretrained_path(name).parent / "provenance.json").read_text())
+    if not isinstance(data, dict):
+        raise ModelFileError(f"the provenance of {name!r} is not a JSON object")
+    return data

@@ -1,0 +1,81 @@
+"""The shipped policy: it loads by name, plays an episode, and its config trains again."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from kinexplore.agents import pretrained
+from kinexplore.agents.cli import main
+from kinexplore.agents.harness import evaluate
+from kinexplore.agents.optional import MissingTrainExtra
+from kinexplore.agents.pretrained import (
+    PRETRAINED,
+    SHIPPED,
+    pretrained_agent_factory,
+    pretrained_path,
+)
+from kinexplore.agents.train_config import load_config
+
+SHORT = {"max_episode_steps": 40}
+
+
+def test_every_shipped_policy_is_package_data_with_its_config_and_provenance():
+    assert {folder for folder, _ in PRETRAINED.values()} == set(SHIPPED)
+    for name in SHIPPED:
+        folder = pretrained_path(name).parent
+        assert (folder / "config.json").is_file()
+        record = pretrained.provenance(name)
+        assert {"commit", "training_seed", "command"} <= set(record)
+        assert pretrained_path(name).stat().st_size <= 5 * 2**20  # at most 5 MB
+
+
+def test_the_shipped_policy_plays_an_episode():
+    pytest.importorskip("stable_baselines3")
+    episodes, _ = evaluate({"ppo-linkage": pretrained_agent_factory("ppo-linkage")},
+                           ["kinexplore/Linkage-v0"], 1, seed=3, progress=False,
+                           env_kwargs=SHORT)
+    (episode,) = episodes
+    assert episode.agent == "ppo-linkage"
+    assert 0 < episode.steps <= SHORT["max_episode_steps"]
+
+
+def test_evaluate_scores_the_shipped_policy_by_name_with_and_without_the_shield(capsys):
+    pytest.importorskip("stable_baselines3")
+    assert main(["evaluate", "--agent", "ppo-linkage", "--agent", "ppo-linkage-shielded",
+                 "--env", "kinexplore/Scissors-v0", "--episodes", "1",
+                 "--env-kwargs", json.dumps(SHORT), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {e["agent"] for e in out["episodes"]} == {"ppo-linkage", "ppo-linkage-shielded"}
+    assert not pretrained_agent_factory("ppo-linkage").shielded
+    assert pretrained_agent_factory("ppo-linkage-shielded").shielded
+
+
+def test_an_unknown_name_lists_the_shipped_policies(capsys):
+    assert main(["evaluate", "--agent", "ppo-nothing", "--episodes", "1"]) == 2
+    assert "ppo-linkage" in capsys.readouterr().err
+
+
+def test_without_the_train_extra_the_error_names_it(monkeypatch, capsys):
+    def missing() -> None:
+        raise MissingTrainExtra("learned agents need the train extra")
+
+    monkeypatch.setattr("kinexplore.agents.policies.require_sb3", missing)
+    assert main(["evaluate", "--agent", "ppo-linkage", "--episodes", "1"]) == 2
+    assert "train extra" in capsys.readouterr().err
+
+
+def test_the_shipped_config_reads_as_a_recipe():
+    config = load_config(pretrained_path("ppo-linkage").parent / "config.json", {})
+    assert config.env == "kinexplore/Linkage-v0"
+    assert config.algo == pretrained.provenance("ppo-linkage")["algo"]
+
+
+@pytest.mark.slow
+def test_training_from_the_shipped_config_runs(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    config = pretrained_path("ppo-linkage").parent / "config.json"
+    assert main(["train", "--config", str(config), "--timesteps", "256", "--out",
+                 str(tmp_path / "run")]) == 0
+    assert (tmp_path / "run" / "model.zip").is_file()
