@@ -4,8 +4,8 @@ Each lives in ``agents/pretrained/<name>/`` as ``kinexplore train`` left it: ``m
 the ``config.json`` it was trained with (the observation layout and shield that scoring needs),
 with ``provenance.json`` beside them: the commit of the code that trained it, the training seed,
 the training command, and how it was chosen among the sweep's runs.  ``kinexplore evaluate
---agent ppo-linkage`` loads one (``ppo-linkage-shielded``: the same policy behind the safety
-shield); it needs the ``train`` extra (stable-baselines3 and torch).
+--agent ppo-linkage`` loads one (behind the safety shield; ``ppo-linkage-unshielded``: the
+policy alone); it needs the ``train`` extra (stable-baselines3 and torch).
 """
 
 from __future__ import annotations
@@ -23,12 +23,14 @@ SHIPPED: tuple[str, ...] = ("ppo-linkage",)
 """The shipped policies (a folder of :data:`PRETRAINED_DIR` each)."""
 
 PRETRAINED: dict[str, tuple[str, bool | None]] = {
-    "ppo-linkage": ("ppo-linkage", None),
-    "ppo-linkage-shielded": ("ppo-linkage", True),
+    "ppo-linkage": ("ppo-linkage", True),
+    "ppo-linkage-unshielded": ("ppo-linkage", None),
 }
-"""Agent names of the shipped policies: the policy as it was trained, and the same policy
-behind the safety shield (:mod:`.shield`), each by its folder and shield setting (None: as
-trained)."""
+"""Agent names of the shipped policies, each by its folder and shield setting (None: as it was
+trained).  ``ppo-linkage`` is the policy behind the safety shield (:mod:`.shield`), the
+observation-only reflex that releases a straining joint: trained without it, the policy broke
+2 % of 200 held-out linkages, behind it none (benchmarks/results/pipeline_learned/).
+``ppo-linkage-unshielded`` is the policy alone, as it was trained."""
 
 
 def pretrained_path(name: str) -> Path:

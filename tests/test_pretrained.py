@@ -43,13 +43,13 @@ def test_the_shipped_policy_plays_an_episode():
 
 def test_evaluate_scores_the_shipped_policy_by_name_with_and_without_the_shield(capsys):
     pytest.importorskip("stable_baselines3")
-    assert main(["evaluate", "--agent", "ppo-linkage", "--agent", "ppo-linkage-shielded",
+    assert main(["evaluate", "--agent", "ppo-linkage", "--agent", "ppo-linkage-unshielded",
                  "--env", "kinexplore/Scissors-v0", "--episodes", "1",
                  "--env-kwargs", json.dumps(SHORT), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {e["agent"] for e in out["episodes"]} == {"ppo-linkage", "ppo-linkage-shielded"}
-    assert not pretrained_agent_factory("ppo-linkage").shielded
-    assert pretrained_agent_factory("ppo-linkage-shielded").shielded
+    assert {e["agent"] for e in out["episodes"]} == {"ppo-linkage", "ppo-linkage-unshielded"}
+    assert pretrained_agent_factory("ppo-linkage").shielded
+    assert not pretrained_agent_factory("ppo-linkage-unshielded").shielded
 
 
 def test_an_unknown_name_lists_the_shipped_policies(capsys):
