@@ -29,7 +29,7 @@ PRETRAINED: dict[str, tuple[str, bool | None]] = {
 """Agent names of the shipped policies, each by its folder and shield setting (None: as it was
 trained).  ``ppo-linkage`` is the policy behind the safety shield (:mod:`.shield`), the
 observation-only reflex that releases a straining joint: trained without it, the policy broke
-2 % of 200 held-out linkages, behind it none (benchmarks/results/pipeline_learned/).
+3 of 200 held-out linkages, behind it none (benchmarks/results/pipeline_learned/).
 ``ppo-linkage-unshielded`` is the policy alone, as it was trained."""
 
 
