@@ -214,12 +214,11 @@ class _Layout:
             self.param_slots.append(np.array([_SLOT_OF[n] for n in model.param_names], int))
             self.obs_slots.append(np.array([PARAM_SLOTS.index(n) for n in model.param_names],
                                            int))
-        self.missing_var = np.zeros((n, 2, 2))  # keeps B^T B regular where a joint is absent
-        self.missing_var[:, 0, 0] = ~self.has_var[:, 0]
-        self.missing_var[:, 1, 1] = ~self.has_var[:, 1]
+        self.chains = PaddedChains(self.const, self.var_slot, self.has_var)
+        self.missing_var = self.chains.absent  # keeps B^T B regular where a joint is absent
         self.eye3 = np.eye(3)
         self.eye2 = np.eye(2)
-        self.revolute = self.has_var & (self.var_slot % 2 == 0)  # angle joint variables
+        self.revolute = self.chains.revolute  # angle joint variables
         self.lever = np.where(np.arange(_PAD) % 2 == 0, ANGLE_LEVER, 1.0)
         self.angle = np.zeros(_PAD, dtype=bool)
         self.angle[0::2] = True
@@ -575,11 +574,10 @@ class OnlineIdentifier:
                 joints.append(np.nan_to_num(q))
                 owner.append(c)
         rows = np.array(owner)
-        chains = PaddedChains(lay.const[rows], lay.var_slot[rows], lay.has_var[rows])
-        fit = fit_padded(chains, thin, self._whiten, np.array(starts), np.array(joints),
-                         RESTART_ITERATIONS, ftol=RESTART_FTOL)
-        cost = np.where(np.all(np.isfinite(fit.values), axis=1), fit.cost, np.inf)
-        cost = np.where(np.isfinite(cost), cost, np.inf)
+        fit = fit_padded(lay.chains.take(rows), thin, self._whiten, np.array(starts),
+                         np.array(joints), RESTART_ITERATIONS, ftol=RESTART_FTOL)
+        finite = np.isfinite(fit.cost) & np.all(np.isfinite(fit.values), axis=1)
+        cost = np.where(finite, fit.cost, np.inf)
         out = []
         for c in which:
             mine = np.flatnonzero(rows == c)

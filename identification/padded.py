@@ -80,10 +80,23 @@ class PaddedChains:
         """(b, 2): each joint variable's chain, to gather its column of the derivatives."""
         return np.repeat(np.arange(len(self.has_var))[:, None], 2, axis=1)
 
-    @property
+    @cached_property
     def revolute(self) -> np.ndarray:
         """(b, 2): joint variables that are angles (the even slots)."""
         return self.has_var & (self.var_slot % 2 == 0)
+
+    @cached_property
+    def absent(self) -> np.ndarray:
+        """(b, 2, 2): 1 on the diagonal where a chain lacks that joint variable, which keeps the
+        per-sample block B^T B regular."""
+        out = np.zeros((len(self.has_var), 2, 2))
+        out[:, 0, 0] = ~self.has_var[:, 0]
+        out[:, 1, 1] = ~self.has_var[:, 1]
+        return out
+
+    def take(self, rows: np.ndarray) -> PaddedChains:
+        """The chains at ``rows`` (an index array; repeats allowed)."""
+        return PaddedChains(self.const[rows], self.var_slot[rows], self.has_var[rows])
 
 
 @dataclass
@@ -137,9 +150,7 @@ def fit_padded(chains: PaddedChains, z: FloatArray, whiten: FloatArray, values: 
     q = np.array(q, dtype=float) * chains.has_var[:, None, :]
     b = values.shape[0]
     free = ~chains.const  # slots the step must not move: kept regular by a unit diagonal
-    absent = np.zeros((b, 2, 2))
-    absent[:, 0, 0] = ~chains.has_var[:, 0]
-    absent[:, 1, 1] = ~chains.has_var[:, 1]
+    absent = chains.absent
     r, a, jq = _residuals(chains, z, whiten, values, q)
     cost = 0.5 * np.sum(r * r, axis=(1, 2))
     damping = np.full(b, INITIAL_DAMPING)
