@@ -22,20 +22,17 @@ COMMANDS = {"evaluate": "cmd_evaluate", "reproduce": "cmd_reproduce",
 order the help lists them."""
 
 
-SERIAL_BLAS_COMMANDS = tuple(COMMANDS)
-"""Every command: its linear algebra works on matrices of a few rows (the at most 5 constants of a
-chain, an episode's per-sample blocks, SB3's rollout buffers; the policy's own arithmetic is
-torch's): BLAS threads cannot speed them up.  OpenBLAS starting its thread pool when numpy
-loads costs 20 ms of ``identify``'s start-up on an idle 2-core machine and 70 ms under load,
-and a pool that spins between calls takes the cores that worker processes need (PPO on two
-subprocess envs trained at 1.07x one env with it in the main process, 1.22x without)."""
-
-
 def serial_blas(command: str | None) -> None:
-    """One BLAS thread for a command of :data:`SERIAL_BLAS_COMMANDS` started afresh (numpy not
-    yet loaded), unless the user chose a number; a process that has loaded numpy, such as a
-    test calling :func:`main`, keeps its BLAS and its environment as they are."""
-    if command in SERIAL_BLAS_COMMANDS and "numpy" not in sys.modules:
+    """One BLAS thread for a command started afresh (numpy not yet loaded), unless the user
+    chose a number; a process that has loaded numpy, such as a test calling :func:`main`, keeps
+    its BLAS and its environment as they are.
+
+    Every command's linear algebra works on matrices of a few rows (the at most 5 constants of a
+    chain, an episode's per-sample blocks, SB3's rollout buffers; a policy's own arithmetic is
+    torch's), which BLAS threads cannot speed up.  OpenBLAS starting its thread pool when numpy
+    loads costs 20 ms of ``identify``'s start-up on an idle 2-core machine and 70 ms under load,
+    and a pool that spins between calls takes the cores that worker processes need."""
+    if command is not None and "numpy" not in sys.modules:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
