@@ -110,8 +110,8 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
 def single_threaded_children() -> Iterator[None]:
     """Child processes started inside this block load numpy with one BLAS thread (each of
     :data:`BLAS_THREAD_VARIABLES` not set by the user is set to 1 for the block; this process
-    keeps the BLAS it has).  On 2 cores, PPO with two SubprocVecEnv workers trained at 0.92x one
-    env without it and 1.31x with it (``bench_train_fps.py``)."""
+    keeps the BLAS it has).  Without it, on 2 cores, PPO on two SubprocVecEnv workers trained
+    slower than on one env (``bench_train_fps.py``)."""
     added = [name for name in BLAS_THREAD_VARIABLES if name not in os.environ]
     for name in added:
         os.environ[name] = "1"

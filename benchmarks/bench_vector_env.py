@@ -27,11 +27,10 @@ import functools
 import os
 import time
 from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from common import save, stamp, stamp_line
+from common import CallTimer, save, stamp, stamp_line, time_calls
 
 import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.envs.vector import LinkageVectorEnv
@@ -50,36 +49,31 @@ PHYSICS_STEPS = 40
 TRAIN_ENVS = 4
 """Envs of the training table (kinexplore train's default n_envs)."""
 
-CLOCKS: dict[str, float] = {"physics": 0.0, "identifier": 0.0}
+CLOCKS: dict[str, list[CallTimer]] = {"physics": [], "identifier": []}
+"""The wall-time timers of each part of a step, filled by :func:`clocked`."""
 
 
 def clocked(owner: type, name: str, clock: str) -> None:
     """Add the wall time of every call of ``owner.name`` to ``CLOCKS[clock]``."""
-    inner = getattr(owner, name)
+    CLOCKS[clock].append(time_calls(owner, name, time.perf_counter))
 
-    @functools.wraps(inner)
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        start = time.perf_counter()
-        try:
-            return inner(*args, **kwargs)
-        finally:
-            CLOCKS[clock] += time.perf_counter() - start
 
-    setattr(owner, name, timed)
+def clock_seconds(clock: str) -> float:
+    return sum(timer.seconds for timer in CLOCKS[clock])
 
 
 def measure(run: Callable[[], int]) -> dict[str, float]:
     """Env-steps per second of ``run`` (which returns the env-steps it took), and its seconds
     per env-step in the physics and in the identifier."""
-    for clock in CLOCKS:
-        CLOCKS[clock] = 0.0
+    for timer in (t for timers in CLOCKS.values() for t in timers):
+        timer.seconds = 0.0
     start, cpu = time.perf_counter(), time.process_time()
     steps = run()
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {"env_steps": steps, "seconds": wall, "env_steps_per_s": steps / wall,
             "env_steps_per_cpu_s": steps / cpu,
-            "physics_ms_per_step": 1e3 * CLOCKS["physics"] / steps,
-            "identifier_ms_per_step": 1e3 * CLOCKS["identifier"] / steps}
+            "physics_ms_per_step": 1e3 * clock_seconds("physics") / steps,
+            "identifier_ms_per_step": 1e3 * clock_seconds("identifier") / steps}
 
 
 def plain_envs(env_id: str, n: int, seed: int, steps: int) -> int:

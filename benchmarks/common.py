@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import platform
 import time
@@ -27,25 +28,34 @@ def glasses_samples(n: int, rng: np.random.Generator, noise: float = 1e-3):
 
 
 class CallTimer:
-    """Wraps ``fn``; the CPU time of every call is summed in ``seconds``."""
+    """Time summed over every call of a patched function (:func:`time_calls`), in ``seconds``."""
 
-    def __init__(self, fn: Callable[..., Any]) -> None:
-        self.fn = fn
+    def __init__(self) -> None:
         self.seconds = 0.0
 
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        t0 = time.process_time()
+
+def time_calls(owner: Any, name: str,
+               clock: Callable[[], float] = time.process_time) -> CallTimer:
+    """Patch ``owner.name`` (a method of a class or of one object) so that the ``clock`` time of
+    every call from now on is summed in the returned timer (CPU time by default)."""
+    inner = getattr(owner, name)
+    timer = CallTimer()
+
+    @functools.wraps(inner)
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        start = clock()
         try:
-            return self.fn(*args, **kwargs)
+            return inner(*args, **kwargs)
         finally:
-            self.seconds += time.process_time() - t0
+            timer.seconds += clock() - start
+
+    setattr(owner, name, timed)
+    return timer
 
 
 def time_identifier(env: Any) -> CallTimer:
     """Time the online identifier's updates of ``env`` (a made environment) from now on."""
-    identifier = env.unwrapped.identifier
-    identifier.add = timer = CallTimer(identifier.add)
-    return timer
+    return time_calls(env.unwrapped.identifier, "add")
 
 
 def machine() -> dict:
