@@ -18,6 +18,7 @@ posterior at every step.  Goals: two environments at least 1.5x one, and Linkage
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import time
@@ -42,8 +43,8 @@ RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_p
 
 def linkage_fps(steps: int, config, n_envs: int) -> float:
     """PPO fps on the recipe's training envs as ``kinexplore train --n-envs N`` builds them."""
-    runs = load_config(RECIPE, {"seed": config.seed, "n_envs": n_envs,
-                                "vec_env": "subproc" if n_envs > 1 else "dummy"})
+    runs = dataclasses.replace(config, n_envs=n_envs,
+                               vec_env="subproc" if n_envs > 1 else "dummy").validate()
     return learn_fps(training_vec_env(runs), steps, config, config.seed)
 
 
