@@ -63,7 +63,8 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
     """Factories by name: scripted agents and shipped policies by name, trained models by the
     path of their ``.zip`` (the default: every scripted agent)."""
     from ..baselines.agents import SCRIPTED_AGENTS
-    from .pretrained import PRETRAINED
+    from .policies import ModelFileError, learned_agent_factory
+    from .pretrained import PRETRAINED, pretrained_agent_factory
 
     if not names:
         return dict(SCRIPTED_AGENTS)
@@ -72,22 +73,18 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
         if name in SCRIPTED_AGENTS:
             out[name] = SCRIPTED_AGENTS[name]
             continue
-        if name not in PRETRAINED and not (name.endswith(".zip") or Path(name).suffix == ".zip"):
+        shipped = name in PRETRAINED
+        if not shipped and not (name.endswith(".zip") or Path(name).suffix == ".zip"):
             raise CliError(f"unknown agent {name!r}; expected one of "
                            f"{', '.join((*SCRIPTED_AGENTS, *PRETRAINED))} or a path to a "
                            "model .zip")
-        from .policies import ModelFileError, learned_agent_factory
-        from .pretrained import pretrained_agent_factory
-
         try:
-            if name in PRETRAINED:
-                out[name] = pretrained_agent_factory(name)
-                continue
-            factory = learned_agent_factory(name)
+            factory = pretrained_agent_factory(name) if shipped else learned_agent_factory(name)
         except ModelFileError as err:
             raise CliError(str(err)) from err
-        out[Path(name).stem if Path(name).stem != "model" else str(Path(name).parent.name)
-            or "model"] = factory
+        path = Path(name)
+        out[name if shipped else path.stem if path.stem != "model"
+            else path.parent.name or "model"] = factory
     return out
 
 
