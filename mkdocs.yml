@@ -4,11 +4,14 @@ site_description: >-
   A Gymnasium benchmark for exploring unknown planar linkages with two robot arms
   (Kumar, Yun, Bajcsy 1989)
 docs_dir: docs
-# the hook that renders each environment's registration is build code, not a page
+# the hooks (the package's search path for the API pages, each environment's registration, the
+# tested versions) are build code, not pages
 exclude_docs: |
   _hooks/
 hooks:
+  - docs/_hooks/package_path.py
   - docs/_hooks/registration.py
+  - docs/_hooks/tested_versions.py
 
 theme:
   name: material

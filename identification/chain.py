@@ -38,7 +38,7 @@ from typing import overload
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .se2 import FloatArray, wrap_angle
+from .se2 import BoolArray, FloatArray, wrap_angle
 
 STRUCTURES: tuple[str, ...] = ("", "R", "P", "RR", "RP", "PR", "PP")
 """Every supported structure; ``""`` is the rigid object (p = 0)."""
@@ -110,12 +110,12 @@ class ChainModel:
         return len(self.param_names)
 
     @property
-    def angle_params(self) -> FloatArray:
+    def angle_params(self) -> BoolArray:
         """Boolean mask over :attr:`param_names`: True where the constant is an angle."""
         return np.array([n.startswith("theta") for n in self.param_names], dtype=bool)
 
     @property
-    def angle_joints(self) -> FloatArray:
+    def angle_joints(self) -> BoolArray:
         """Boolean mask over :attr:`joint_names`: True for revolute joint variables."""
         return np.array([n.startswith("theta") for n in self.joint_names], dtype=bool)
 

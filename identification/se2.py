@@ -10,6 +10,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+"""A mask: what indexes an array by where it is True (never a float array)."""
 
 
 def wrap_angle(angle: ArrayLike) -> FloatArray:

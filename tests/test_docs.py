@@ -7,8 +7,12 @@ import html
 import importlib.util
 import os
 import re
+import shutil
+import socket
 import subprocess
 import sys
+import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -32,15 +36,28 @@ def page_text(path: Path) -> str:
     return " ".join(text.split())
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
+def mkdocs_command() -> list[str]:
+    """The ``mkdocs`` console script of this environment, as a user runs it (not ``python -m``,
+    which puts the checkout first on ``sys.path`` and so hides what the script's folder holds)."""
     for module in ("mkdocs", "material", "mkdocstrings", "mkdocstrings_handlers.python"):
         pytest.importorskip(module, reason="the docs extra builds the site")
+    script = shutil.which("mkdocs", path=str(Path(sys.executable).parent))
+    assert script is not None, "the docs extra installs the mkdocs console script"
+    return [script]
+
+
+MKDOCS_ENV = dict(os.environ, NO_MKDOCS_2_WARNING="1")  # mkdocs-material's banner, not a warning
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("site")
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")  # mkdocs-material's banner, not a warning
+    # run from another folder than the checkout: the build must not depend on where it starts
     proc = subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
-        cwd=ROOT, env=env, capture_output=True, text=True)
+        [*mkdocs_command(), "build", "--strict", "--config-file", str(ROOT / "mkdocs.yml"),
+         "--site-dir", str(out)],
+        cwd=tmp_path_factory.mktemp("elsewhere"), env=MKDOCS_ENV, capture_output=True,
+        text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out
 
@@ -54,6 +71,35 @@ def test_site_builds_in_strict_mode_with_every_page(site):
     # the API reference is rendered from the code, not left as a directive
     api = page_text(site / "api" / "identification" / "index.html")
     assert "Identify the constants of a chain of known" in api and ":::" not in api
+
+
+@pytest.mark.slow
+def test_mkdocs_serve_serves_the_api_pages(tmp_path):
+    """``mkdocs serve``, as the README says to preview the site, builds strictly and serves the
+    API reference (the page that fails when the package is looked up in the wrong place)."""
+    command = mkdocs_command()
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    server = subprocess.Popen(
+        [*command, "serve", "--strict", "--no-livereload", "--dev-addr", f"127.0.0.1:{port}"],
+        cwd=ROOT, env=MKDOCS_ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 180.0
+        page = None
+        while page is None and time.monotonic() < deadline:
+            assert server.poll() is None, server.stdout.read()
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/agents/",
+                                            timeout=5) as reply:
+                    page = reply.read().decode()
+            except OSError:
+                time.sleep(0.5)
+        assert page is not None, "mkdocs serve answered nothing in 180 s"
+        assert "kinexplore.agents" in page and ":::" not in page
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
 
 
 @pytest.mark.slow
@@ -119,5 +165,27 @@ def test_readme_test_command_installs_every_extra():
     extras = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
                  ["optional-dependencies"])
     command = re.findall(r"```bash\n(.+?)\n```", (ROOT / "README.md").read_text())[1]
-    installed = re.search(r'pip install -e "\.\[([^\]]+)\]"', command).group(1).split(",")
+    installed = re.search(r'pip install -c constraints\.txt -e "\.\[([^\]]+)\]"',
+                          command).group(1).split(",")
     assert set(installed) == extras
+
+
+def test_constraints_pin_everything_the_package_names():
+    """constraints.txt holds exact pins only, one for every distribution pyproject.toml names
+    (core and every extra), and the docs' tested-versions table is made from it."""
+    tomllib = pytest.importorskip("tomllib")
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    hook = load_hook("tested_versions")
+    text = (ROOT / "constraints.txt").read_text()
+    lines = [line for line in text.splitlines() if line and not line.startswith("#")]
+    assert lines and all(hook.PIN.match(line) for line in lines), "exact name==version pins"
+    pinned = hook.pins(text)
+    assert len(pinned) == len(lines), "one pin per distribution"
+    named = hook.requirement_names(pyproject)
+    assert {"numpy", "mypy", "mkdocs", "stable-baselines3", "ray"} <= set(named)
+    assert set(named) <= set(pinned), set(named) - set(pinned)
+    rendered = hook.table(text, pyproject)
+    assert f"| numpy | {pinned['numpy']} | core |" in rendered
+    assert f"| mypy | {pinned['mypy']} | test |" in rendered
+    # the package itself keeps ranges, so users get current releases
+    assert not any("==" in r for r in pyproject["project"]["dependencies"])
