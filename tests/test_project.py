@@ -19,14 +19,18 @@ def test_readme_opens_with_the_two_setup_commands():
     main_job, tests = readme_commands()[:2]
     assert "kinexplore evaluate" in main_job and main_job.startswith("python3 -m venv")
     assert "pytest" in tests and "torch==2.13.0" in tests
-    extras = re.search(r'pip install -e "\.\[(.+?)\]"', tests).group(1).split(",")
-    assert {"render", "train", "distributed", "test"} <= set(extras)  # every extra's tests run
+    # every extra's tests run, at the pinned versions
+    extras = re.search(r'pip install -c constraints\.txt -e "\.\[(.+?)\]"', tests).group(1)
+    assert {"render", "train", "distributed", "test"} <= set(extras.split(","))
 
 
 def test_ci_runs_the_readme_test_command_verbatim():
     tests = readme_commands()[1]
+    proc = subprocess.run(["bash", str(ROOT / ".ci" / "run"), "--print-command"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.rstrip("\n") == tests
     ci = (ROOT / ".ci" / "run").read_text()
-    assert tests in ci.splitlines()
     assert "status" in ci and "-eq 5" in ci
 
 
