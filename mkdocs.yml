@@ -66,3 +66,4 @@ nav:
       - kinexplore.envs: api/envs.md
       - kinexplore.baselines: api/baselines.md
       - kinexplore.agents: api/agents.md
+      - kinexplore.cli: api/cli.md

@@ -1,1 +1,2 @@
-"""Agents, the evaluation harness and the command line (imports nothing heavy at load time)."""
+"""The shipped policies and the shield at the root; evaluation/ and training/ (imports nothing
+heavy at load time)."""

@@ -18,10 +18,10 @@ import numpy as np
 from ..baselines.contract import Action, Observation
 from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-exported
 from ..identification.kinematics import DualArmRobot
-from .observation import ObservationScaler, rebuild_dict_space
 from .optional import require_sb3
 from .shield import ShieldedAgent
-from .train_config import read_saved_config
+from .training.observation import ObservationScaler, rebuild_dict_space
+from .training.train_config import read_saved_config
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -116,8 +116,8 @@ def training_record(path: Path) -> dict[str, Any]:
     """How the model at ``path`` was trained, as far as scoring it needs (``algo``, the
     ``observation`` layout, ``shield``): the ``config.json`` that ``kinexplore train`` saved
     beside it, else the run record rl-zoo3 saved there
-    (:func:`~kinexplore.agents.zoo.read_zoo_run`)."""
-    from .zoo import WRAPPER, ZooRunError, read_zoo_run
+    (:func:`~kinexplore.agents.training.zoo.read_zoo_run`)."""
+    from .training.zoo import WRAPPER, ZooRunError, read_zoo_run
 
     try:
         config = read_saved_config(path)

@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from common import RESULTS, machine, short_commit, time_identifier
 
-from kinexplore.agents.harness import make_agent
+from kinexplore.agents.evaluation.harness import make_agent
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 GOAL = 3.0

@@ -2,9 +2,9 @@
 
 Run: python benchmarks/bench_identify_cli.py [--samples 50000] [--repeats 5]
 
-* the command: ``python -m kinexplore.agents.cli identify DATA.csv --structure RR --json`` in a
+* the command: ``python -m kinexplore.cli identify DATA.csv --structure RR --json`` in a
   subprocess, wall time (process start, imports, CSV reading, fit, output);
-* its start-up alone: ``python -m kinexplore.agents.cli identify --help`` the same way, and the
+* its start-up alone: ``python -m kinexplore.cli identify --help`` the same way, and the
   modules the command imports (it must load neither Gymnasium nor pymunk);
 * the same command in a process that imports Gymnasium first, as ``import kinexplore`` did
   before the environments were registered on Gymnasium's import: what that costs;
@@ -86,14 +86,14 @@ def main() -> None:
                   if k not in ("PYTHONDONTWRITEBYTECODE", BLAS_THREADS)}
         cached["PYTHONPYCACHEPREFIX"] = str(Path(tmp) / "pycache")
         serial = {**cached, BLAS_THREADS: "1"}
-        cli = [sys.executable, "-m", "kinexplore.agents.cli", "identify"]
+        cli = [sys.executable, "-m", "kinexplore.cli", "identify"]
         command = [*cli, str(path), "--structure", "RR", "--json"]
         processes: dict[str, tuple[list[str], dict[str, str] | None]] = {
             "command": (command, cached),
             "startup": ([*cli, "--help"], cached),
             "with_gymnasium": ([sys.executable, "-c", "import sys, runpy, gymnasium; "
                                 f"sys.argv[1:] = {command[3:]!r}; runpy.run_module("
-                                "'kinexplore.agents.cli', run_name='__main__')"], cached),
+                                "'kinexplore.cli', run_name='__main__')"], cached),
             "command_inherited_env": (command, None),
             "python": ([sys.executable, "-c", "pass"], cached),
             "numpy": ([sys.executable, "-c", "import numpy"], cached),

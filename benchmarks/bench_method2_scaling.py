@@ -79,7 +79,7 @@ def whole_jobs(z, repeats: int = 3) -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rr.csv"
         np.savetxt(path, z, delimiter=",", header="x,y,phi", comments="")
-        ours_cmd = [sys.executable, "-m", "kinexplore.agents.cli", "identify", str(path),
+        ours_cmd = [sys.executable, "-m", "kinexplore.cli", "identify", str(path),
                     "--structure", "RR", "--json"]
         scipy_cmd = [sys.executable, __file__, "--scipy-job", str(path)]
         return (min(timed(ours_cmd) for _ in range(repeats)),

@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from kinexplore.agents.harness import evaluate
+from kinexplore.agents.evaluation.harness import evaluate
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

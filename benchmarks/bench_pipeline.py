@@ -24,9 +24,9 @@ import time
 import numpy as np
 from common import RESULTS, machine, short_commit
 
-from kinexplore.agents.cmd_evaluate import resolve_agents, write_outputs
-from kinexplore.agents.harness import evaluate
-from kinexplore.agents.summary import format_table, plot_success
+from kinexplore.agents.evaluation.harness import evaluate
+from kinexplore.agents.evaluation.summary import format_table, plot_success
+from kinexplore.cli.evaluate import resolve_agents, write_outputs
 
 CALIBRATION_SIGMAS = 3.0
 """A constant counts as calibrated when within this many reported std of the truth."""

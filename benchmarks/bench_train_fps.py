@@ -2,7 +2,8 @@
 Pendulum-v1, in one run.
 
 The process starts as ``kinexplore train`` does (numpy with one BLAS thread), and Linkage-v0's
-vector envs are the ones ``kinexplore train`` builds (``kinexplore.agents.train.make_vec_env``).
+vector envs are the ones ``kinexplore train`` builds
+(``kinexplore.agents.training.train.make_vec_env``).
 The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, one torch
 thread) learn for the same number of steps: Pendulum-v1 and Linkage-v0 with one environment
 (DummyVecEnv), then Linkage-v0 with two environments in subprocesses (SubprocVecEnv, what
@@ -24,7 +25,7 @@ import json
 import time
 from pathlib import Path
 
-from kinexplore.agents.cli import serial_blas
+from kinexplore.cli import serial_blas
 
 serial_blas("train")  # before numpy loads: the BLAS that `kinexplore train` starts with
 
@@ -35,10 +36,11 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
-from kinexplore.agents.train import make_vec_env as training_vec_env  # noqa: E402
-from kinexplore.agents.train_config import load_config  # noqa: E402
+from kinexplore.agents.training.train import make_vec_env as training_vec_env  # noqa: E402
+from kinexplore.agents.training.train_config import load_config  # noqa: E402
 
-RECIPE = Path(__file__).resolve().parents[1] / "agents" / "configs" / "linkage_ppo.json"
+RECIPE = (Path(__file__).resolve().parents[1] / "agents" / "training" / "configs"
+          / "linkage_ppo.json")
 
 
 def linkage_fps(steps: int, config, n_envs: int) -> float:

@@ -134,8 +134,8 @@ def training_fps(env_id: str, vec_env: str, steps: int, seed: int) -> float:
     import torch
     from bench_train_fps import learn_fps
 
-    from kinexplore.agents.train import make_vec_env
-    from kinexplore.agents.train_config import load_config
+    from kinexplore.agents.training.train import make_vec_env
+    from kinexplore.agents.training.train_config import load_config
 
     torch.set_num_threads(1)
     config = load_config(None, {"env": env_id, "n_envs": TRAIN_ENVS, "vec_env": vec_env,

@@ -19,8 +19,8 @@ import numpy as np
 
 import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.envs.hud import status_lines
 from kinexplore.envs.linkage import random_linkage
-from kinexplore.envs.rendering import status_lines
 
 DOCS_IMAGES = Path(__file__).resolve().parent.parent / "docs" / "images"
 

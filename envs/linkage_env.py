@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +20,9 @@ from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
 from .world import World, WorldConfig
+
+if TYPE_CHECKING:  # pygame and the renderer load at the first render()
+    from .rendering import Renderer
 
 RANDOM_ATTEMPTS = 20
 """Random linkages drawn per reset before giving up on finding one both arms can hold."""
@@ -240,7 +243,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self._build_obs = ObservationBuilder(obs_space)
         self.linkage: Linkage | None = None
         self.world: World | None = None
-        self._renderer: Any = None  # a rendering.Renderer, made at the first render()
+        self._renderer: Renderer | None = None  # made at the first render()
 
     # -- episode ------------------------------------------------------------------------------
 

@@ -24,56 +24,59 @@ The view is fitted to the scene when an episode starts, with room for the motion
 widens (never narrows) within an episode if the scene leaves it, so that a video's camera stays
 still.  The frame may show the truth: it is the environment's own picture, not an agent's input.
 
-pygame is imported lazily (the ``render`` extra); only ``pygame.display`` (human mode) and
-``pygame.font`` are initialized.
+The renderer reads all it shows through :class:`~kinexplore.envs.frame.Drawable`; the scene's
+geometry is :mod:`kinexplore.envs.scene`'s, the text block and the legend
+:mod:`kinexplore.envs.hud`'s.  pygame is imported lazily (the ``render`` extra); only
+``pygame.display`` (human mode) and ``pygame.font`` are initialized.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, NamedTuple, TypedDict
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from gymnasium.error import DependencyNotInstalled
 from numpy.typing import ArrayLike
 
-from ..identification.chain import chain_model, display_name
-from ..identification.scoring import parameter_errors
 from ..identification.se2 import FloatArray
+from .frame import (
+    ARM,
+    BACKGROUND,
+    FONT_SIZE,
+    FOOTER,
+    GHOST,
+    GRASP,
+    HEADER,
+    HEIGHT,
+    INK,
+    LABEL_SIZE,
+    MUTED,
+    PAD,
+    PANEL,
+    RAIL,
+    TRACK,
+    TRACK_WIDTH,
+    WIDTH,
+    Box,
+    Colour,
+    Drawable,
+    Label,
+    Point,
+    load_colour,
+    world_of,
+)
+from .hud import Hud, load_of, partition_of
+from .scene import GhostGeometry, PivotMark, SlideMark, TruthGeometry, ghost_of, truth_geometry
 
 if TYPE_CHECKING:  # pygame itself is imported when a Renderer is made (the render extra)
     import pygame
 
-    from ..identification.kinematics import DualArmRobot
-    from ..identification.online import Posterior
-    from .linkage import Linkage
-    from .linkage_env import LinkageEnv
     from .world import World
 
-WIDTH, HEIGHT = 768, 576
-"""Frame size (pixels): 4:3, both multiples of 16 (the macroblock video encoders work in)."""
-
-HEADER = 104
-"""Height (pixels) of the text block above the scene."""
-
-FOOTER = 26
-"""Height (pixels) of the legend strip below the scene."""
-
-PAD = 14
-"""Blank border (pixels) around the scene."""
 
 VIEW_MARGIN = 0.12
 """Room (m) left around the scene at an episode's start, for the motion to come."""
-
-FONT_SIZE, LABEL_SIZE = 22, 18
-"""Font sizes (pixels) of the text block and of labels."""
-
-LINE_HEIGHT = 23
-"""Distance (pixels) between two lines of the text block."""
-
-GAUGE = (170, 14)
-"""Width and height (pixels) of the load gauge."""
 
 INSET = (340, 216)
 """Size (pixels) of the object's close-up."""
@@ -87,27 +90,8 @@ INSET_MIN_ZOOM = 1.5
 LABEL_GAP = 16
 """Distance (pixels) of a label's centre from what it names."""
 
-TRACK_WIDTH = 15
-"""Width (pixels) of a sliding joint's track, drawn under the object."""
-
 SEGMENT_SAMPLES = 12
 """Points per segment when testing where the close-up would hide the scene."""
-
-DASH, GAP = 9, 6
-"""Dash and gap lengths (pixels) of the ghost's dashed lines."""
-
-# Colours (RGB).
-BACKGROUND = (250, 250, 250)
-PANEL = (236, 239, 244)
-INK = (30, 30, 30)
-MUTED = (110, 110, 120)
-ARM = (60, 90, 160)
-RAIL = (90, 90, 90)
-TRACK = (205, 205, 210)
-GRASP = (20, 20, 20)
-GHOST = (170, 40, 200)
-SAFE, WARN, DAMAGE = (40, 150, 60), (230, 150, 20), (215, 35, 35)
-"""Load colours: unloaded, half the damage threshold, at the threshold."""
 
 ARM_WIDTH, OBJECT_WIDTH, GHOST_WIDTH, RAIL_WIDTH = 10, 9, 3, 2
 """Line widths (pixels)."""
@@ -120,61 +104,6 @@ GRASP_SIZE = 9
 
 CARRIAGE = (11, 7)
 """Half-length and half-width (pixels) of a sliding joint's carriage."""
-
-Colour = tuple[int, int, int]
-"""An RGB colour."""
-
-Point = Sequence[float] | np.ndarray
-"""A 2-vector: a world point (m, y up) or a pixel (y down)."""
-
-Box = tuple[float, float, float, float]
-"""A pixel box (left, top, width, height)."""
-
-Label = tuple[str, Point, np.ndarray, bool]
-"""A label to place: (text, pixel point, hint direction, fixed along the hint)."""
-
-
-class PivotMark(NamedTuple):
-    """A hidden revolute joint of the true object (world, m)."""
-
-    point: FloatArray
-
-
-class SlideMark(NamedTuple):
-    """A hidden sliding joint of the true object (world, m): the point on its axis where the
-    link before it ends, its rail's two stops, the slider's carriage and the unit axis."""
-
-    point: FloatArray
-    rail: tuple[FloatArray, FloatArray]
-    carriage: FloatArray
-    axis: FloatArray
-
-
-class TruthGeometry(TypedDict):
-    """The true object at one configuration (world, m); see :func:`_truth_geometry`."""
-
-    material: list[FloatArray]
-    joints: list[PivotMark | SlideMark]
-    grasps: FloatArray
-    object_points: FloatArray
-    segments: list[FloatArray]
-    points: FloatArray
-
-
-class GhostGeometry(TypedDict):
-    """An estimate's chain hung from arm 1's grasp (world, m); see :func:`ghost_geometry`."""
-
-    skeleton: FloatArray
-    joints: list[tuple[str, FloatArray]]
-    end: FloatArray
-
-
-def load_colour(load: float) -> Colour:
-    """Green at no load, amber at half the damage threshold, red at (and beyond) it."""
-    t = min(1.0, max(0.0, float(load)))
-    a, b, u = (SAFE, WARN, 2 * t) if t < 0.5 else (WARN, DAMAGE, 2 * t - 1)
-    r, g, b_ = (int(round(x + (y - x) * u)) for x, y in zip(a, b, strict=True))
-    return r, g, b_
 
 
 class View:
@@ -225,88 +154,20 @@ def _inset_boxes() -> list[tuple[int, int, int, int]]:
             (left, top, w, h), (right, top, w, h), (centre, top, w, h)]
 
 
-class Renderer:
-    """Draws a :class:`~kinexplore.envs.linkage_env.LinkageEnv` (``draw(env)``)."""
+class Renderer(Hud):
+    """Draws a :class:`~kinexplore.envs.frame.Drawable`, such as a
+    :class:`~kinexplore.envs.linkage_env.LinkageEnv` (``draw(env)``)."""
 
     def __init__(self, mode: str, fps: int) -> None:
-        try:
-            import pygame
-            import pygame.gfxdraw
-        except ImportError as err:
-            raise DependencyNotInstalled(
-                "pygame is not installed; install the render extra: "
-                'pip install "kinexplore[render]"'
-            ) from err
-        self.pygame, self.gfx, self.mode, self.fps = pygame, pygame.gfxdraw, mode, fps
+        super().__init__()
+        self.mode, self.fps = mode, fps
         self.screen: pygame.Surface | None = None  # the window (human mode), at the first draw
         self.clock: pygame.time.Clock | None = None
-        self.fonts: tuple[pygame.font.Font, pygame.font.Font] | None = None  # text, labels
         self.view: View | None = None  # the whole scene's View, fitted at an episode's first frame
         self.zoom: View | None = None  # the object's close-up View
         self.inset_box: tuple[int, int, int, int] = _inset_boxes()[0]
         self.show_inset = False
         self._world: World | None = None  # the world the views were fitted to (new: new episode)
-
-    # -- drawing primitives ---------------------------------------------------------------------
-
-    def _line(self, surf: pygame.Surface, colour: Colour, a: Point, b: Point, width: int) -> None:
-        """A straight line of ``width`` pixels with round ends, anti-aliased."""
-        (ax, ay), (bx, by) = a, b
-        if width <= 1:
-            self.pygame.draw.aaline(surf, colour, (ax, ay), (bx, by))
-            return
-        dx, dy = bx - ax, by - ay
-        n = math.hypot(dx, dy)
-        if n > 1e-9:
-            ox, oy = -dy / n * width / 2, dx / n * width / 2
-            poly = [(ax + ox, ay + oy), (bx + ox, by + oy), (bx - ox, by - oy), (ax - ox, ay - oy)]
-            self.gfx.filled_polygon(surf, poly, colour)
-            self.gfx.aapolygon(surf, poly, colour)
-        for x, y in (a, b):
-            self._disc(surf, (x, y), width / 2, colour)
-
-    def _disc(self, surf: pygame.Surface, c: Point, r: float, fill: Colour,
-              outline: Colour | None = None) -> None:
-        x, y, r = int(round(c[0])), int(round(c[1])), max(1, int(round(r)))
-        self.gfx.filled_circle(surf, x, y, r, fill)
-        self.gfx.aacircle(surf, x, y, r, outline or fill)
-        if outline is not None:
-            self.gfx.aacircle(surf, x, y, r - 1, outline)
-
-    def _ring(self, surf: pygame.Surface, c: Point, r: float, colour: Colour) -> None:
-        """An unfilled circle two pixels wide."""
-        x, y, r = int(round(c[0])), int(round(c[1])), max(2, int(round(r)))
-        self.gfx.aacircle(surf, x, y, r, colour)
-        self.gfx.aacircle(surf, x, y, r - 1, colour)
-
-    def _dashed(self, surf: pygame.Surface, colour: Colour, points: Sequence[Point],
-                width: int) -> None:
-        """A dashed polyline; the dash pattern runs on across its corners."""
-        phase = 0.0  # distance (pixels) into the current dash + gap period
-        for a, b in zip(points[:-1], points[1:], strict=True):
-            a, b = np.asarray(a, float), np.asarray(b, float)
-            length = float(np.hypot(*(b - a)))
-            s = 0.0
-            while s < length:
-                in_dash = phase < DASH
-                step = min((DASH - phase) if in_dash else (DASH + GAP - phase), length - s)
-                if in_dash:
-                    u0, u1 = s / length, (s + step) / length
-                    self._line(surf, colour, a + u0 * (b - a), a + u1 * (b - a), width)
-                s += step
-                phase = (phase + step) % (DASH + GAP)
-
-    def _text(self, surf: pygame.Surface, text: str, pos: Point, colour: Colour = INK,
-              small: bool = False, boxed: bool = False) -> int:
-        """Blit ``text`` with its top left at ``pos``; returns its width (pixels)."""
-        if self.fonts is None:
-            return 0
-        img = self.fonts[1 if small else 0].render(text, True, colour)
-        if boxed:  # a light box keeps labels readable over lines
-            box = img.get_rect(topleft=(int(pos[0]), int(pos[1]))).inflate(4, 2)
-            self.pygame.draw.rect(surf, BACKGROUND, box)
-        surf.blit(img, (int(pos[0]), int(pos[1])))
-        return img.get_width()
 
     # -- frame ----------------------------------------------------------------------------------
 
@@ -323,7 +184,7 @@ class Renderer:
         except (ImportError, NotImplementedError, RuntimeError):  # pygame without its font module
             self.fonts = None
 
-    def _fit(self, env: LinkageEnv, truth: TruthGeometry) -> tuple[View, View]:
+    def _fit(self, env: Drawable, truth: TruthGeometry) -> tuple[View, View]:
         """Fit the views at an episode's start; afterwards only widen them.  Returns the scene's
         view and the close-up's."""
         scene = np.vstack([truth["points"], env.robot.bases[:, :2]])
@@ -357,7 +218,7 @@ class Renderer:
 
         return min(_inset_boxes(), key=covered)  # the first of the least covered
 
-    def draw(self, env: LinkageEnv) -> np.ndarray | None:
+    def draw(self, env: Drawable) -> np.ndarray | None:
         """Draw one frame of ``env`` (the unwrapped environment); an RGB array in rgb_array
         mode, None in human mode."""
         if env.world is None:
@@ -367,10 +228,10 @@ class Renderer:
             self._setup()
         surf = pg.Surface((WIDTH, HEIGHT))
         surf.fill(BACKGROUND)
-        truth = _truth_geometry(env)
-        ghost = _ghost_geometry(env)
+        truth = truth_geometry(env)
+        ghost = ghost_of(env)
         view, zoom = self._fit(env, truth)
-        load = _load(env)[0]
+        load = load_of(env)[0]
         colour = load_colour(load)
         self._scene(surf, view, env, truth, ghost, colour, labels=not self.show_inset)
         if self.show_inset:
@@ -387,7 +248,7 @@ class Renderer:
         rgb = np.frombuffer(pg.image.tobytes(surf, "RGB"), np.uint8)
         return rgb.reshape(HEIGHT, WIDTH, 3).copy()
 
-    def _inset(self, surf: pygame.Surface, view: View, zoom: View, env: LinkageEnv,
+    def _inset(self, surf: pygame.Surface, view: View, zoom: View, env: Drawable,
                truth: TruthGeometry, ghost: GhostGeometry | None, colour: Colour) -> None:
         """The object's close-up (``zoom``), with its frame drawn in the scene (``view``) where
         it looks."""
@@ -405,9 +266,9 @@ class Renderer:
         pg.draw.rect(sub, MUTED, (0, 0, w, h), 1)
         surf.blit(sub, (left, top))
 
-    def _scene(self, surf: pygame.Surface, view: View, env: LinkageEnv, truth: TruthGeometry,
+    def _scene(self, surf: pygame.Surface, view: View, env: Drawable, truth: TruthGeometry,
                ghost: GhostGeometry | None, colour: Colour, labels: bool) -> None:
-        rods = env._sim().world_rods()
+        rods = world_of(env).world_rods()
         names: list[Label] = []
         self._arms(surf, view, env, rods)
         self._object(surf, view, truth, colour, names)
@@ -444,10 +305,10 @@ class Renderer:
             taken.append(rect.inflate(4, 2))
             self._text(surf, text, rect.topleft, small=True, boxed=True)
 
-    def _arms(self, surf: pygame.Surface, view: View, env: LinkageEnv,
+    def _arms(self, surf: pygame.Surface, view: View, env: Drawable,
               rods: list[list[FloatArray]]) -> None:
         px = view.px
-        pas = _partition(env).astype(bool)
+        pas = partition_of(env).astype(bool)
         for k in range(2):  # ground marks under the bases
             x, y = px(env.robot.bases[k][:2])
             self._line(surf, MUTED, (x - 14, y + 9), (x + 14, y + 9), 3)
@@ -536,77 +397,10 @@ class Renderer:
         for s in (1, -1):  # a cross where the estimate puts grasp 2
             self._line(surf, GHOST, (end[0] - 7, end[1] - 7 * s), (end[0] + 7, end[1] + 7 * s), 2)
 
-    def _header(self, surf: pygame.Surface, env: LinkageEnv, load: float, ghost: bool) -> None:
-        pg = self.pygame
-        pg.draw.rect(surf, PANEL, (0, 0, WIDTH, HEADER))
-        y = 8
-        for text in status_lines(env, ghost):
-            self._text(surf, text, (12, y))
-            y += LINE_HEIGHT
-        gx, gw, gh = WIDTH - GAUGE[0] - 20, *GAUGE  # the load gauge, right of the last line
-        gy = y - LINE_HEIGHT + 1
-        pg.draw.rect(surf, BACKGROUND, (gx, gy, gw, gh))
-        pg.draw.rect(surf, load_colour(load), (gx, gy, int(gw * min(1.0, load)), gh))
-        pg.draw.rect(surf, MUTED, (gx, gy, gw, gh), 1)
-
-    def _legend(self, surf: pygame.Surface) -> None:
-        pg = self.pygame
-        top = HEIGHT - FOOTER
-        pg.draw.rect(surf, PANEL, (0, top, WIDTH, FOOTER))
-        y = top + FOOTER // 2
-        x = 12
-        items: list[tuple[str, Callable[[float], None]]] = [
-            ("arm", lambda x: self._line(surf, ARM, (x, y), (x + 22, y), 6)),
-            ("object (colour: load)", lambda x: self._line(surf, SAFE, (x, y), (x + 22, y), 6)),
-            ("estimate (x: its grasp 2)",
-             lambda x: self._dashed(surf, GHOST, [(x, y), (x + 24, y)], 3)),
-            ("slide track and stops",
-             lambda x: self._line(surf, TRACK, (x, y), (x + 22, y), TRACK_WIDTH // 2)),
-            ("G grasp, J hidden joint", lambda x: None),
-        ]
-        for text, icon in items:
-            icon(x)
-            x += 30 + self._text(surf, text, (x + 30, y - LABEL_SIZE // 2 + 2), MUTED,
-                                 small=True) + 16
-
     def close(self) -> None:
         if self.screen is not None and self.mode == "human":
             self.pygame.display.quit()
         self.screen = None
-
-
-# -- geometry (plain numpy, testable without pygame) --------------------------------------------
-
-
-def _truth_geometry(env: LinkageEnv) -> TruthGeometry:
-    """The true object at the current configuration (world, m): its material (the physics'
-    rods), joints (pivots, and slides with their rail ends, carriage and axis), grasp frames,
-    and the points the views must hold."""
-    from .linkage import link_frames
-
-    world, linkage = env._sim(), env._truth()
-    q = world.object_joints()
-    frames = link_frames(linkage, world.grasp_frames()[0], q)
-    rods = world.world_rods()
-    material = [r[0] for r in rods[4:]]  # every object link is a body of its own
-    joints: list[PivotMark | SlideMark] = []
-    obj = [frames.grasps[:, :2], *material]
-    for j in range(linkage.p):
-        point = frames.joint_points[j]
-        axis = frames.slide_axes[j]
-        if np.any(axis):
-            lo, hi = linkage.joint_limits[j]
-            rail = (point + lo * axis, point + hi * axis)
-            joints.append(SlideMark(point, rail, point + q[j] * axis, axis))
-            obj.append(np.array([point, *rail]))
-        else:
-            joints.append(PivotMark(point))
-            obj.append(point[None, :])
-    segments = [seg for body in rods for seg in body]
-    obj_points = np.vstack(obj)
-    return {"material": material, "joints": joints, "grasps": frames.grasps,
-            "object_points": obj_points, "segments": segments,
-            "points": np.vstack([obj_points, *segments])}
 
 
 def _densify(segments: Sequence[ArrayLike]) -> FloatArray:
@@ -615,114 +409,3 @@ def _densify(segments: Sequence[ArrayLike]) -> FloatArray:
     return np.vstack([a + u * (b - a) for a, b in (np.asarray(s, float) for s in segments)])
 
 
-def ghost_geometry(structure: str, estimate: dict[str, float], robot: DualArmRobot,
-                   arm_q: FloatArray) -> GhostGeometry | None:
-    """The chain of an estimate hung from arm 1's grasp, its joints fitted to the pose.
-
-    Returns the skeleton (the polyline grasp 1, joint points, slider points, chain end), the
-    joints (kind, world point) and the chain's end (where grasp 2 would be), or None if the
-    joints cannot be fitted.  The skeleton draws every chain in the same way whatever its joint
-    limits: a sliding joint is the segment from its axis' foot to the slider, so a P chain's
-    ghost is as long as its slide's current extension.
-    """
-    from ..identification import fit_joints
-    from .linkage import Linkage, link_frames
-
-    model = chain_model(structure)
-    x = np.array([estimate[n] for n in model.param_names], dtype=float)
-    z = robot.relative_pose(arm_q)
-    try:
-        q = fit_joints(structure, x, z[None, :])[0] if model.p else np.zeros(0)
-        if not np.all(np.isfinite(q)):
-            return None
-        # limits only have to contain q; the skeleton does not use them
-        ghost = Linkage(structure, dict(zip(model.param_names, x, strict=True)),
-                        tuple((v - 1.0, v + 1.0) for v in q), tuple(q))
-        frames = link_frames(ghost, robot.end_effectors(arm_q)[0], q)
-    except (ValueError, np.linalg.LinAlgError):
-        return None
-    skeleton = [frames.grasps[0][:2]]
-    joints = []
-    for j in range(model.p):
-        kind = "P" if np.any(frames.slide_axes[j]) else "R"
-        joints.append((kind, frames.joint_points[j]))
-        skeleton.append(frames.joint_points[j])
-        if kind == "P":
-            skeleton.append(frames.links[j + 1][:2])
-    skeleton.append(frames.grasps[1][:2])
-    return {"skeleton": np.array(skeleton), "joints": joints, "end": frames.grasps[1][:2]}
-
-
-def _ghost_geometry(env: LinkageEnv) -> GhostGeometry | None:
-    belief = env.identifier.posterior
-    if belief.structure is None:
-        return None
-    return ghost_geometry(belief.structure, belief.estimate, env.robot,
-                          env._sim().joint_positions())
-
-
-def status_lines(env: LinkageEnv, ghost: bool = True) -> list[str]:
-    """The text block: step and time, partition, truth and belief, worst std, error and load.
-
-    ``ghost`` says whether the estimate's ghost could be drawn (its joints fitted).
-    """
-    world, truth, belief = env._sim(), env._truth(), env.identifier.posterior
-    step = int(round(world.time / world.config.control_period))
-    pas = _partition(env)
-    lines = [f"step {step}  ({world.time:.2f} s)     partition (PAS): arm 1 {pas[0]} {pas[1]},"
-             f" arm 2 {pas[2]} {pas[3]}   (1 = servoed, joint drawn filled)"]
-    name = f" ({truth.name})" if truth.name else ""
-    if belief.structure is None:
-        lines.append(f"truth: {display_name(truth.structure)}{name}     belief: none yet")
-        lines.append("")
-    else:
-        prob = float(belief.probabilities.get(belief.structure, 0.0))
-        lines.append(f"truth: {display_name(truth.structure)}{name}     belief: "
-                     f"{display_name(belief.structure)}, p = {prob:.2f}"
-                     + ("" if ghost else "   (no ghost: the joints could not be fitted)"))
-        error = _estimate_error(truth, belief)
-        lines.append(f"worst std: {_mm_deg(*_split(belief.std))}     error vs truth: "
-                     + (_mm_deg(*error) if error else "wrong structure"))
-    load, force, torque = _load(env)
-    lines.append(f"load: {load:4.0%}     force {force:6.1f} N of {env.damage_force:.0f}     "
-                 f"torque {torque:5.2f} N m of {env.damage_torque:.0f}")
-    return lines
-
-
-def _partition(env: LinkageEnv) -> np.ndarray:
-    """The partition in force (4,) int, 1 = primary: the one the last step was taken with."""
-    return np.asarray(env.partition, dtype=int)
-
-
-def _load(env: LinkageEnv) -> tuple[float, float, float]:
-    """Load (fraction of the damage threshold), force (N) and torque (N m) of the last step."""
-    force, torque = env._sim().interaction()
-    return max(force / env.damage_force, torque / env.damage_torque), force, torque
-
-
-def _split(values: dict[str, float]) -> tuple[list[float], list[float]]:
-    lengths = [abs(v) for n, v in values.items() if not n.startswith("theta")]
-    angles = [abs(v) for n, v in values.items() if n.startswith("theta")]
-    return lengths, angles
-
-
-def _mm_deg(lengths: Sequence[float], angles: Sequence[float]) -> str:
-    """The largest length (mm) and angle (deg); ``unbounded`` for an infinite one."""
-    parts = []
-    for values, scale, unit in ((lengths, 1e3, "mm"), (angles, 180 / math.pi, "deg")):
-        if len(values):
-            worst = max(values)
-            parts.append(f"{worst * scale:.3g} {unit}" if math.isfinite(worst)
-                         else f"unbounded ({unit})")
-    return " / ".join(parts) or "-"
-
-
-def _estimate_error(truth: Linkage,
-                    belief: Posterior) -> tuple[list[float], list[float]] | None:
-    """Per-constant errors (m, rad) split into lengths and angles; None for a wrong structure."""
-    if belief.structure != truth.structure:
-        return None
-    model = chain_model(truth.structure)
-    x = np.array([belief.estimate[n] for n in model.param_names], dtype=float)
-    err = parameter_errors(truth.structure, x, truth.x)
-    return _split(dict(zip(model.param_names, err, strict=True)))

@@ -1,7 +1,7 @@
 """The Box action stable-baselines3 supports (SB3 has no Dict actions).
 
 The environment SB3 trains and evaluates on is
-:func:`kinexplore.agents.train_env.make_training_env`, which adds this wrapper, the flat
+:func:`kinexplore.agents.training.train_env.make_training_env`, which adds this wrapper, the flat
 scaled observation and the training-only reward terms."""
 
 from __future__ import annotations

@@ -22,8 +22,8 @@ import argparse
 import numpy as np
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.harness import evaluate
-from kinexplore.agents.summary import format_table
+from kinexplore.agents.evaluation.harness import evaluate
+from kinexplore.agents.evaluation.summary import format_table
 
 PERIOD = 100
 """Steps per circle of the arm-1 motion (4 s at 0.04 s a step)."""

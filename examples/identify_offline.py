@@ -25,8 +25,8 @@ import gymnasium as gym
 import numpy as np
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.cli import main as kinexplore_cli
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.cli import main as kinexplore_cli
 from kinexplore.identification import select_structure
 
 

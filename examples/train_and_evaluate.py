@@ -1,7 +1,7 @@
 """Train a policy with stable-baselines3 PPO and score it with the evaluation harness.
 
 Needs the ``train`` extra (stable-baselines3; install torch first).  Training uses the
-package's own builder, :func:`kinexplore.agents.train_env.make_training_env` -- the
+package's own builder, :func:`kinexplore.agents.training.train_env.make_training_env` -- the
 environment ``kinexplore train`` trains on: Box(8) actions, flat observations scaled to
 [-1, 1], and the log-error reward term.  The harness then plays the trained policy on the
 Dict-observation environment through :func:`kinexplore.agents.policies.make_policy_agent`,
@@ -20,11 +20,11 @@ from __future__ import annotations
 import argparse
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.harness import evaluate
-from kinexplore.agents.observation import ObservationScaler
+from kinexplore.agents.evaluation.harness import evaluate
+from kinexplore.agents.evaluation.summary import format_table
 from kinexplore.agents.policies import make_policy_agent
-from kinexplore.agents.summary import format_table
-from kinexplore.agents.train_env import RewardShaping, make_training_env
+from kinexplore.agents.training.observation import ObservationScaler
+from kinexplore.agents.training.train_env import RewardShaping, make_training_env
 
 ENV_ID = "kinexplore/Scissors-v0"
 INFORMATION_WEIGHT = 1.0

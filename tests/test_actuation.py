@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.cli import main
-from kinexplore.agents.harness import run_episode
+from kinexplore.agents.evaluation.harness import run_episode
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.mobility import MobilitySearch
 from kinexplore.baselines.motion import CartesianTracker
+from kinexplore.cli import main
 from kinexplore.envs.robot import ArmPhysics, default_robot
 from kinexplore.envs.world import WorldConfig
 from kinexplore.identification.kinematics import STRAIN_FRACTION, Actuation

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents.cli import main
-from kinexplore.agents.harness import make_agent, play_episode
+from kinexplore.agents.evaluation.harness import make_agent, play_episode
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.cli import main
 from kinexplore.identification import DualArmRobot
 
 SEARCH_ONLY = {"terminate_on_identified": False}

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from kinexplore.agents.cli import main
+from kinexplore.cli import main
 
 from conftest import sample_chain
 
@@ -109,7 +109,7 @@ def test_bad_input_one_line_exit_2(tmp_path, rng, kind, capsys):
 
 
 def test_console_script_runs_without_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "kinexplore.agents.cli", "identify",
+    proc = subprocess.run([sys.executable, "-m", "kinexplore.cli", "identify",
                            str(tmp_path / "missing.csv")], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stdout == "" and "no such file" in proc.stderr and "Traceback" not in proc.stderr

@@ -13,8 +13,9 @@ from pathlib import Path
 import pytest
 
 import kinexplore
-from kinexplore.agents import cmd_evaluate, harness
-from kinexplore.agents.cli import main
+from kinexplore.agents.evaluation import harness
+from kinexplore.cli import evaluate as cmd_evaluate
+from kinexplore.cli import main
 
 from conftest import one_line_error
 
@@ -74,7 +75,7 @@ def test_version_has_one_source():
 
 
 def test_version_flag_prints_the_package_version():
-    proc = subprocess.run([sys.executable, "-m", "kinexplore.agents.cli", "--version"],
+    proc = subprocess.run([sys.executable, "-m", "kinexplore.cli", "--version"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"kinexplore {kinexplore.__version__}"
@@ -111,7 +112,7 @@ def test_unwritable_out_fails_before_any_episode(tmp_path, capsys, no_episodes):
 
 def test_writable_out_is_created_and_left_clean(tmp_path):
     out = tmp_path / "new" / "deep"
-    from kinexplore.agents.cli_common import writable_folder
+    from kinexplore.agents.records import writable_folder
 
     assert writable_folder(out) == out
     assert out.is_dir() and list(out.iterdir()) == []  # the probe is gone

@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from kinexplore.agents.cli import main
-from kinexplore.agents.cli_common import CliError
-from kinexplore.agents.cmd_identify import (
+from kinexplore.agents.records import UserError
+from kinexplore.cli import main
+from kinexplore.cli.identify import (
     RESIDUAL_WARNING_RATIO,
     check_enough_for_selection,
     read_poses,
@@ -99,7 +99,7 @@ def test_dash_reads_standard_input(monkeypatch, poses, capsys):
     data = logged_csv(poses).encode("utf-8")
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(data), encoding="utf-8"))
     np.testing.assert_array_equal(read_poses("-"), poses)
-    proc = subprocess.run([sys.executable, "-m", "kinexplore.agents.cli", "identify", "-",
+    proc = subprocess.run([sys.executable, "-m", "kinexplore.cli", "identify", "-",
                            "--structure", "R", "--json"], input=data, capture_output=True)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["structure"] == "R"
@@ -112,7 +112,7 @@ def test_a_bad_row_is_reported_with_its_line_in_the_file(tmp_path, poses):
     text = logged_csv(poses).split("\r\n")
     text[5] = text[5].replace(",ok,", ",ok,oops,")  # line 6, the fourth sample, gains a cell
     path.write_text("\r\n".join(text))
-    with pytest.raises(CliError, match=r"bad\.csv:6: expected 5 values, got 6"):
+    with pytest.raises(UserError, match=r"bad\.csv:6: expected 5 values, got 6"):
         read_poses(str(path))
 
 
@@ -133,7 +133,7 @@ def test_samples_needed_is_the_identifiability_count():
 def test_selection_needs_enough_samples_for_every_candidate(tmp_path, poses, capsys):
     needed = max(smallest_count(s) for s in DEFAULT_CANDIDATES)
     check_enough_for_selection(needed, DEFAULT_CANDIDATES)
-    with pytest.raises(CliError, match=f"RR needs {smallest_count('RR')}"):
+    with pytest.raises(UserError, match=f"RR needs {smallest_count('RR')}"):
         check_enough_for_selection(needed - 1, DEFAULT_CANDIDATES)
     # two samples of a revolute chain fit only the rigid body: selection must not answer rigid
     path = tmp_path / "two.csv"

@@ -12,7 +12,7 @@ class Block:
 sys.meta_path.insert(0, Block())
 import gymnasium as gym
 import kinexplore
-import kinexplore.agents.cli, kinexplore.agents.policies, kinexplore.agents.train
+import kinexplore.cli, kinexplore.agents.policies, kinexplore.agents.training.train
 gym.make('kinexplore/Scissors-v0').reset(seed=0)
 print('ok')
 """

@@ -26,7 +26,7 @@ def test_gymnasium_check_env_without_warnings(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_sb3_check_env_without_warnings(env_id):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    from kinexplore.agents.train_env import make_training_env
+    from kinexplore.agents.training.train_env import make_training_env
 
     env = make_training_env(env_id)
     with warnings.catch_warnings():

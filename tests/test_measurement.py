@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import kinexplore.envs  # noqa: F401  (registers the ids)
-from kinexplore.agents.harness import _Record
+from kinexplore.agents.evaluation.harness import _Record
 from kinexplore.envs.linkage_env import LinkageEnv
 from kinexplore.identification import chain_model, identify
 from kinexplore.identification.online import OnlineIdentifier
@@ -187,11 +187,11 @@ def test_the_observation_length_does_not_depend_on_the_hidden_object():
 
 def test_no_agent_or_wrapper_reads_the_estimate_error():
     """``info["estimate_error"]`` is the truth's verdict: only the harness may read it."""
-    allowed = {ROOT / "agents" / "harness.py", ROOT / "envs" / "linkage_env.py"}
+    allowed = {ROOT / "agents" / "evaluation" / "harness.py", ROOT / "envs" / "linkage_env.py"}
     pattern = re.compile(r"""["']estimate_error["']""")
     readers = [p.relative_to(ROOT).as_posix()
-               for folder in ("agents", "baselines", "envs", "identification")
-               for p in (ROOT / folder).glob("*.py")
+               for folder in ("agents", "baselines", "cli", "envs", "identification")
+               for p in (ROOT / folder).rglob("*.py")
                if p not in allowed and pattern.search(p.read_text())]
     assert readers == []
 

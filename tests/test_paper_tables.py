@@ -3,14 +3,14 @@ import json
 import numpy as np
 import pytest
 
-from kinexplore.agents.cli import main
+from kinexplore.cli import main
 from kinexplore.identification import paper
 from kinexplore.identification.se2 import wrap_angle
 
 
 @pytest.fixture(scope="module")
 def report():
-    from kinexplore.agents.cmd_reproduce import build_report
+    from kinexplore.cli.reproduce import build_report
 
     return build_report()
 

@@ -7,11 +7,11 @@ import os
 
 import pytest
 
-from kinexplore.agents.cli import main
-from kinexplore.agents.cli_common import CliError
-from kinexplore.agents.harness import evaluate
-from kinexplore.agents.parallel import BLAS_THREAD_VARIABLES, run_jobs
+from kinexplore.agents.evaluation.harness import evaluate
+from kinexplore.agents.evaluation.parallel import BLAS_THREAD_VARIABLES, run_jobs
+from kinexplore.agents.records import UserError
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.cli import main
 
 SCISSORS = "kinexplore/Scissors-v0"
 SHORT = {"max_episode_steps": 30, "terminate_on_identified": False}
@@ -84,7 +84,7 @@ def test_a_failing_job_raises_its_own_error(local_ray):
     ({"address": "auto"}, "only for --backend ray"),
 ])
 def test_bad_execution_options_are_refused(options, message):
-    with pytest.raises(CliError, match=message):
+    with pytest.raises(UserError, match=message):
         run_jobs(math.sqrt, [1], progress=False, **options)
 
 

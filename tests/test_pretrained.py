@@ -7,8 +7,7 @@ import json
 import pytest
 
 from kinexplore.agents import pretrained
-from kinexplore.agents.cli import main
-from kinexplore.agents.harness import evaluate
+from kinexplore.agents.evaluation.harness import evaluate
 from kinexplore.agents.optional import MissingTrainExtra
 from kinexplore.agents.pretrained import (
     PRETRAINED,
@@ -16,7 +15,8 @@ from kinexplore.agents.pretrained import (
     pretrained_agent_factory,
     pretrained_path,
 )
-from kinexplore.agents.train_config import load_config
+from kinexplore.agents.training.train_config import load_config
+from kinexplore.cli import main
 
 SHORT = {"max_episode_steps": 40}
 

@@ -36,7 +36,7 @@ def test_ci_runs_the_readme_test_command_verbatim():
 
 def test_core_imports_without_torch_or_pygame():
     code = ("import sys, kinexplore, kinexplore.identification, kinexplore.envs, "
-            "kinexplore.baselines.agents, kinexplore.agents.cli; "
+            "kinexplore.baselines.agents, kinexplore.cli; "
             "import gymnasium as gym; gym.make('kinexplore/Scissors-v0').reset(seed=0); "
             "bad = [m for m in ('torch', 'pygame', 'stable_baselines3') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.envs import rendering
+from kinexplore.envs import frame, hud, rendering, scene
 from kinexplore.envs.linkage import random_linkage
 
 HOLD = {"pas": np.array([1, 1, 1, 0]), "move": np.full(4, 0.4, np.float32)}
@@ -38,7 +38,7 @@ def set_belief(env, stand_in) -> None:
 
 def colour_count(img, colour) -> int:
     """Pixels of exactly ``colour`` in the scene (between the text block and the legend)."""
-    scene = img[rendering.HEADER:rendering.HEIGHT - rendering.FOOTER]
+    scene = img[frame.HEADER:frame.HEIGHT - frame.FOOTER]
     return int(np.sum(np.all(scene == np.array(colour, np.uint8), axis=-1)))
 
 
@@ -47,12 +47,12 @@ def test_frame_shape_and_view_fills_the_scene_box():
     env = make_env()
     env.reset(seed=0)
     img = env.render()
-    assert img.shape == (rendering.HEIGHT, rendering.WIDTH, 3) and img.dtype == np.uint8
-    top, bottom = rendering.HEADER, rendering.HEIGHT - rendering.FOOTER
-    content = np.any(img[top:bottom] != np.array(rendering.BACKGROUND, np.uint8), axis=-1)
+    assert img.shape == (frame.HEIGHT, frame.WIDTH, 3) and img.dtype == np.uint8
+    top, bottom = frame.HEADER, frame.HEIGHT - frame.FOOTER
+    content = np.any(img[top:bottom] != np.array(frame.BACKGROUND, np.uint8), axis=-1)
     rows, cols = np.nonzero(content)
     height = (rows.max() - rows.min()) / (bottom - top)
-    width = (cols.max() - cols.min()) / rendering.WIDTH
+    width = (cols.max() - cols.min()) / frame.WIDTH
     assert max(height, width) > 0.75, (height, width)  # the limiting side is filled
     assert rows.min() < 0.3 * (bottom - top)  # the upper part of the frame is used
 
@@ -88,12 +88,12 @@ def test_sliding_ghost_stays_on_the_object(structure):
     x[0] += 1e-4  # an estimate 0.1 mm off
     names = truth.param_names
     q = u.world.joint_positions()
-    ghost = rendering.ghost_geometry(structure, dict(zip(names, x, strict=True)), u.robot, q)
+    ghost = scene.ghost_geometry(structure, dict(zip(names, x, strict=True)), u.robot, q)
     assert ghost is not None
     assert [k for k, _ in ghost["joints"]] == list(structure)
     grasp2 = u.world.grasp_frames()[1][:2]
     assert np.linalg.norm(ghost["end"] - grasp2) < 2e-3
-    geometry = rendering._truth_geometry(u)
+    geometry = scene.truth_geometry(u)
     lo, hi = geometry["object_points"].min(axis=0), geometry["object_points"].max(axis=0)
     assert np.all(ghost["skeleton"] >= lo - 5e-3) and np.all(ghost["skeleton"] <= hi + 5e-3)
 
@@ -104,10 +104,10 @@ def test_ghost_drawn_in_its_own_colour_only_with_an_estimate():
     env.reset(seed=0)
     for _ in range(5):
         env.step(HOLD)
-    assert colour_count(env.render(), rendering.GHOST) == 0  # no belief yet
+    assert colour_count(env.render(), frame.GHOST) == 0  # no belief yet
     truth = env.unwrapped.linkage
     set_belief(env.unwrapped, belief("R", truth.params))
-    assert colour_count(env.render(), rendering.GHOST) > 100
+    assert colour_count(env.render(), frame.GHOST) > 100
 
 
 def test_sliding_joint_has_a_track_and_revolute_has_none():
@@ -116,7 +116,7 @@ def test_sliding_joint_has_a_track_and_revolute_has_none():
         env = make_env(structure)
         env.reset(seed=0)
         img = env.render()
-        assert (colour_count(img, rendering.TRACK) > 100) is expect_track, structure
+        assert (colour_count(img, frame.TRACK) > 100) is expect_track, structure
         env.close()
 
 
@@ -126,25 +126,25 @@ def test_status_lines_name_step_partition_belief_std_and_load():
     for _ in range(7):
         env.step(HOLD)
     u = env.unwrapped
-    lines = rendering.status_lines(u)
+    lines = hud.status_lines(u)
     assert "step 7 " in lines[0] and "arm 1 1 1, arm 2 1 0" in lines[0]
     assert "belief: none yet" in lines[1]
     assert lines[-1].startswith("load:") and "N of 150" in lines[-1]
     est = dict(u.linkage.params, a0=u.linkage.params["a0"] + 2e-3)
     set_belief(u, belief("R", est, prob=0.75, std=3e-4))
-    lines = rendering.status_lines(u)
+    lines = hud.status_lines(u)
     assert "belief: R, p = 0.75" in lines[1]
     assert "worst std: 0.3 mm" in lines[2] and "error vs truth: 2 mm" in lines[2]
     set_belief(u, belief("RR", {"a0": 0.2}, std=np.inf))
-    lines = rendering.status_lines(u)
+    lines = hud.status_lines(u)
     assert "unbounded" in lines[2] and "wrong structure" in lines[2]
 
 
 def test_load_colour_runs_from_safe_to_damage():
-    assert rendering.load_colour(0.0) == rendering.SAFE
-    assert rendering.load_colour(0.5) == rendering.WARN
-    assert rendering.load_colour(1.0) == rendering.DAMAGE
-    assert rendering.load_colour(7.0) == rendering.DAMAGE
+    assert frame.load_colour(0.0) == frame.SAFE
+    assert frame.load_colour(0.5) == frame.WARN
+    assert frame.load_colour(1.0) == frame.DAMAGE
+    assert frame.load_colour(7.0) == frame.DAMAGE
 
 
 def test_human_mode_draws_to_a_window(monkeypatch):

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from kinexplore.agents.cli import main
+from kinexplore.cli import main
 
 from conftest import one_line_error
 
@@ -32,7 +32,7 @@ EVAL_STEPS = 20
 
 def zoo_train(log_folder: Path) -> Path:
     """Train with the shipped hyperparameter file through rl-zoo3's command line; the zip."""
-    from kinexplore.agents.zoo import HYPERPARAMETERS
+    from kinexplore.agents.training.zoo import HYPERPARAMETERS
 
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID,
            "--gym-packages", "kinexplore", "-conf", str(HYPERPARAMETERS), "-f", str(log_folder),
@@ -64,8 +64,8 @@ def test_a_zip_trained_by_rl_zoo3_with_the_shipped_file_is_scored(tmp_path, caps
 
 def test_the_shipped_file_holds_the_linkage_recipes_ppo_settings():
     """The two ways to train PPO on Linkage-v0 use the same hyperparameters."""
-    from kinexplore.agents.train_config import load_config
-    from kinexplore.agents.zoo import HYPERPARAMETERS, WRAPPER
+    from kinexplore.agents.training.train_config import load_config
+    from kinexplore.agents.training.zoo import HYPERPARAMETERS, WRAPPER
 
     zoo = dict(yaml.safe_load(HYPERPARAMETERS.read_text())[ENV_ID])
     recipe = load_config("linkage_ppo", {})
@@ -90,15 +90,15 @@ def write_run(folder: Path, config: dict, args: dict | None = None) -> str:
 
 
 def zoo_config(**changes) -> dict:
-    from kinexplore.agents.zoo import WRAPPER
+    from kinexplore.agents.training.zoo import WRAPPER
 
     return {"policy": "MlpPolicy", "env_wrapper": [{WRAPPER: {"shield": True}}], **changes}
 
 
 def test_the_record_rebuilds_the_observation_and_action_the_policy_trained_on(tmp_path):
-    from kinexplore.agents.observation import ObservationScaler, rebuild_dict_space
     from kinexplore.agents.shield import ShieldedActions
-    from kinexplore.agents.zoo import read_zoo_run, training_wrappers
+    from kinexplore.agents.training.observation import ObservationScaler, rebuild_dict_space
+    from kinexplore.agents.training.zoo import read_zoo_run, training_wrappers
 
     # candidates and the torque limit change the observation's size and bounds
     env_kwargs = {"candidates": ["R", "P", "RR"], "physics": {"torque_limit": 6.0}}
@@ -132,13 +132,13 @@ UNSCORABLE = {
     "foreign_wrapper": (zoo_config(env_wrapper="rl_zoo3.wrappers.TimeFeatureWrapper"), {},
                         "TimeFeatureWrapper"),
     "extra_wrapper": (zoo_config(env_wrapper=[
-        "kinexplore.agents.zoo.training_wrappers", "rl_zoo3.wrappers.TimeFeatureWrapper"]), {},
-        "alone"),
+        "kinexplore.agents.training.zoo.training_wrappers",
+        "rl_zoo3.wrappers.TimeFeatureWrapper"]), {}, "alone"),
     "no_wrapper": (zoo_config(env_wrapper=None), {}, "env_wrapper"),
     "normalize": (zoo_config(normalize=True), {}, "normalize"),
     "frame_stack": (zoo_config(frame_stack=4), {}, "frame_stack"),
     "bad_shaping": (zoo_config(env_wrapper=[
-        {"kinexplore.agents.zoo.training_wrappers": {"shield": True, "loudness": 1}}]), {},
+        {"kinexplore.agents.training.zoo.training_wrappers": {"shield": True, "loudness": 1}}]), {},
         "loudness"),
     "contrib_algo": (zoo_config(), {"algo": "tqc"}, "tqc"),
     "foreign_env": (zoo_config(), {"env": "CartPole-v1"}, "CartPole-v1"),
@@ -158,7 +158,7 @@ def test_runs_evaluate_cannot_reproduce_are_one_line_and_exit_2(tmp_path, capsys
 
 
 def test_two_run_records_beside_a_zip_are_refused(tmp_path):
-    from kinexplore.agents.zoo import ZooRunError, read_zoo_run
+    from kinexplore.agents.training.zoo import ZooRunError, read_zoo_run
 
     model = write_run(tmp_path, zoo_config())
     (tmp_path / "other").mkdir()

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 import kinexplore.envs  # noqa: F401 - registers the environments
-from kinexplore.agents.harness import make_agent, play_episode
+from kinexplore.agents.evaluation.harness import make_agent, play_episode
 from kinexplore.agents.shield import ShieldedActions, ShieldedAgent, shield
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.motion import MAX_SECONDARY_RATE

@@ -11,16 +11,17 @@ import sys
 import numpy as np
 import pytest
 
-from kinexplore.agents.cli import main
+from kinexplore.cli import main
 
 from conftest import sample_chain
 
 HEAVY = ("gymnasium", "pymunk")
 UNUSED_BY_IDENTIFY = ("scipy", "matplotlib", "torch")
 """Packages ``identify`` needs no more than the environments' (it fits with numpy alone)."""
-OTHER_COMMANDS = ("kinexplore.agents.cmd_evaluate", "kinexplore.agents.cmd_reproduce",
-                  "kinexplore.agents.cmd_train", "kinexplore.agents.cmd_sweep",
-                  "kinexplore.agents.train_config", "kinexplore.agents.parallel",
+OTHER_COMMANDS = ("kinexplore.cli.evaluate", "kinexplore.cli.reproduce",
+                  "kinexplore.cli.train", "kinexplore.cli.sweep",
+                  "kinexplore.agents.training.train_config",
+                  "kinexplore.agents.evaluation.parallel",
                   "kinexplore.baselines")
 """The other commands' code, which the command line loads only for the command that runs."""
 
@@ -54,7 +55,7 @@ def modules_after_command(args: list[str]) -> set[str]:
     """Every module in ``sys.modules`` after the command line ran ``args`` in a fresh process
     (the command modules that ``importlib`` loads by name are missing from ``-X importtime``'s
     report, so it cannot tell which commands were loaded)."""
-    code = ("import json, sys\nfrom kinexplore.agents.cli import main\ntry:\n"
+    code = ("import json, sys\nfrom kinexplore.cli import main\ntry:\n"
             "    main(sys.argv[1:])\nfinally:\n"
             "    sys.stderr.write('\\n' + json.dumps(sorted(sys.modules)))\n")
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
@@ -63,14 +64,14 @@ def modules_after_command(args: list[str]) -> set[str]:
 
 
 def test_identify_loads_neither_gymnasium_nor_pymunk(rr_csv):
-    names = imported_modules(["-m", "kinexplore.agents.cli", "identify", rr_csv, "--structure",
+    names = imported_modules(["-m", "kinexplore.cli", "identify", rr_csv, "--structure",
                               "RR", "--json"])
     assert not top_level(names) & {*HEAVY, *UNUSED_BY_IDENTIFY}
 
 
 def test_identify_loads_no_other_command(rr_csv):
     names = modules_after_command(["identify", rr_csv, "--structure", "RR", "--json"])
-    assert "kinexplore.agents.cmd_identify" in names
+    assert "kinexplore.cli.identify" in names
     assert not names & set(OTHER_COMMANDS)
 
 
@@ -82,7 +83,7 @@ def test_the_full_help_still_loads_every_command(args):
 
 
 def blas_threads_after_identify(csv: str, env: dict[str, str]) -> str | None:
-    code = ("import os, sys\nfrom kinexplore.agents.cli import main\nmain(sys.argv[1:])\n"
+    code = ("import os, sys\nfrom kinexplore.cli import main\nmain(sys.argv[1:])\n"
             "sys.stderr.write('\\n' + os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))\n")
     proc = subprocess.run([sys.executable, "-c", code, "identify", csv, "--structure", "RR",
                            "--json"], capture_output=True, text=True, env=env)
@@ -103,7 +104,7 @@ def test_identify_leaves_a_process_with_numpy_loaded_as_it_is(rr_csv, monkeypatc
 
 
 def test_reproduce_loads_neither_gymnasium_nor_pymunk():
-    names = imported_modules(["-m", "kinexplore.agents.cli", "reproduce", "--json"])
+    names = imported_modules(["-m", "kinexplore.cli", "reproduce", "--json"])
     assert not top_level(names) & set(HEAVY)
 
 

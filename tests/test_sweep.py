@@ -9,14 +9,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from kinexplore.agents.cli import main  # noqa: E402
-from kinexplore.agents.sweep import (  # noqa: E402
+from kinexplore.agents.training.sweep import (  # noqa: E402
     SCORE_NAME,
     aggregate,
     iqm,
     iqm_interval,
     read_sweep,
 )
+from kinexplore.cli import main  # noqa: E402
 
 TINY = {"timesteps": 128, "n_envs": 1, "eval_episodes": 0, "checkpoint_every": 1000,
         "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}}
@@ -102,7 +102,7 @@ def test_sweep_refuses_to_mix_settings_in_one_folder(swept, capsys):
 def test_bad_sweep_files_are_one_line_errors(tmp_path, content, message):
     path = tmp_path / "sweep.json"
     path.write_text(json.dumps(content))
-    with pytest.raises(ValueError, match=message):  # CliError and ConfigError alike
+    with pytest.raises(ValueError, match=message):  # UserError and ConfigError alike
         read_sweep(path)
 
 

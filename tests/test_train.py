@@ -11,13 +11,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from kinexplore.agents import cli  # noqa: E402
-from kinexplore.agents.harness import evaluate  # noqa: E402
-from kinexplore.agents.observation import ObservationScaler  # noqa: E402
+from kinexplore import cli  # noqa: E402
+from kinexplore.agents.evaluation.harness import evaluate  # noqa: E402
 from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E402
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
-from kinexplore.agents.train_config import load_config  # noqa: E402
-from kinexplore.agents.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.agents.training.observation import ObservationScaler  # noqa: E402
+from kinexplore.agents.training.train_config import load_config  # noqa: E402
+from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 
@@ -162,7 +162,7 @@ def test_predicted_covariance_matches_the_spread_of_repeated_fits():
 
 
 def test_information_reward_pays_the_observed_uncertainty_and_leaves_the_observation_alone():
-    from kinexplore.agents.train_env import START_RATIO
+    from kinexplore.agents.training.train_env import START_RATIO
 
     kwargs = {"terminate_on_identified": False}
     plain = make_training_env(SCISSORS, kwargs)  # the settings agents are evaluated with
@@ -189,7 +189,7 @@ def test_information_reward_pays_the_observed_uncertainty_and_leaves_the_observa
 def test_load_penalty_is_silent_below_its_start_and_steep_towards_damage():
     from gymnasium import spaces
 
-    from kinexplore.agents.train_env import LoadPenalty
+    from kinexplore.agents.training.train_env import LoadPenalty
 
     class Loaded(gym.Env):
         observation_space = action_space = spaces.Box(-1.0, 1.0, (1,))
@@ -214,7 +214,7 @@ def test_load_penalty_is_silent_below_its_start_and_steep_towards_damage():
 def test_excursion_reward_pays_the_growth_of_the_swept_range_across_the_wrap():
     from gymnasium import spaces
 
-    from kinexplore.agents.train_env import ExcursionReward
+    from kinexplore.agents.training.train_env import ExcursionReward
 
     class AngleRobot:  # the relative angle is the first joint, as a revolute object's is
         def relative_pose(self, joint_pos):
@@ -248,7 +248,7 @@ def test_excursion_reward_pays_the_growth_of_the_swept_range_across_the_wrap():
 
 
 def test_excursion_reward_on_scissors_follows_the_observed_relative_angle():
-    from kinexplore.agents.train_env import ExcursionReward
+    from kinexplore.agents.training.train_env import ExcursionReward
 
     env = make_training_env(SCISSORS, {"terminate_on_identified": False},
                             shaping=RewardShaping(excursion_weight=3.0))
@@ -331,9 +331,10 @@ def test_sac_trains_saves_and_loads(tmp_path):
 def test_every_shipped_recipe_loads_and_builds_its_training_env():
     from pathlib import Path
 
-    from kinexplore.agents.train_env import ExcursionReward
+    from kinexplore.agents.training.train_env import ExcursionReward
 
-    configs = sorted((Path(__file__).resolve().parent.parent / "agents" / "configs").glob("*.json"))
+    configs = sorted((Path(__file__).resolve().parent.parent / "agents" / "training"
+                      / "configs").glob("*.json"))
     assert configs
     for path in configs:
         config = load_config(path, {})  # unknown keys or bad values are errors

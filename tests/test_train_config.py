@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from kinexplore.agents.train_config import (
+from kinexplore.agents.training.train_config import (
     DEFAULT_HYPERPARAMETERS,
     HYPERPARAMETERS,
     POLICY_KWARGS,
@@ -20,9 +20,9 @@ from kinexplore.agents.train_config import (
     update_config,
 )
 
-RECIPES = Path(__file__).resolve().parent.parent / "agents" / "configs"
+RECIPES = Path(__file__).resolve().parent.parent / "agents" / "training" / "configs"
 
-# agents/configs/linkage_ppo.json as it was when every recipe restated every key.
+# agents/training/configs/linkage_ppo.json as it was when every recipe restated every key.
 LINKAGE_PPO_IN_FULL = {
     "algo": "ppo", "env": "kinexplore/Linkage-v0", "timesteps": 300000, "seed": 0, "n_envs": 4,
     "vec_env": "dummy",
@@ -150,7 +150,7 @@ def test_schema_keys_are_arguments_of_the_sb3_constructors_and_policies():
 
 
 def test_more_than_one_env_on_the_command_line_runs_in_subprocesses():
-    from kinexplore.agents.cmd_train import vec_env_choice
+    from kinexplore.cli.train import vec_env_choice
 
     assert vec_env_choice(2, None) == "subproc"
     assert vec_env_choice(2, "dummy") == "dummy"

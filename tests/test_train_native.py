@@ -14,10 +14,10 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
-from kinexplore.agents import cli  # noqa: E402
-from kinexplore.agents.train import read_evaluations  # noqa: E402
-from kinexplore.agents.train_env import RewardShaping, make_training_env  # noqa: E402
-from kinexplore.agents.vec_env import NativeVecEnv  # noqa: E402
+from kinexplore import cli  # noqa: E402
+from kinexplore.agents.training.train import read_evaluations  # noqa: E402
+from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.agents.training.vec_env import NativeVecEnv  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 SHORT = {"max_episode_steps": 15}

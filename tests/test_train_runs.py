@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from kinexplore.agents import cli  # noqa: E402
-from kinexplore.agents.train import (  # noqa: E402
+from kinexplore import cli  # noqa: E402
+from kinexplore.agents.training.train import (  # noqa: E402
     BEST_MODEL_NAME,
     EVAL_LOG,
     SUPERSEDED_EVAL_LOG,
@@ -20,7 +20,7 @@ from kinexplore.agents.train import (  # noqa: E402
     prepare_run_folder,
     read_evaluations,
 )
-from kinexplore.agents.train_config import load_config, recipe_names  # noqa: E402
+from kinexplore.agents.training.train_config import load_config, recipe_names  # noqa: E402
 
 from conftest import one_line_error  # noqa: E402
 
@@ -149,7 +149,7 @@ def test_bad_checkpoint_is_one_line(run, recipe, tmp_path, capsys):
 
 
 def test_shipped_recipes_resolve_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
-    root = Path(__file__).resolve().parents[1] / "agents" / "configs"
+    root = Path(__file__).resolve().parents[1] / "agents" / "training" / "configs"
     monkeypatch.chdir(tmp_path)
     names = recipe_names()
     assert names == sorted(p.stem for p in root.glob("*.json"))

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import kinexplore  # noqa: F401  (registers the environments)
-from kinexplore.agents import harness
-from kinexplore.agents.cli import main
+from kinexplore.agents.evaluation import harness
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
+from kinexplore.cli import main
 from kinexplore.envs.video import wrap_for_video
 
 SHORT = 12

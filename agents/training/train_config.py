@@ -173,7 +173,8 @@ RECIPE_SUFFIX = ".json"
 
 
 def recipe_names() -> list[str]:
-    """The training recipes shipped with the package (``agents/configs/*.json``), by name."""
+    """The training recipes shipped with the package (``agents/training/configs/*.json``), by
+    name."""
     folder = resources.files(__package__) / "configs"
     return sorted(entry.name[:-len(RECIPE_SUFFIX)] for entry in folder.iterdir()
                   if entry.name.endswith(RECIPE_SUFFIX))

@@ -6,9 +6,10 @@ import argparse
 
 import numpy as np
 
+from ..agents.records import dump_json
 from ..identification import paper
 from ..identification.result import IdentificationResult
-from .cli_common import Subcommands, dump_json
+from .common import Subcommands
 
 
 def add_parser(sub: Subcommands) -> None:

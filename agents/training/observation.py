@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..envs.spaces import dict_box, dict_space, observation_space
+from ...envs.spaces import dict_box, dict_space, observation_space
 
 
 def dict_space_of(env: gym.Env) -> dict[str, Any]:

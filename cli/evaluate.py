@@ -9,20 +9,21 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..agents.records import UserError, dump_json, writable_folder
 from ..baselines.contract import AgentFactory
-from .cli_common import CliError, Subcommands, dump_json, parse_json_object, writable_folder
+from .common import Subcommands, parse_json_object
 
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
-    from .harness import Episode
+    from ..agents.evaluation.episode import Episode
 
 DEFAULT_EPISODES = 2
 ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 
 
 def add_parser(sub: Subcommands) -> None:
+    from ..agents.pretrained import PRETRAINED
     from ..baselines.agents import SCRIPTED_AGENTS
     from ..envs.registration import ENV_IDS
-    from .pretrained import PRETRAINED
 
     p = sub.add_parser(
         "evaluate",
@@ -53,7 +54,7 @@ def add_parser(sub: Subcommands) -> None:
                    help="record every episode as an mp4 here (needs the render extra)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    from .parallel import add_execution_arguments
+    from ..agents.evaluation.parallel import add_execution_arguments
 
     add_execution_arguments(p, "episodes")
     p.set_defaults(func=run)
@@ -62,9 +63,9 @@ def add_parser(sub: Subcommands) -> None:
 def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
     """Factories by name: scripted agents and shipped policies by name, trained models by the
     path of their ``.zip`` (the default: every scripted agent)."""
+    from ..agents.policies import ModelFileError, learned_agent_factory
+    from ..agents.pretrained import PRETRAINED, pretrained_agent_factory
     from ..baselines.agents import SCRIPTED_AGENTS
-    from .policies import ModelFileError, learned_agent_factory
-    from .pretrained import PRETRAINED, pretrained_agent_factory
 
     if not names:
         return dict(SCRIPTED_AGENTS)
@@ -75,13 +76,13 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
             continue
         shipped = name in PRETRAINED
         if not shipped and not (name.endswith(".zip") or Path(name).suffix == ".zip"):
-            raise CliError(f"unknown agent {name!r}; expected one of "
+            raise UserError(f"unknown agent {name!r}; expected one of "
                            f"{', '.join((*SCRIPTED_AGENTS, *PRETRAINED))} or a path to a "
                            "model .zip")
         try:
             factory = pretrained_agent_factory(name) if shipped else learned_agent_factory(name)
         except ModelFileError as err:
-            raise CliError(str(err)) from err
+            raise UserError(str(err)) from err
         path = Path(name)
         out[name if shipped else path.stem if path.stem != "model"
             else path.parent.name or "model"] = factory
@@ -95,7 +96,7 @@ def resolve_envs(ids: list[str] | None) -> list[str]:
         return list(ENV_IDS)
     for env_id in ids:
         if env_id not in ENV_IDS:
-            raise CliError(f"unknown environment {env_id!r}; expected one of {', '.join(ENV_IDS)}")
+            raise UserError(f"unknown environment {env_id!r}; expected one of {', '.join(ENV_IDS)}")
     return list(ids)
 
 
@@ -111,16 +112,16 @@ def parse_env_kwargs(text: str | None, env_ids: list[str]) -> dict | None:
         try:
             gym.make(env_id, **kwargs).close()
         except (TypeError, ValueError) as err:
-            raise CliError(f"--env-kwargs rejected by {env_id}: {err}") from err
+            raise UserError(f"--env-kwargs rejected by {env_id}: {err}") from err
     return kwargs
 
 
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
-        raise CliError(f"--episodes must be at least 1, got {args.episodes}")
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed < 0:
-        raise CliError(f"--seed must be non-negative, got {args.seed}")
-    from .parallel import check_execution
+        raise UserError(f"--seed must be non-negative, got {args.seed}")
+    from ..agents.evaluation.parallel import check_execution
 
     check_execution(args.workers, args.backend, args.address)
     out_dir = writable_folder(args.out) if args.out else None
@@ -135,10 +136,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             check_video_dependencies()
         except DependencyNotInstalled as err:
-            raise CliError(f"--video: {err}") from None
+            raise UserError(f"--video: {err}") from None
         writable_folder(args.video, "--video")
-    from .harness import evaluate
-    from .summary import format_table
+    from ..agents.evaluation.harness import evaluate
+    from ..agents.evaluation.summary import format_table
 
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json,
@@ -152,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             write_outputs(out_dir, episodes, payload)
         except OSError as err:
-            raise CliError(f"--out {out_dir}: writing the results failed "
+            raise UserError(f"--out {out_dir}: writing the results failed "
                            f"({err.strerror or err}); they are printed above") from err
         if not args.json:
             print(f"\nwrote {out_dir}/episodes.csv, results.json, success.png, errors.png, "
@@ -188,7 +189,7 @@ def plot(out_dir: Path, episodes: list[Episode]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .summary import plot_success
+    from ..agents.evaluation.summary import plot_success
 
     plot_success(episodes, out_dir / "success.png")
     envs = sorted({e.env for e in episodes})

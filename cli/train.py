@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .cli_common import Subcommands, dump_json
-from .train_config import ALGOS, VEC_ENVS, load_config, recipe_names
+from ..agents.records import dump_json
+from ..agents.training.train_config import ALGOS, VEC_ENVS, load_config, recipe_names
+from .common import Subcommands
 
 
 def add_parser(sub: Subcommands) -> None:
@@ -46,25 +47,25 @@ def add_parser(sub: Subcommands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..agents.optional import require_sb3
+    from ..agents.records import UserError
     from ..envs.registration import ENV_IDS
-    from .cli_common import CliError
-    from .optional import require_sb3
 
     config = load_config(args.config, {
         "algo": args.algo, "env": args.env, "timesteps": args.timesteps, "seed": args.seed,
         "n_envs": args.n_envs, "vec_env": vec_env_choice(args.n_envs, args.vec_env)})
     if config.env not in ENV_IDS:
-        raise CliError(f"unknown environment {config.env!r}; expected one of "
+        raise UserError(f"unknown environment {config.env!r}; expected one of "
                        f"{', '.join(ENV_IDS)}")
     require_sb3()
-    from .policies import ModelFileError
-    from .train import RunFolderError, read_evaluations, train
+    from ..agents.policies import ModelFileError
+    from ..agents.training.train import RunFolderError, read_evaluations, train
 
     try:
         path = train(config, args.out, resume=args.resume, force=args.force,
                      progress=not args.no_progress and not args.json)
     except (RunFolderError, ModelFileError) as err:
-        raise CliError(str(err)) from err
+        raise UserError(str(err)) from err
     evaluations = read_evaluations(args.out)
     last = evaluations[-1] if evaluations else None
     summary = {"model": str(path), "config": str(path.with_name("config.json")),

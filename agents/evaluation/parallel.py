@@ -29,8 +29,8 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
-from .cli_common import CliError
-from .optional import require_ray
+from ..optional import require_ray
+from ..records import UserError
 
 BACKENDS = ("local", "ray")
 START_METHOD = "spawn"
@@ -47,16 +47,16 @@ R = TypeVar("R")
 
 
 def check_execution(workers: int, backend: str, address: str | None) -> None:
-    """Raise :class:`~kinexplore.agents.cli_common.CliError` for options that do not fit."""
+    """Raise :class:`~kinexplore.cli.common.UserError` for options that do not fit."""
     if backend not in BACKENDS:
-        raise CliError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        raise UserError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise CliError(f"workers must be a positive whole number, got {workers!r}")
+        raise UserError(f"workers must be a positive whole number, got {workers!r}")
     if backend == "ray" and workers != 1:
-        raise CliError("workers is for the local backend; on Ray every job is a task and the "
+        raise UserError("workers is for the local backend; on Ray every job is a task and the "
                        "cluster's CPUs set how many run at once")
     if address is not None and backend != "ray":
-        raise CliError("an address is only for --backend ray")
+        raise UserError("an address is only for --backend ray")
 
 
 def add_execution_arguments(parser: argparse.ArgumentParser, what: str) -> None:

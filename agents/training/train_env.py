@@ -12,15 +12,15 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..baselines.base import read_belief
-from ..baselines.contract import Observation
-from ..envs.linkage_env import linkage_env_of
-from ..envs.wrappers import BoxActionWrapper
-from ..identification.kinematics import DualArmRobot
-from ..identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
-from ..identification.se2 import wrap_angle
+from ...baselines.base import read_belief
+from ...baselines.contract import Observation
+from ...envs.linkage_env import linkage_env_of
+from ...envs.wrappers import BoxActionWrapper
+from ...identification.kinematics import DualArmRobot
+from ...identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
+from ...identification.se2 import wrap_angle
+from ..shield import ShieldedActions
 from .observation import ScaledObservation
-from .shield import ShieldedActions
 from .train_config import RewardShaping
 
 START_RATIO = PRIOR_STD / POSITION_TOLERANCE
@@ -47,7 +47,7 @@ class RewardTerm:
     """A training-only reward term of one environment, computed from its observations, infos
     and public robot model: :meth:`reset` with the reset's observation, then one value per
     step.  :class:`TermReward` adds it to an env's reward; the native vector env's SB3 adapter
-    (:mod:`kinexplore.agents.vec_env`) adds the same terms to each of its envs."""
+    (:mod:`kinexplore.agents.training.vec_env`) adds the same terms to each of its envs."""
 
     name = ""
     """Its key in ``info["reward_terms"]``."""

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..agents.records import UserError, dump_json
 from ..identification import (
     DEFAULT_CANDIDATES,
     STRUCTURES,
@@ -29,7 +30,7 @@ from ..identification import (
 from ..identification.method1 import ELIMINABLE
 from ..identification.method2 import pose_residuals
 from ..identification.selection import describe
-from .cli_common import CliError, Subcommands, dump_json, parse_json_object
+from .common import Subcommands, parse_json_object
 
 HEADER = ("x", "y", "phi")
 COMMENT = "#"
@@ -84,12 +85,12 @@ def read_poses(path: str, columns: tuple[str, ...] = HEADER) -> np.ndarray:
     first = next((i for i, line in enumerate(lines) if _is_content(line)), None)
     wanted = ",".join(columns)
     if first is None:
-        raise CliError(f"{name} is empty; expected a header with the columns {wanted}")
+        raise UserError(f"{name} is empty; expected a header with the columns {wanted}")
     header_line = lines[first]
     header = [cell.strip().lower() for cell in _cells(header_line)]
     missing = [c for c in columns if c not in header]
     if missing:
-        raise CliError(f"{name}:{first + 1}: header {header_line.strip()!r} has no column "
+        raise UserError(f"{name}:{first + 1}: header {header_line.strip()!r} has no column "
                        f"{', '.join(missing)}; expected {wanted} (name others with --columns)")
     index = [header.index(c) for c in columns]
     rest = lines[first + 1:]
@@ -103,7 +104,7 @@ def read_poses(path: str, columns: tuple[str, ...] = HEADER) -> np.ndarray:
         body = [(number, line) for number, line in enumerate(rest, first + 2)
                 if _is_content(line)]
         if not body:
-            raise CliError(f"{name} has no samples")
+            raise UserError(f"{name} has no samples")
         table = _table([line for _, line in body], len(header))
     if table is not None:
         data = table[:, index]
@@ -136,13 +137,13 @@ def _rows_one_by_one(name: str, body: list[tuple[int, str]], header: list[str],
     for row, (number, line) in enumerate(body):
         cells = _cells(line)
         if len(cells) != len(header):
-            raise CliError(f"{name}:{number}: expected {len(header)} values, got {len(cells)}")
+            raise UserError(f"{name}:{number}: expected {len(header)} values, got {len(cells)}")
         try:
             data[row] = [float(cells[i]) for i in index]
         except ValueError as err:
-            raise CliError(f"{name}:{number}: not a number ({err})") from err
+            raise UserError(f"{name}:{number}: not a number ({err})") from err
         if not np.all(np.isfinite(data[row])):
-            raise CliError(f"{name}:{number}: NaN or inf in {line.strip()!r}")
+            raise UserError(f"{name}:{number}: NaN or inf in {line.strip()!r}")
     return data
 
 
@@ -155,10 +156,10 @@ def _read_text(path: str) -> str:
             return text.removeprefix(BOM)
         file = Path(path)
         if not file.is_file():
-            raise CliError(f"no such file: {path}")
+            raise UserError(f"no such file: {path}")
         return file.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
-        raise CliError(f"cannot read {path}: {err}") from err
+        raise UserError(f"cannot read {path}: {err}") from err
 
 
 def _cells(line: str) -> list[str]:
@@ -170,7 +171,7 @@ def parse_columns(text: str) -> tuple[str, ...]:
     """``--columns``: the names of the x, y and phi columns, comma separated."""
     names = tuple(c.strip().lower() for c in text.split(","))
     if len(names) != len(HEADER) or not all(names) or len(set(names)) != len(names):
-        raise CliError(f"--columns must be three distinct column names for "
+        raise UserError(f"--columns must be three distinct column names for "
                        f"{','.join(HEADER)}, got {text!r}")
     return names
 
@@ -181,9 +182,9 @@ def parse_noise(text: str | None) -> tuple[float, float] | float | None:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError as err:
-        raise CliError(f"--noise must be a number or POS,ANGLE, got {text!r}") from err
+        raise UserError(f"--noise must be a number or POS,ANGLE, got {text!r}") from err
     if len(values) not in (1, 2) or not all(np.isfinite(values)) or min(values) <= 0:
-        raise CliError(f"--noise must be one or two positive numbers, got {text!r}")
+        raise UserError(f"--noise must be one or two positive numbers, got {text!r}")
     return (values[0], values[1]) if len(values) == 2 else values[0]
 
 
@@ -191,15 +192,15 @@ def parse_init(text: str | None, structure: str) -> dict[str, float] | None:
     if text is None:
         return None
     if structure == "auto":
-        raise CliError("--init needs an explicit --structure (the constants depend on it)")
+        raise UserError("--init needs an explicit --structure (the constants depend on it)")
     init = parse_json_object(text, "--init", '{"a0": 0.25, ...} (constants by name)')
     names = chain_model(structure).param_names
     if set(init) != set(names):
-        raise CliError(f"--init must give exactly {list(names)} for structure {structure}")
+        raise UserError(f"--init must give exactly {list(names)} for structure {structure}")
     try:
         return {k: float(v) for k, v in init.items()}
     except (TypeError, ValueError) as err:
-        raise CliError(f"--init values must be numbers: {err}") from err
+        raise UserError(f"--init values must be numbers: {err}") from err
 
 
 def noise_ratio(result: IdentificationResult) -> float | None:
@@ -217,7 +218,7 @@ def check_enough_for_selection(n_samples: int, candidates: Sequence[str]) -> Non
     needed = {s: samples_needed(chain_model(s)) for s in candidates}
     short = {s: n for s, n in needed.items() if n > n_samples}
     if short:
-        raise CliError(
+        raise UserError(
             f"{n_samples} samples cannot choose a structure: "
             f"{', '.join(f'{display_name(s)} needs {n}' for s, n in short.items())} (its "
             f"3 l equations must outnumber its k + p l unknowns); record at least "
@@ -226,10 +227,10 @@ def check_enough_for_selection(n_samples: int, candidates: Sequence[str]) -> Non
 
 def run(args: argparse.Namespace) -> int:
     if args.max_iter < 1:
-        raise CliError(f"--max-iter must be at least 1, got {args.max_iter}")
+        raise UserError(f"--max-iter must be at least 1, got {args.max_iter}")
     columns = parse_columns(args.columns)
     if args.data == "-" and args.validate == "-":
-        raise CliError("only one of the data and --validate can be read from standard input")
+        raise UserError("only one of the data and --validate can be read from standard input")
     z = read_poses(args.data, columns)
     heldout = read_poses(args.validate, columns) if args.validate else None
     noise = parse_noise(args.noise)
@@ -252,9 +253,9 @@ def run(args: argparse.Namespace) -> int:
                 result = identify(z, args.structure, method=args.method, x0=init, noise=noise,
                                   seed=args.seed, max_iter=args.max_iter, warn=True)
         except IdentificationError as err:
-            raise CliError(str(err)) from err
+            raise UserError(str(err)) from err
     if not result.converged:
-        raise CliError(
+        raise UserError(
             f"the fit of structure {display_name(result.structure)} did not converge in "
             f"{result.iterations} iterations ({result.message}); try --init or more varied data"
         )

@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
-from .cli_common import dump_json, writable_folder
+from ..evaluation.parallel import single_threaded_children
+from ..optional import require_sb3
+from ..policies import check_model_file
+from ..records import dump_json, writable_folder
 from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
-from .optional import require_sb3
-from .parallel import single_threaded_children
-from .policies import check_model_file
 from .train_config import RECORD_KEYS, ConfigError, TrainConfig
 from .train_env import make_training_env
 
@@ -118,7 +118,7 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     if config.vec_env == "native":
-        from ..envs.vector import LinkageVectorEnv
+        from ...envs.vector import LinkageVectorEnv
         from .vec_env import NativeVecEnv
 
         vector = gym.make_vec(config.env, num_envs=config.n_envs,

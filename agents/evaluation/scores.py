@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .harness import Episode
+from .episode import Episode
 
 
 def episode_scores(episodes: list[Episode]) -> dict[str, float]:

@@ -7,10 +7,11 @@ A sweep file is a JSON object::
 
 ``configs`` maps a name to a training recipe: a JSON object with the keys of ``kinexplore train
 --config`` files, or the path of such a file (relative to the sweep file, else a recipe shipped
-in ``agents/configs``); a recipe's own ``seed`` is replaced by each training seed.  Every
+in ``agents/training/configs``); a recipe's own ``seed`` is replaced by each training seed.  Every
 other key is optional (defaults below).  Each run trains with the
-recipe and its training seed into ``OUT/NAME/seed_S`` (:func:`~kinexplore.agents.train.train`),
-then plays ``episodes`` harness episodes from ``eval_seed`` on and writes ``score.json`` there.
+recipe and its training seed into ``OUT/NAME/seed_S``
+(:func:`~kinexplore.agents.training.train.train`), then plays ``episodes`` harness episodes from
+``eval_seed`` on and writes ``score.json`` there.
 A run whose ``score.json`` exists is not run again, so an interrupted sweep resumes where it
 stopped; a run whose model exists is only scored, and one interrupted while training is trained
 again from the start.
@@ -35,7 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import trim_mean
 
-from .cli_common import CliError, dump_json
+from ..records import UserError, dump_json
 from .train_config import config_from_values, read_config_file
 
 DEFAULT_TRAIN_SEEDS = (0, 1, 2)
@@ -72,19 +73,19 @@ def read_sweep(path: str | Path, train_seeds: list[int] | None = None) -> Sweep:
     values = read_config_file(path)
     unknown = sorted(set(values) - set(SWEEP_KEYS))
     if unknown:
-        raise CliError(f"{path}: unknown sweep keys: {', '.join(unknown)} (expected "
+        raise UserError(f"{path}: unknown sweep keys: {', '.join(unknown)} (expected "
                        f"{', '.join(SWEEP_KEYS)})")
     configs = values.get("configs")
     if not isinstance(configs, dict) or not configs:
-        raise CliError(f"{path}: 'configs' must map at least one name to a recipe")
+        raise UserError(f"{path}: 'configs' must map at least one name to a recipe")
     recipes = {}
     for name, recipe in configs.items():
         if not name or "/" in name or name.startswith("."):
-            raise CliError(f"{path}: config name {name!r} cannot name a folder")
+            raise UserError(f"{path}: config name {name!r} cannot name a folder")
         if isinstance(recipe, str):
             recipe = read_config_file(_find_recipe(path.parent, recipe))
         if not isinstance(recipe, dict):
-            raise CliError(f"{path}: config {name!r} must be a JSON object or a file name")
+            raise UserError(f"{path}: config {name!r} must be a JSON object or a file name")
         config_from_values(recipe, {})  # every key and value checked now, not in a worker
         recipes[name] = recipe
     seeds = train_seeds if train_seeds is not None else values.get("train_seeds",
@@ -92,15 +93,15 @@ def read_sweep(path: str | Path, train_seeds: list[int] | None = None) -> Sweep:
     sweep = Sweep(recipes, tuple(seeds), values.get("episodes", DEFAULT_EPISODES),
                   values.get("eval_seed", EVAL_SEED), values.get("eval_env_kwargs"))
     if not sweep.train_seeds or not all(_whole(s) and s >= 0 for s in sweep.train_seeds):
-        raise CliError("train seeds must be non-negative whole numbers")
+        raise UserError("train seeds must be non-negative whole numbers")
     if len(set(sweep.train_seeds)) != len(sweep.train_seeds):
-        raise CliError("train seeds must differ")
+        raise UserError("train seeds must differ")
     if not _whole(sweep.episodes) or sweep.episodes < 1:
-        raise CliError("episodes must be a positive whole number")
+        raise UserError("episodes must be a positive whole number")
     if not _whole(sweep.eval_seed) or sweep.eval_seed < 0:
-        raise CliError("eval_seed must be a non-negative whole number")
+        raise UserError("eval_seed must be a non-negative whole number")
     if sweep.eval_env_kwargs is not None and not isinstance(sweep.eval_env_kwargs, dict):
-        raise CliError("eval_env_kwargs must be a JSON object")
+        raise UserError("eval_env_kwargs must be a JSON object")
     return sweep
 
 
@@ -118,7 +119,7 @@ def _find_recipe(folder: Path, name: str) -> Path | str:
 def run_sweep(sweep: Sweep, out: str | Path, *, workers: int = 1, backend: str = "local",
               address: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Train and score every config x training seed not done yet in ``out``; aggregate all."""
-    from .parallel import run_jobs
+    from ..evaluation.parallel import run_jobs
 
     out = Path(out)
     runs: dict[tuple[str, int], dict[str, Any]] = {}
@@ -133,7 +134,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, workers: int = 1, backend: str =
                 todo.append(job)
                 continue
             if done["setup"] != run_setup(job):
-                raise CliError(f"{folder} holds a run of other settings; choose another --out "
+                raise UserError(f"{folder} holds a run of other settings; choose another --out "
                                "or remove it")
             runs[(name, seed)] = done
     for job, score in zip(todo, run_jobs(train_and_score, todo, workers=workers,
@@ -166,8 +167,8 @@ def read_score(folder: Path) -> dict[str, Any] | None:
 def train_and_score(job: tuple) -> dict[str, Any]:
     """One sweep run (a job of :func:`run_sweep`): train unless the model exists, play the
     held-out episodes, write and return the score."""
-    from .harness import evaluate
-    from .policies import learned_agent_factory
+    from ..evaluation.harness import evaluate
+    from ..policies import learned_agent_factory
     from .train import MODEL_NAME, train
 
     name, recipe, seed, folder, episodes, eval_seed, eval_env_kwargs = job

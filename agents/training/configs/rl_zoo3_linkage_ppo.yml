@@ -6,9 +6,9 @@
 #   kinexplore evaluate --agent logs/ppo/kinexplore-Linkage-v0_1/kinexplore-Linkage-v0.zip \
 #       --env kinexplore/Linkage-v0 --episodes 100 --seed 200
 #
-# THIS_FILE: python -c "from kinexplore.agents.zoo import HYPERPARAMETERS; print(HYPERPARAMETERS)"
+# THIS_FILE: python -c "from kinexplore.agents.training.zoo import HYPERPARAMETERS; print(HYPERPARAMETERS)"
 # `kinexplore evaluate` reads the run record rl-zoo3 saves beside the zip; it scores runs whose
-# only env_wrapper is kinexplore.agents.zoo.training_wrappers (whose arguments are the
+# only env_wrapper is kinexplore.agents.training.zoo.training_wrappers (whose arguments are the
 # RewardShaping fields: information_weight, load_penalty_weight, load_penalty_start,
 # excursion_weight, shield), without normalize or frame_stack.
 kinexplore/Linkage-v0:
@@ -27,5 +27,5 @@ kinexplore/Linkage-v0:
     net_arch: [64, 64]
     log_std_init: -0.5
   env_wrapper:
-    - kinexplore.agents.zoo.training_wrappers:
+    - kinexplore.agents.training.zoo.training_wrappers:
         shield: false

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .cli_common import CliError, Subcommands, dump_json
+from ..agents.records import UserError, dump_json
+from .common import Subcommands
 
 
 def add_parser(sub: Subcommands) -> None:
-    from .parallel import add_execution_arguments
+    from ..agents.evaluation.parallel import add_execution_arguments
 
     p = sub.add_parser(
         "sweep",
@@ -22,7 +23,7 @@ def add_parser(sub: Subcommands) -> None:
     )
     p.add_argument("--config", metavar="FILE", required=True,
                    help='sweep file: {"configs": {NAME: recipe object or file}, ...} (see '
-                   "kinexplore.agents.sweep)")
+                   "kinexplore.agents.training.sweep)")
     p.add_argument("--out", metavar="DIR", required=True,
                    help="runs go to DIR/NAME/seed_S; the aggregate to DIR/sweep.json")
     p.add_argument("--train-seeds", metavar="S,S,...",
@@ -39,14 +40,14 @@ def parse_seeds(text: str | None) -> list[int] | None:
     try:
         return [int(s) for s in text.split(",")]
     except ValueError as err:
-        raise CliError(f"--train-seeds must be whole numbers separated by commas, got "
+        raise UserError(f"--train-seeds must be whole numbers separated by commas, got "
                        f"{text!r}") from err
 
 
 def run(args: argparse.Namespace) -> int:
-    from .optional import require_sb3
-    from .parallel import check_execution
-    from .sweep import format_sweep, read_sweep, run_sweep
+    from ..agents.evaluation.parallel import check_execution
+    from ..agents.optional import require_sb3
+    from ..agents.training.sweep import format_sweep, read_sweep, run_sweep
 
     check_execution(args.workers, args.backend, args.address)
     require_sb3()

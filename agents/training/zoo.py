@@ -43,8 +43,9 @@ policy the package's observation only."""
 
 
 def training_wrappers(env: gym.Env, **shaping: Any) -> gym.Env:
-    """:func:`~kinexplore.agents.train_env.wrap_training_env` as rl-zoo3's ``env_wrapper``,
-    the keyword arguments being :class:`~kinexplore.agents.train_config.RewardShaping`'s."""
+    """:func:`~kinexplore.agents.training.train_env.wrap_training_env` as rl-zoo3's
+    ``env_wrapper``, the keyword arguments being
+    :class:`~kinexplore.agents.training.train_config.RewardShaping`'s."""
     return wrap_training_env(env, RewardShaping(**shaping))
 
 
@@ -108,7 +109,7 @@ def _shaping_of(config: dict[str, Any], where: Path) -> RewardShaping:
 
 def _observation_of(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The Dict observation layout of the environment the run trained on."""
-    from ..envs.linkage_env import linkage_env_of
+    from ...envs.linkage_env import linkage_env_of
     from .observation import dict_space_of
 
     try:

@@ -13,13 +13,13 @@ import sys
 from types import ModuleType
 
 from .. import __version__
-from .cli_common import CliError, Parser
-from .optional import MissingExtra
+from ..agents.optional import MissingExtra
+from ..agents.records import UserError
+from .common import Parser
 
-COMMANDS = {"evaluate": "cmd_evaluate", "reproduce": "cmd_reproduce",
-            "identify": "cmd_identify", "train": "cmd_train", "sweep": "cmd_sweep"}
-"""Each command and its module in this package (``add_parser`` and the ``run`` it sets), in the
-order the help lists them."""
+COMMANDS = ("evaluate", "reproduce", "identify", "train", "sweep")
+"""Each command, which is also the name of its module in this package (``add_parser`` and the
+``run`` it sets), in the order the help lists them."""
 
 
 def serial_blas(command: str | None) -> None:
@@ -40,13 +40,13 @@ def user_errors() -> tuple[type[Exception], ...]:
     """What the commands report as one line with exit code 2: the CLI's own input errors and
     the library's errors about what the user asked for (any other exception is a bug: a
     traceback).  A training recipe's error counts only once the training code is loaded."""
-    errors: tuple[type[Exception], ...] = (CliError, MissingExtra)
-    train_config = sys.modules.get(f"{__package__}.train_config")
+    errors: tuple[type[Exception], ...] = (UserError, MissingExtra)
+    train_config = sys.modules.get("kinexplore.agents.training.train_config")
     return (*errors, train_config.ConfigError) if train_config is not None else errors
 
 
 def command_module(name: str) -> ModuleType:
-    return importlib.import_module(f".{COMMANDS[name]}", __package__)
+    return importlib.import_module(f".{name}", __name__)
 
 
 def requested_command(argv: list[str]) -> str | None:
@@ -85,6 +85,3 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"kinexplore {args.command}: error: {err}\n")
         return 2
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

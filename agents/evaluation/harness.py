@@ -14,78 +14,24 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..baselines.contract import Agent, AgentFactory
-from ..envs.linkage_env import linkage_env_of
-from ..identification.chain import chain_model
-from ..identification.scoring import (
+from ...baselines.contract import Agent, AgentFactory
+from ...envs.linkage_env import linkage_env_of
+from ...identification.chain import chain_model
+from ...identification.scoring import (
     POSITION_TOLERANCE,
     parameter_errors,
     within_tolerance,
 )
+from .episode import Episode
 
-__all__ = ["Agent", "AgentFactory", "Episode", "evaluate", "make_agent", "play_episode",
+__all__ = ["Agent", "AgentFactory", "evaluate", "make_agent", "play_episode",
            "run_episode", "score"]
-
-
-@dataclass
-class Episode:
-    """The scores of one episode (SI units; errors are absolute, angles modulo 2 pi).
-
-    ``identified_step`` is the step of the confident identification (None if there was none);
-    ``success`` and ``false_identification`` judge it.  ``found_structure`` and the errors are
-    those of the identifier's posterior at that step, or at the episode's end.
-    ``param_std`` are the standard deviations that posterior reported.
-    ``steps_to_tolerance`` is the first step at which that posterior was right and within
-    tolerance, whether or not it was confident yet (an oracle's view, for analysis).
-    """
-
-    env: str
-    agent: str
-    seed: int
-    true_structure: str
-    found_structure: str | None
-    structure_probability: float
-    true_mobility: int
-    found_mobility: int | None
-    identified_step: int | None
-    success: bool
-    false_identification: bool
-    damaged: bool
-    param_errors: dict[str, float]
-    param_std: dict[str, float]
-    worst_length_error: float | None
-    worst_angle_error: float | None
-    steps: int
-    budget: int
-    steps_to_tolerance: int | None
-    peak_force: float
-    peak_torque: float
-    peak_drift: float  # m: the largest closure error of the simulated chain (physics health)
-    physics_failure: str
-    wall_time: float
-    error_trace: list[float] = field(default_factory=list)
-    force_trace: list[float] = field(default_factory=list)
-
-    def public(self) -> dict[str, Any]:
-        """The JSON record (without the traces)."""
-        d = asdict(self)
-        d.pop("error_trace")
-        d.pop("force_trace")
-        return d
-
-    @property
-    def steps_to_success(self) -> int:
-        """Steps to a successful identification; the budget for a failed episode."""
-        if self.success and self.identified_step is not None:
-            return self.identified_step
-        return self.budget
 
 
 def score(true_structure: str, truth: ArrayLike, structure: str | None,
@@ -122,7 +68,7 @@ def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
         kwargs["render_mode"] = "rgb_array"
     env = gym.make(env_id, **kwargs)
     if video_dir is not None:
-        from ..envs.video import wrap_for_video
+        from ...envs.video import wrap_for_video
 
         env = wrap_for_video(env, video_dir, f"{agent_name}-{env_id}-seed{seed}")
     try:
@@ -231,9 +177,9 @@ def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
     ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
     only what the environment makes public.  With ``video_dir`` every episode is recorded there
     as an mp4.  ``workers``, ``backend`` and ``address`` choose how the episodes run (see
-    :func:`~kinexplore.agents.parallel.run_jobs`; the parallel backends need picklable
+    :func:`~kinexplore.agents.evaluation.parallel.run_jobs`; the parallel backends need picklable
     factories); every backend gives the same episodes in the same order.  Returns the episodes
-    and their summary (:func:`~kinexplore.agents.summary.summarize`).
+    and their summary (:func:`~kinexplore.agents.evaluation.summary.summarize`).
     """
     from .parallel import run_jobs
     from .summary import summarize

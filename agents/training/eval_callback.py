@@ -10,20 +10,21 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from ..baselines.contract import Agent
-from ..identification.kinematics import DualArmRobot
-from .harness import evaluate
+from ...baselines.contract import Agent
+from ...identification.kinematics import DualArmRobot
+from ..evaluation.harness import evaluate
+from ..evaluation.scores import episode_scores
+from ..policies import make_policy_agent
 from .observation import ObservationScaler
-from .policies import make_policy_agent
-from .scores import episode_scores
 
 
 class HarnessEvalCallback(BaseCallback):
     """Every ``every`` environment steps, score the current policy with
-    :func:`~kinexplore.agents.harness.evaluate` on seeds ``seed .. seed+episodes-1``; log the
-    scores under ``eval/`` and append them to ``log_path`` (JSON lines).  With ``best_path``,
-    the model with the lowest ``selection_score`` so far is saved there.  ``env_kwargs`` are
-    the training environment's own: the policy is evaluated on what it trains on."""
+    :func:`~kinexplore.agents.evaluation.harness.evaluate` on seeds ``seed .. seed+episodes-1``;
+    log the scores under ``eval/`` and append them to ``log_path`` (JSON lines).  With
+    ``best_path``, the model with the lowest ``selection_score`` so far is saved there.
+    ``env_kwargs`` are the training environment's own: the policy is evaluated on what it trains
+    on."""
 
     def __init__(self, env_id: str, scaler: ObservationScaler, every: int, episodes: int,
                  seed: int, env_kwargs: dict | None = None,

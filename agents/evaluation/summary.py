@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from .harness import Episode
+from .episode import Episode
 
 CONFIDENCE = 0.95
 """Coverage of every interval reported."""

@@ -1,0 +1,7 @@
+"""``python -m kinexplore.cli``: the ``kinexplore`` console script."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
