@@ -34,7 +34,8 @@ from common import CallTimer, save, stamp, stamp_line, time_calls
 
 import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.envs.vector import LinkageVectorEnv
-from kinexplore.envs.world import World, WorldBatch
+from kinexplore.envs.world import World
+from kinexplore.envs.world_batch import WorldBatch
 from kinexplore.identification.online import OnlineIdentifier
 
 SIZES = (1, 4, 16)

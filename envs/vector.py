@@ -10,7 +10,7 @@ from gymnasium.vector.utils import batch_space, concatenate, create_empty_array,
 
 from .linkage_env import Act, LinkageEnv, Obs
 from .registration import MAX_EPISODE_STEPS
-from .world import WorldBatch
+from .world_batch import WorldBatch
 
 BATCH_MIN_ENVS = 8
 """Fewest envs whose chains are stepped in one shared Space (:class:`WorldBatch`) by default;
@@ -27,7 +27,7 @@ class LinkageVectorEnv(VectorEnv[Obs, Act, np.ndarray]):
     `num_envs` copies of :class:`~kinexplore.envs.linkage_env.LinkageEnv` (same arguments) in
     one object, made by `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`
     for every kinexplore id.  From `BATCH_MIN_ENVS` envs the chains are stepped together: all of
-    them live in one pymunk `Space` (:class:`~kinexplore.envs.world.WorldBatch`), with one
+    them live in one pymunk `Space` (:class:`~kinexplore.envs.world_batch.WorldBatch`), with one
     batched read of the arm links' angles and rates and one batched write of the servo torques
     per substep, the servo itself in numpy over all N x 4 joints.  Everything else stays per
     environment: each has its own random generator, linkage, disturbances, sensor noise, online
