@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from ..identification.chain import DEFAULT_CANDIDATES, chain_model, parse_structure
 from ..identification.se2 import FloatArray, compose
+from .config import interval
 
 DEG = np.pi / 180.0
 """One degree in radians."""
@@ -200,43 +201,101 @@ def glasses() -> Linkage:
 PRESETS = {"scissors": scissors, "glasses": glasses}
 
 
+@dataclass(frozen=True)
+class LinkageRanges:
+    """Where :func:`random_linkage` draws an object's constants: each field is one or more
+    intervals, drawn from uniformly over their union.
+
+    lengths : link lengths, and a sliding joint's nominal extension (m).
+    offsets : offsets of a slide axis from the previous frame (a leading slide's a0, RP's a1), m.
+    first_grasp : the first grasp's angle theta0 to arm 1's last link (deg).
+    last_grasp : the last grasp's angle to a half-turn, theta_{p+1} - 180 deg (deg).
+
+    The defaults are ``Linkage-v0``'s: both arms approach the object from either side, as in
+    the paper's examples.
+    """
+
+    lengths: tuple[tuple[float, float], ...] = ((0.12, 0.3),)
+    offsets: tuple[tuple[float, float], ...] = ((0.02, 0.15),)
+    first_grasp: tuple[tuple[float, float], ...] = ((-45.0, 45.0),)
+    last_grasp: tuple[tuple[float, float], ...] = ((-60.0, 60.0),)
+
+    def __post_init__(self) -> None:
+        bounds = {"lengths": (0.01, 1.0), "offsets": (0.0, 1.0), "first_grasp": (-180.0, 180.0),
+                  "last_grasp": (-180.0, 180.0)}
+        for name, (low, high) in bounds.items():
+            value = getattr(self, name)
+            if isinstance(value, str) or not value:
+                raise ValueError(f"linkage_ranges.{name} must be one or more (low, high)")
+            if len(value) == 2 and not isinstance(value[0], (list, tuple)):
+                value = (value,)  # one interval given bare
+            object.__setattr__(self, name, tuple(
+                interval(v, f"linkage_ranges.{name}", low, high) for v in value))
+
+
+OOD_RANGES = LinkageRanges(
+    lengths=((0.07, 0.12), (0.30, 0.34)),
+    offsets=((0.005, 0.02), (0.15, 0.19)),
+    first_grasp=((-65.0, -45.0), (45.0, 65.0)),
+    last_grasp=((-80.0, -60.0), (60.0, 80.0)),
+)
+"""``LinkageOOD-v0``'s ranges: every constant outside ``Linkage-v0``'s (:class:`LinkageRanges`
+defaults) on either side, yet within both arms' reach: shorter and longer links, offsets
+nearer and farther, grasps up to 20 deg more oblique.  An object both arms cannot hold (no
+start configuration) is redrawn at reset, as for ``Linkage-v0``."""
+
+
+def _uniform(rng: np.random.Generator, intervals: tuple[tuple[float, float], ...]) -> float:
+    """A uniform draw over a union of intervals (one draw of ``rng``)."""
+    if len(intervals) == 1:
+        return float(rng.uniform(*intervals[0]))
+    widths = [hi - lo for lo, hi in intervals]
+    u = float(rng.uniform(0.0, sum(widths)))
+    for (lo, _), width in zip(intervals, widths, strict=True):
+        if u <= width:
+            return lo + u
+        u -= width
+    return intervals[-1][1]
+
+
 def random_linkage(
     rng: np.random.Generator,
     structures: tuple[str, ...] = DEFAULT_CANDIDATES,
-    length_range: tuple[float, float] = (0.12, 0.3),
+    ranges: LinkageRanges | None = None,
 ) -> Linkage:
-    """A random linkage: structure drawn uniformly from ``structures``, constants in range.
+    """A random linkage: structure drawn uniformly from ``structures``, constants in ``ranges``
+    (:class:`LinkageRanges`; default ``Linkage-v0``'s).
 
-    Link lengths (m) are uniform in ``length_range``; the first grasp continues arm 1's last link
-    within +-45 deg, the last grasp faces back within +-60 deg of a half-turn, so that both arms
-    approach the object from either side as in the paper's examples.  Slide offsets (the
-    distance of a slide axis from the previous frame, and RP's axis offset) are in
-    [0.02, length_range[1] / 2] m.  Whether both arms can hold the object is checked later, when
-    a start configuration is solved for (:mod:`kinexplore.envs.start`).
+    Link lengths and a slide's nominal extension are drawn from ``ranges.lengths``, slide
+    offsets (the distance of a slide axis from the previous frame, and RP's axis offset) from
+    ``ranges.offsets``, the grasp angles from ``ranges.first_grasp`` and ``ranges.last_grasp``;
+    the joint offsets between links are uniform over the full turn.  Whether both arms can hold
+    the object is checked later, when a start configuration is solved for
+    (:mod:`kinexplore.envs.start`).
     """
+    ranges = ranges or LinkageRanges()
     structure = parse_structure(structures[int(rng.integers(len(structures)))])
     model = chain_model(structure)
-    lo, hi = length_range
     params: dict[str, float] = {}
     for name in model.param_names:
         if name == "theta0":
-            params[name] = float(rng.uniform(-45.0, 45.0) * DEG)
+            params[name] = _uniform(rng, ranges.first_grasp) * DEG
         elif name == f"theta{model.p + 1}":
-            params[name] = float(np.pi + rng.uniform(-60.0, 60.0) * DEG)
+            params[name] = float(np.pi + _uniform(rng, ranges.last_grasp) * DEG)
         elif name.startswith("theta"):
             params[name] = float(rng.uniform(-np.pi, np.pi))
         else:
             # a0 of a leading slide and a1 of RP are offsets of a slide axis, not link lengths
             offset = (structure.startswith("P") and name == "a0") or (
                 structure == "RP" and name == "a1")
-            params[name] = float(rng.uniform(0.02, hi / 2) if offset else rng.uniform(lo, hi))
+            params[name] = _uniform(rng, ranges.offsets if offset else ranges.lengths)
     limits, nominal = [], []
     for joint in model.joint_names:
         if joint.startswith("theta"):
             q0 = float(rng.uniform(-0.6, 0.6))
             limits.append((q0 - REVOLUTE_RANGE, q0 + REVOLUTE_RANGE))
         else:
-            q0 = float(rng.uniform(lo, hi))
+            q0 = _uniform(rng, ranges.lengths)
             limits.append((q0 - SLIDE_RANGE / 2, q0 + SLIDE_RANGE / 2))
         nominal.append(q0)
     return Linkage(structure, params, tuple(limits), tuple(nominal), name="random")

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +13,9 @@ from ..identification.chain import DEFAULT_CANDIDATES, parse_structure
 from ..identification.kinematics import DualArmRobot
 from ..identification.online import OnlineIdentifier
 from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
-from .linkage import PRESETS, Linkage, random_linkage
+from .config import coerce
+from .dynamics import HiddenDynamics, ObjectDynamics, draw_dynamics, draw_stops
+from .linkage import PRESETS, Linkage, LinkageRanges, random_linkage
 from .robot import POSE_NOISE_FLOOR, ArmPhysics, RelativePose, default_robot, with_actuation
 from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
@@ -41,24 +42,6 @@ def linkage_env_of(env: gym.Env) -> LinkageEnv:
     if not isinstance(base, LinkageEnv):
         raise TypeError(f"expected a kinexplore environment, got {type(base).__name__}")
     return base
-
-
-_Config = TypeVar("_Config")
-
-
-def _coerce(value: object, kind: type[_Config], name: str) -> _Config | None:
-    """A dataclass argument given as itself, None, or a dict of its fields."""
-    if value is None or isinstance(value, kind):
-        return value
-    if isinstance(value, dict):
-        fields = {f.name for f in dataclasses.fields(kind)}  # type: ignore[arg-type]
-        unknown = sorted(set(value) - fields)
-        if unknown:
-            raise TypeError(f"{name}: unknown field(s) {unknown}; {kind.__name__} has "
-                            f"{sorted(fields)}")
-        return kind(**value)
-    raise TypeError(f"{name} must be a {kind.__name__}, a dict of its fields or None, "
-                    f"got {type(value).__name__}")
 
 
 class LinkageEnv(gym.Env[Obs, Act]):
@@ -109,7 +92,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
     every pose so far; `n` (the number of candidates) depends on the constructor's arguments
     only, never on the hidden object.  The truth is never observed.  The public robot model is
     `env.unwrapped.robot` (bases, link lengths, forward kinematics, actuation and timing); the
-    hidden truth is `env.unwrapped.linkage` (agents may read `robot`, never `linkage`).
+    hidden truth is `env.unwrapped.linkage` with `env.unwrapped.dynamics` (agents may read
+    `robot`, never `linkage` or `dynamics`).
 
     ## Rewards
 
@@ -160,7 +144,15 @@ class LinkageEnv(gym.Env[Obs, Act]):
     - `noise`: a `SensorNoise`; `disturbance`: a `Disturbance`; `world`: a `WorldConfig` (time
       step, substeps, solver iterations, error_bias, damping); `physics`: an `ArmPhysics`
       (servo gains, torque limit, max joint speed).  Each also accepts a dict of its fields.
-    - `damage_force` (N), `damage_torque` (N m): safety thresholds.
+    - `damage_force` (N), `damage_torque` (N m): safety thresholds (the object's own, drawn
+      at each reset, when `dynamics` has fragility; `env.unwrapped.damage_force` and
+      `damage_torque` are the episode's, hidden like the linkage).
+    - `dynamics`: a `HiddenDynamics` (:mod:`kinexplore.envs.dynamics`) or a dict of its parts:
+      dry friction with stiction in every hidden joint, travel stops drawn from narrow to wide,
+      fragility (damage thresholds drawn per object).  Off by default.  What a reset draws is
+      `env.unwrapped.dynamics` (an `ObjectDynamics`, hidden truth like `linkage`).
+    - `linkage_ranges`: a `LinkageRanges` (or dict): where `"random"` draws link lengths,
+      offsets and grasp angles (default `Linkage-v0`'s).
     - `vision_noise`: `None` (blind, default) or (m, rad) std of a coarse vision reading: one
       noisy value for every constant slot a0 a1 a2 theta0..theta3 (the true value plus noise
       where the object has that constant, a random value where it has not, so the reading
@@ -194,6 +186,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
         damage_force: float = 150.0,
         damage_torque: float = 30.0,
         vision_noise: tuple[float, float] | None = None,
+        dynamics: HiddenDynamics | dict | None = None,
+        linkage_ranges: LinkageRanges | dict | None = None,
         world: WorldConfig | dict | None = None,
         physics: ArmPhysics | dict | None = None,
         robot: DualArmRobot | None = None,
@@ -218,11 +212,15 @@ class LinkageEnv(gym.Env[Obs, Act]):
             candidates = DEFAULT_CANDIDATES + tuple(s for s in self.structures
                                                     if s not in DEFAULT_CANDIDATES)
         self.candidates = tuple(dict.fromkeys(parse_structure(s) for s in candidates))
-        self.noise = _coerce(noise, SensorNoise, "noise") or SensorNoise()
-        self.disturbance = _coerce(disturbance, Disturbance, "disturbance") or Disturbance()
-        world = _coerce(world, WorldConfig, "world") or WorldConfig()
-        physics = _coerce(physics, ArmPhysics, "physics") or ArmPhysics()
-        self.damage_force, self.damage_torque = float(damage_force), float(damage_torque)
+        self.noise = coerce(noise, SensorNoise, "noise") or SensorNoise()
+        self.disturbance = coerce(disturbance, Disturbance, "disturbance") or Disturbance()
+        world = coerce(world, WorldConfig, "world") or WorldConfig()
+        physics = coerce(physics, ArmPhysics, "physics") or ArmPhysics()
+        self._thresholds = (float(damage_force), float(damage_torque))
+        self.damage_force, self.damage_torque = self._thresholds
+        self.dynamics_spec = coerce(dynamics, HiddenDynamics, "dynamics") or HiddenDynamics()
+        self.linkage_ranges = (coerce(linkage_ranges, LinkageRanges, "linkage_ranges")
+                               or LinkageRanges())
         if vision_noise is not None and (len(vision_noise) != 2 or min(vision_noise) < 0):
             raise ValueError(f"vision_noise must be (m, rad) >= 0, got {vision_noise}")
         self.vision_noise = vision_noise
@@ -242,6 +240,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self.observation_space = obs_space  # type: ignore[assignment]
         self._build_obs = ObservationBuilder(obs_space)
         self.linkage: Linkage | None = None
+        self.dynamics: ObjectDynamics | None = None
         self.world: World | None = None
         self._renderer: Renderer | None = None  # made at the first render()
 
@@ -254,9 +253,10 @@ class LinkageEnv(gym.Env[Obs, Act]):
             if isinstance(spec, Linkage):
                 linkage = spec
             elif spec == "random":
-                linkage = random_linkage(rng, self.structures)
+                linkage = random_linkage(rng, self.structures, self.linkage_ranges)
             else:
                 linkage = PRESETS[spec]()
+            linkage = draw_stops(rng, linkage, self.dynamics_spec.stops)
             try:
                 arm_q, obj_q = solve_start(self.robot, linkage, rng)
             except StartConfigurationError:
@@ -270,8 +270,13 @@ class LinkageEnv(gym.Env[Obs, Act]):
               options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
         super().reset(seed=seed)
         self.linkage, arm_q, obj_q = self._draw_linkage()
+        self.dynamics = dynamics = draw_dynamics(self.np_random, self.linkage,
+                                                 self.dynamics_spec, self._thresholds)
+        self.damage_force, self.damage_torque = dynamics.damage_force, dynamics.damage_torque
+        friction = (tuple(zip(dynamics.friction, dynamics.stiction, strict=True))
+                    if dynamics.has_friction else None)
         self.world = World(self.robot, self.physics, self.linkage, arm_q, obj_q,
-                           self.world_config)
+                           self.world_config, friction)
         self.identifier.reset(self._vision_reading())
         self._error = ERROR_CAP
         self._pas = np.zeros(4, dtype=bool)

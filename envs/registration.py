@@ -27,17 +27,67 @@ MAX_EPISODE_STEPS = 500
 """Default episode length: 500 steps of 0.04 s (20 s)."""
 
 ENV_IDS = ("kinexplore/Scissors-v0", "kinexplore/Glasses-v0", "kinexplore/Linkage-v0")
+TIER_IDS = ("kinexplore/LinkageFriction-v0", "kinexplore/LinkageFragile-v0",
+            "kinexplore/LinkageHard-v0", "kinexplore/LinkageOOD-v0")
+"""The tiers: ``Linkage-v0``'s random objects with hidden dynamics, or outside its ranges."""
+TIERS = {
+    "kinexplore/LinkageFriction-v0": (
+        "Linkage-v0's objects with dry friction and stiction in every hidden joint (drawn per "
+        "joint): a joint the agent does not drive stays put, so a loose chain no longer "
+        "drifts, and a joint moves only once its stiction is overcome."),
+    "kinexplore/LinkageFragile-v0": (
+        "Linkage-v0's objects with travel stops drawn from narrow to wide and damage "
+        "thresholds drawn per object (never disclosed): how far a joint goes and how hard the "
+        "object may be pushed are unknown."),
+    "kinexplore/LinkageHard-v0": (
+        "Everything at once: friction and stiction, narrow-to-wide stops, fragility, and "
+        "noisier sensors (kinexplore.envs.sensors.NOISY_SENSORS)."),
+    "kinexplore/LinkageOOD-v0": (
+        "Frictionless like Linkage-v0, but every link length, slide offset and grasp angle is "
+        "drawn outside Linkage-v0's ranges (kinexplore.envs.linkage.OOD_RANGES), still within "
+        "both arms' reach: for scoring trained policies out of distribution."),
+}
+"""Each tier's distribution in words; its registration kwargs (:func:`tier_kwargs`) give the
+ranges."""
 GYMNASIUM = "gymnasium"
 
 
+def tier_kwargs(env_id: str) -> dict[str, object]:
+    """The registration kwargs of tier ``env_id``: the hidden-dynamics parts at their
+    documented ranges (:mod:`kinexplore.envs.dynamics`), the sensors, the linkage ranges."""
+    from .dynamics import Fragility, Friction, HiddenDynamics, Stops
+    from .linkage import OOD_RANGES
+    from .sensors import NOISY_SENSORS
+
+    kwargs: dict[str, object] = {"linkage": "random"}
+    if env_id == "kinexplore/LinkageFriction-v0":
+        kwargs["dynamics"] = HiddenDynamics(friction=Friction())
+    elif env_id == "kinexplore/LinkageFragile-v0":
+        kwargs["dynamics"] = HiddenDynamics(stops=Stops(), fragility=Fragility())
+    elif env_id == "kinexplore/LinkageHard-v0":
+        kwargs["dynamics"] = HiddenDynamics(friction=Friction(), stops=Stops(),
+                                            fragility=Fragility())
+        kwargs["noise"] = NOISY_SENSORS
+    elif env_id == "kinexplore/LinkageOOD-v0":
+        kwargs["linkage_ranges"] = OOD_RANGES
+    else:
+        raise KeyError(f"{env_id!r} is not a tier; the tiers are {', '.join(TIER_IDS)}")
+    return kwargs
+
+
 def register_envs() -> None:
-    """Register Scissors-v0 (Example 1), Glasses-v0 (Example 2) and Linkage-v0 (random)."""
+    """Register Scissors-v0 (Example 1), Glasses-v0 (Example 2), Linkage-v0 (random) and the
+    tiers (:data:`TIERS`)."""
     from gymnasium.envs.registration import register, registry
 
     for env_id, linkage in zip(ENV_IDS, ("scissors", "glasses", "random"), strict=True):
         if env_id not in registry:
             register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
                      kwargs={"linkage": linkage}, max_episode_steps=MAX_EPISODE_STEPS)
+    for env_id in TIER_IDS:
+        if env_id not in registry:
+            register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                     kwargs=tier_kwargs(env_id), max_episode_steps=MAX_EPISODE_STEPS)
 
 
 def register_when_gymnasium_loads() -> None:

@@ -44,3 +44,10 @@ class Disturbance:
     def draw(self, rng: np.random.Generator, n_bodies: int, period: float) -> np.ndarray:
         scale = np.array([self.force, self.force, self.torque]) * period
         return rng.normal(0.0, 1.0, (n_bodies, 3)) * scale
+
+
+NOISY_SENSORS = SensorNoise(position=3e-4, velocity=3e-3, effort=0.06)
+"""The noisier sensors of the hard tier: three times every default std (a 0.3 mrad encoder,
+about 14 bits over a turn, instead of a 1 mrad-class one read at 0.1 mrad).  The identifier's
+pose noise scales with the encoder's, so a constant needs about nine times as many equally
+exciting samples to reach the same std."""

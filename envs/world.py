@@ -10,7 +10,11 @@ body welded to both arms.
 Hidden joints: a revolute joint is a pivot with a rotary limit and a viscous damper; a sliding
 joint is a pin to a far point on the slide's normal (holding the slider on its line), a slide
 joint along the axis (the travel limits), a gear lock that stops relative rotation and a
-viscous damper along the axis.
+viscous damper along the axis.  A joint with dry friction (:mod:`.dynamics`) also has a
+*clutch*: a constraint that holds the joint's relative rate at zero with a capped force (a
+zero-rate simple motor for a revolute joint, in N m; for a sliding joint a pin along the axis
+with no positional correction, so it acts on the rate alone, in N).  The cap is the joint's
+stiction while it sticks and its sliding friction once it slips (see :func:`slip`).
 
 Actuation is ours: :meth:`World.step` runs the substeps, computing each arm joint's PD torque in
 Python and applying it as equal and opposite body torques, so the efforts are exact and signed.
@@ -21,6 +25,7 @@ impulse reads of the measured constraints (the load is judged on every substep).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +77,22 @@ class WorldConfig:
 
 
 
+SATURATED = 1.0 - 1e-9
+"""A clutch whose impulse reaches this fraction of its cap is slipping (the solver clamps a
+capped constraint's accumulated impulse at exactly its cap times the substep)."""
+
+
+def slip(clutches: Sequence[tuple[pymunk.Constraint, float, float]], dt: float) -> None:
+    """After a substep of ``dt`` (s): each friction clutch (constraint, sliding friction,
+    stiction) whose impulse reached its cap slips, so its next cap is the sliding friction;
+    one that held (its impulse below the cap: the joint was brought to rest) sticks, and its
+    next cap is the stiction.  Stick-slip: a joint at rest needs its stiction to break loose,
+    then slides against the lower friction until the load across it falls short of stopping
+    it."""
+    for c, sliding, stiction in clutches:
+        c.max_force = sliding if c.impulse >= c.max_force * dt * SATURATED else stiction
+
+
 class World:
     """The simulated closed chain of both arms and the object.
 
@@ -88,6 +109,8 @@ class World:
         :func:`kinexplore.envs.start.solve_start`).
     obj_q : start joint variables of the object (p,).
     config : numerical settings.
+    friction : each hidden joint's (sliding friction, stiction) (N m revolute, N sliding), or
+        None for frictionless joints (a joint with zero stiction gets no clutch).
     """
 
     def __init__(
@@ -98,6 +121,7 @@ class World:
         arm_q: FloatArray,
         obj_q: FloatArray,
         config: WorldConfig | None = None,
+        friction: Sequence[tuple[float, float]] | None = None,
     ) -> None:
         self.robot = robot
         self.physics = physics
@@ -115,6 +139,10 @@ class World:
         self.torque_constraints: list[pymunk.Constraint] = []  # carry torques (N m)
         self._checks: list[Check] = []
         self._joint_info: list[RevoluteInfo | SlideInfo] = []
+        self._clutches: list[tuple[pymunk.Constraint, float, float]] = []
+        self._friction = tuple(friction) if friction is not None else ((0.0, 0.0),) * linkage.p
+        if len(self._friction) != linkage.p:
+            raise ValueError(f"need friction for {linkage.p} joints, got {len(self._friction)}")
         self._build_bodies()
         self._add_arm_joints()
         for j in range(linkage.p):
@@ -125,6 +153,7 @@ class World:
         self._weld_grasps()
         for c in self.space.constraints:
             c.error_bias = self.config.error_bias
+        self.clutches = tuple(self._clutches)
         self._force_impulses = tuple(self.force_constraints)
         self._torque_impulses = tuple(self.torque_constraints)
         self.constraints = tuple(self.space.constraints)  # in the order the solver sweeps them
@@ -195,6 +224,7 @@ class World:
         self._add(pymunk.RotaryLimitJoint(a, b, lo + offset, hi + offset),
                   self.torque_constraints)
         self._add(pymunk.DampedRotarySpring(a, b, 0.0, 0.0, self.config.joint_damping))
+        self._add_clutch(j, pymunk.SimpleMotor(a, b, 0.0))
         self._joint_info.append(RevoluteInfo(offset))
 
     def _add_slide(self, j: int, q0: float) -> None:
@@ -225,9 +255,24 @@ class World:
         self._lock(a, b, float(fb[2] - fa[2]))
         self._add(pymunk.DampedSpring(a, b, far, anchor, FAR_ANCHOR + q0, 0.0,
                                       self.config.slide_damping))
+        self._add_clutch(j, pymunk.PinJoint(a, b, far, anchor), positional=False)
         c_a, s_a = math.cos(fa[2]), math.sin(fa[2])
         axis_local = (c_a * axis[0] + s_a * axis[1], -s_a * axis[0] + c_a * axis[1])
         self._joint_info.append(SlideInfo(anchor, base, axis_local))
+
+    def _add_clutch(self, j: int, c: pymunk.Constraint, positional: bool = True) -> None:
+        """Joint j's friction clutch ``c`` (a rate constraint, capped), if it has friction."""
+        sliding, stiction = self._friction[j]
+        if stiction <= 0.0:
+            return
+        if not 0.0 <= sliding <= stiction:
+            raise ValueError(f"joint {j}: need 0 <= friction <= stiction, got "
+                             f"({sliding}, {stiction})")
+        c.max_force = stiction  # at rest
+        if not positional:
+            c.max_bias = 0.0  # the pin acts on the rate only: a slipping slide stays where it is
+        self._add(c)
+        self._clutches.append((c, sliding, stiction))
 
     def _weld_grasps(self) -> None:
         """Each grasp: the object's end link welded to the arm's last link at the grasp frame."""
@@ -381,6 +426,7 @@ class World:
         push, self._pending_push = self._pending_push, None
         step = self.space.step
         forces, torques = self._force_impulses, self._torque_impulses
+        clutches = self.clutches
         force_limit, torque_limit = limits[0] * dt, limits[1] * dt  # as impulses (N s, N m s)
         peak_f = peak_t = 0.0
         self.damaged_substep = None
@@ -411,6 +457,8 @@ class World:
                     body.torque += torque
                 push = None
             step(dt)
+            if clutches:
+                slip(clutches, dt)
             done += 1
             f = max(c.impulse for c in forces)
             t = max(c.impulse for c in torques)

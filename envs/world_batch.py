@@ -9,7 +9,7 @@ import pymunk
 import pymunk.batch
 
 from ..identification.se2 import FloatArray
-from .world import World
+from .world import World, slip
 
 _READ = pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.ANGULAR_VELOCITY
 """What :class:`WorldBatch` reads of every body each substep (packed angle, then rate)."""
@@ -147,6 +147,7 @@ class WorldBatch:
             w._pending_push = None
             w.damaged_substep = None
         impulse = operator.attrgetter("impulse")
+        frictional = [i for i in live if worlds[i].clutches]
         for substep in range(cfg.substeps):
             q, qd = self._joints()
             if substep == 0:  # a joint just made primary starts from where it is
@@ -158,6 +159,8 @@ class WorldBatch:
             self._apply(tau, pushes)
             pushes = None
             self.space.step(dt)
+            for i in frictional:
+                slip(worlds[i].clutches, dt)
             broken = []
             for k, i in enumerate(live):
                 forces, torques = measured[i]
@@ -181,6 +184,7 @@ class WorldBatch:
                 moving, v, vdt = moving[joints], v[joints], vdt[joints]
                 ref, total = ref[joints], total[joints]
                 live = [i for k, i in enumerate(live) if keep[k]]
+                frictional = [i for i in live if worlds[i].clutches]
                 self._hold([worlds[i] for i in live])
                 if not live:
                     break

@@ -12,10 +12,11 @@ from gymnasium.utils.env_checker import check_env
 
 import kinexplore.envs  # noqa: F401  (registers the ids)
 from kinexplore.envs import ENV_IDS
+from kinexplore.envs.registration import TIER_IDS
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", ENV_IDS + TIER_IDS)
 def test_gymnasium_check_env_without_warnings(env_id):
     env = gym.make(env_id)
     with warnings.catch_warnings():
@@ -51,7 +52,7 @@ def _same(a, b) -> bool:
     return pickle.dumps(a) == pickle.dumps(b)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", ENV_IDS + TIER_IDS)
 def test_seeded_rollouts_identical(env_id):
     assert _same(_rollout(env_id, 3), _rollout(env_id, 3))
     assert not _same(_rollout(env_id, 3), _rollout(env_id, 4))
