@@ -121,6 +121,25 @@ def test_environment_pages_are_generated_from_the_code(site):
             assert heading in text, (env_id, heading)
 
 
+@pytest.mark.slow
+def test_tier_pages_state_their_distributions(site):
+    from kinexplore.envs.registration import TIER_IDS, TIERS
+
+    parts = {"friction": ["dry friction, per joint", "stiction"],
+             "fragile": ["travel stops, per joint", "damage thresholds, per object"],
+             "hard": ["dry friction, per joint", "travel stops, per joint",
+                      "damage thresholds, per object", "sensor noise"],
+             "ood": ["link lengths and slide extensions", "first grasp angle"]}
+    assert len(parts) == len(TIER_IDS)
+    for env_id, page in zip(TIER_IDS, parts, strict=True):
+        text = page_text(site / "environments" / page / "index.html")
+        assert env_id in text and TIERS[env_id][:40] in text, env_id
+        for part in parts[page]:
+            assert part in text, (env_id, part)
+    linkage = page_text(site / "environments" / "linkage" / "index.html")
+    assert "dry friction, per joint" not in linkage and "sensor noise" not in linkage
+
+
 def test_an_unknown_registration_marker_fails_the_build():
     pytest.importorskip("mkdocs")
     from mkdocs.exceptions import PluginError

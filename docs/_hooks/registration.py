@@ -3,7 +3,8 @@ registration, read from Gymnasium's registry at build time, so that the pages ca
 from the code.
 
 For a preset object (Scissors, Glasses) the table also gives the object's structure, constants
-and joint limits; for ``Linkage-v0`` the structures its generator draws from.
+and joint limits; for ``Linkage-v0`` the structures its generator draws from; for a tier also
+its distribution: the linkage's ranges, the hidden dynamics and the sensors' noise.
 """
 
 from __future__ import annotations
@@ -56,11 +57,57 @@ def _registration_table(env_id: str) -> str:
         env = gym.make(env_id)
         try:
             drawn = ", ".join(f"`{display_name(s)}`" for s in env.unwrapped.structures)
+            rows.append(("structures drawn at each reset", drawn))
+            rows += _distribution_rows(env_id, env.unwrapped)
         finally:
             env.close()
-        rows.append(("structures drawn at each reset", drawn))
     lines = ["| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows)]
     return "\n".join(lines)
+
+
+def _span(lo: float, hi: float, unit: str, scale: float = 1.0) -> str:
+    """A range in ``unit`` (one value when it is fixed)."""
+    lo, hi = lo * scale, hi * scale
+    return f"{lo:.4g} {unit}" if lo == hi else f"{lo:.4g} to {hi:.4g} {unit}"
+
+
+def _distribution_rows(env_id: str, env: object) -> list[tuple[str, str]]:
+    """What a random-linkage id draws beyond its structures: the linkage's ranges when they
+    are not Linkage-v0's, each hidden-dynamics part that is on, and the sensors' noise (read
+    from the made env, so that the page states the distribution the registration gives)."""
+    from kinexplore.envs.linkage import LinkageRanges
+    from kinexplore.envs.registration import TIERS
+    from kinexplore.envs.sensors import SensorNoise
+
+    rows = [("distribution", TIERS[env_id])] if env_id in TIERS else []
+    ranges = env.linkage_ranges  # type: ignore[attr-defined]
+    if ranges != LinkageRanges():
+        def union(intervals: tuple[tuple[float, float], ...], unit: str) -> str:
+            return " or ".join(_span(lo, hi, unit) for lo, hi in intervals)
+
+        rows.append(("link lengths and slide extensions", union(ranges.lengths, "m")))
+        rows.append(("slide offsets", union(ranges.offsets, "m")))
+        rows.append(("first grasp angle theta0", union(ranges.first_grasp, "°")))
+        rows.append(("last grasp angle, from a half-turn", union(ranges.last_grasp, "°")))
+    spec = env.dynamics_spec  # type: ignore[attr-defined]
+    if spec.friction is not None:
+        f = spec.friction
+        rows.append(("dry friction, per joint (hidden)",
+                     f"revolute {_span(*f.revolute, 'N m')}, sliding {_span(*f.slide, 'N')}; "
+                     f"stiction {_span(*f.stiction, '×')} the friction"))
+    if spec.stops is not None:
+        rows.append(("travel stops, per joint (hidden)",
+                     f"revolute half-travel {_span(*spec.stops.revolute, '°', 180 / math.pi)}, "
+                     f"sliding travel {_span(*spec.stops.slide, 'm')}"))
+    if spec.fragility is not None:
+        rows.append(("damage thresholds, per object (hidden)",
+                     f"{_span(*spec.fragility.force, 'N')}, "
+                     f"{_span(*spec.fragility.torque, 'N m')}"))
+    noise = env.noise  # type: ignore[attr-defined]
+    if noise != SensorNoise():
+        rows.append(("sensor noise (std)", f"{noise.position:g} rad, {noise.velocity:g} rad/s, "
+                                           f"{noise.effort:g} N m"))
+    return rows
 
 
 def on_page_markdown(markdown: str, page: Page | None, config: MkDocsConfig | None,
