@@ -86,8 +86,9 @@ class Fragility:
 
     force : range of the force (N) above which the object breaks: 50 N to 150 N, the fixed
         threshold of ``Linkage-v0`` (so a fragile object is never stronger than a standard
-        one).  50 N is above the peak loads of careful exploration (a chain moved with the
-        right partition carries a few N), yet within reach of two fighting servos.
+        one).  50 N is three times the median peak force of the info-seeking agent on
+        ``Linkage-v0`` (16 N, benchmarks/results/tiers.txt), so that careful exploration is
+        safe, yet within reach of servos that fight the closure.
     torque : range of the torque (N m) above which it breaks: 10 N m to ``Linkage-v0``'s
         30 N m, in the same proportion.
     """

@@ -47,7 +47,7 @@ class Disturbance:
 
 
 NOISY_SENSORS = SensorNoise(position=3e-4, velocity=3e-3, effort=0.06)
-"""The noisier sensors of the hard tier: three times every default std (a 0.3 mrad encoder,
-about 14 bits over a turn, instead of a 1 mrad-class one read at 0.1 mrad).  The identifier's
-pose noise scales with the encoder's, so a constant needs about nine times as many equally
+"""The noisier sensors of the hard tier: three times every default std (an encoder noise of
+0.3 mrad, about the step of a 14-bit encoder, instead of 0.1 mrad).  The identifier's pose
+noise scales with the encoder's, so a constant needs about nine times as many equally
 exciting samples to reach the same std."""
