@@ -22,9 +22,9 @@ import numpy as np
 from common import save, stamp, stamp_line, time_calls
 
 import kinexplore  # noqa: F401  (registers the ids)
-from kinexplore.agents.harness import evaluate
+from kinexplore.agents.evaluation.harness import evaluate
+from kinexplore.agents.evaluation.summary import format_table
 from kinexplore.agents.shield import shielded_factory
-from kinexplore.agents.summary import format_table
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.envs.registration import TIER_IDS
 from kinexplore.envs.world import World

@@ -23,7 +23,7 @@ ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 def add_parser(sub: Subcommands) -> None:
     from ..agents.pretrained import PRETRAINED
     from ..baselines.agents import SCRIPTED_AGENTS
-    from ..envs.registration import ENV_IDS
+    from ..envs.registration import ENV_IDS, TIER_IDS
 
     p = sub.add_parser(
         "evaluate",
@@ -42,7 +42,8 @@ def add_parser(sub: Subcommands) -> None:
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
                    f"{', '.join(PRETRAINED)}")
     p.add_argument("--env", action="append", metavar="ID",
-                   help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)})")
+                   help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)}; "
+                   f"the tiers: {', '.join(TIER_IDS)})")
     p.add_argument("--env-kwargs", metavar="JSON",
                    help=f"keyword arguments of gym.make as a JSON object, e.g. "
                    f"'{ENV_KWARGS_EXAMPLE}'")
@@ -90,13 +91,15 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
 
 
 def resolve_envs(ids: list[str] | None) -> list[str]:
-    from ..envs.registration import ENV_IDS
+    """The ids asked for (the default: the three base environments, not the tiers)."""
+    from ..envs.registration import ENV_IDS, TIER_IDS
 
     if not ids:
         return list(ENV_IDS)
+    known = ENV_IDS + TIER_IDS
     for env_id in ids:
-        if env_id not in ENV_IDS:
-            raise UserError(f"unknown environment {env_id!r}; expected one of {', '.join(ENV_IDS)}")
+        if env_id not in known:
+            raise UserError(f"unknown environment {env_id!r}; expected one of {', '.join(known)}")
     return list(ids)
 
 

@@ -169,14 +169,16 @@ def test_bad_model_files_raise_value_errors_in_the_library(tmp_path):
 
 def test_evaluate_help_lists_the_scripted_agents_and_environments(capsys):
     from kinexplore.baselines.agents import SCRIPTED_AGENTS
-    from kinexplore.envs.registration import ENV_IDS
+    from kinexplore.envs.registration import ENV_IDS, TIER_IDS
 
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", "--help"])
     assert exc.value.code == 0
     text = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
-    for name in (*SCRIPTED_AGENTS, *ENV_IDS):
+    for name in (*SCRIPTED_AGENTS, *ENV_IDS, *TIER_IDS):
         assert name in text.replace("- ", "-"), name
+    assert cmd_evaluate.resolve_envs(None) == list(ENV_IDS)  # the tiers on request only
+    assert cmd_evaluate.resolve_envs(list(TIER_IDS)) == list(TIER_IDS)
 
 
 @pytest.mark.parametrize("text, needle", [("{nope", "not valid JSON"),
