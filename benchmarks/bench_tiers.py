@@ -4,12 +4,16 @@ Runs ``random``, ``info-seeking`` and ``random+shield`` through the evaluation h
 ``Linkage-v0`` and every tier (:data:`kinexplore.envs.registration.TIER_IDS`), the same seeds
 on each, and reports success, damage and median steps to success per agent and tier.  Then it
 times random actions on ``Linkage-v0`` and ``LinkageHard-v0`` in the same run (steps/s of the
-whole env step, belief included), so the hidden dynamics' cost is a ratio against its peer.
+whole env step, belief included, and CPU time in ``World.step``), so the hidden dynamics' cost
+is a ratio against its peer.  The whole step also differs by the episode mix (random actions
+seldom identify a LinkageHard-v0 object, so its episodes run longer and the belief holds more
+samples); the time in ``World.step`` is the physics alone, where the hidden dynamics act.
 
 A development check that the tiers are harder but solvable, not a record of the agents: those
 are taken on the test split with >= 200 seeds.
 
     python benchmarks/bench_tiers.py --episodes 30 --seed 30000
+    python benchmarks/bench_tiers.py --episodes 0 --speed-steps 6000 --name tiers_speed
 """
 
 from __future__ import annotations
@@ -59,7 +63,8 @@ def speed(env_id: str, steps: int, seed: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=30, help="seeds per agent and env")
+    parser.add_argument("--episodes", type=int, default=30,
+                        help="seeds per agent and env (0: the timing only)")
     parser.add_argument("--seed", type=int, default=30000, help="first development seed")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--speed-steps", type=int, default=2000,
@@ -72,8 +77,10 @@ def main() -> None:
               "info-seeking": SCRIPTED_AGENTS["info-seeking"],
               "random+shield": shielded_factory(SCRIPTED_AGENTS["random"])}
     env_ids = [BASE, *TIER_IDS]
-    _, summary = evaluate(agents, env_ids, args.episodes, seed=args.seed, progress=False,
-                          workers=args.workers)
+    summary: dict = {"rows": []}
+    if args.episodes:
+        _, summary = evaluate(agents, env_ids, args.episodes, seed=args.seed, progress=False,
+                              workers=args.workers)
     rates: dict[str, float] = {}
     physics: dict[str, float] = {}
     if args.speed_steps:
@@ -85,9 +92,10 @@ def main() -> None:
         rates = {env_id: float(np.median([r[0] for r in rs])) for env_id, rs in runs.items()}
         physics = {env_id: float(np.median([r[1] for r in rs])) for env_id, rs in runs.items()}
     record = stamp("pymunk", "gymnasium")
-    lines = [f"tiers on development seeds {args.seed}..{args.seed + args.episodes - 1} "
-             f"({args.episodes} per agent and env)", stamp_line(record), "",
-             format_table(summary)]
+    lines = [stamp_line(record)]
+    if args.episodes:
+        lines = [f"tiers on development seeds {args.seed}..{args.seed + args.episodes - 1} "
+                 f"({args.episodes} per agent and env)", *lines, "", format_table(summary)]
     if rates:
         base, hard = rates[BASE], rates[HARD]
         lines += ["", f"random actions, median of 3 alternating runs of "
