@@ -16,11 +16,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..baselines.contract import Action, Observation
-from ..envs.wrappers import box_to_dict  # the training wrapper's own rule, re-exported
+from ..envs.wrappers import (
+    ObservationScaler,
+    box_to_dict,  # the training wrapper's own rule, re-exported
+)
 from ..identification.kinematics import DualArmRobot
 from .optional import require_sb3
 from .shield import ShieldedAgent
-from .training.observation import ObservationScaler, rebuild_dict_space
+from .training.observation import rebuild_dict_space
 from .training.train_config import read_saved_config
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3

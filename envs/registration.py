@@ -19,15 +19,31 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # importlib.abc loads importlib.resources, tempfile and more at start-up
     import importlib.abc
 
-ENTRY_POINT = "kinexplore.envs.linkage_env:LinkageEnv"
-VECTOR_ENTRY_POINT = "kinexplore.envs.vector:LinkageVectorEnv"
+ENTRY_POINT = "kinexplore.envs.flat:make_env"
+"""A ``LinkageEnv``, or with ``flat=True`` the same in flat Box spaces (:mod:`.flat`)."""
+VECTOR_ENTRY_POINT = "kinexplore.envs.flat:make_vector_env"
 """What ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds: N
-environments with their physics batched."""
+environments with their physics batched (a ``LinkageVectorEnv``; flat with ``flat=True``)."""
 MAX_EPISODE_STEPS = 500
 """Default episode length: 500 steps of 0.04 s (20 s)."""
 
 ENV_IDS = ("kinexplore/Scissors-v0", "kinexplore/Glasses-v0", "kinexplore/Linkage-v0")
 GYMNASIUM = "gymnasium"
+FLAT = "Flat"
+"""What a flat variant's name adds before the version: ``LinkageFlat-v0``."""
+
+
+def flat_id(env_id: str) -> str:
+    """The id of ``env_id``'s flat variant (``gym.make(env_id, flat=True)``):
+    ``kinexplore/Linkage-v0`` -> ``kinexplore/LinkageFlat-v0``."""
+    name, sep, version = env_id.rpartition("-v")
+    if not sep or not name:
+        raise ValueError(f"not a versioned environment id: {env_id!r}")
+    return f"{name}{FLAT}-v{version}"
+
+
+FLAT_ENV_IDS = tuple(flat_id(env_id) for env_id in ENV_IDS)
+"""The flat variants of :data:`ENV_IDS`, for tools that pass only an id."""
 
 
 def register_envs() -> None:
@@ -38,6 +54,20 @@ def register_envs() -> None:
         if env_id not in registry:
             register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
                      kwargs={"linkage": linkage}, max_episode_steps=MAX_EPISODE_STEPS)
+    register_flat_variants()
+
+
+def register_flat_variants() -> None:
+    """For every kinexplore id registered, its flat variant (:func:`flat_id`): the same
+    environment with ``flat=True``."""
+    from gymnasium.envs.registration import register, registry
+
+    for spec in [s for s in registry.values() if s.entry_point == ENTRY_POINT]:
+        if spec.kwargs.get("flat") or flat_id(spec.id) in registry:
+            continue
+        register(id=flat_id(spec.id), entry_point=spec.entry_point,
+                 vector_entry_point=spec.vector_entry_point,
+                 kwargs={**spec.kwargs, "flat": True}, max_episode_steps=spec.max_episode_steps)
 
 
 def register_when_gymnasium_loads() -> None:

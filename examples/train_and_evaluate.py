@@ -23,8 +23,8 @@ import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.agents.evaluation.harness import evaluate
 from kinexplore.agents.evaluation.summary import format_table
 from kinexplore.agents.policies import make_policy_agent
-from kinexplore.agents.training.observation import ObservationScaler
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env
+from kinexplore.envs.wrappers import ObservationScaler
 
 ENV_ID = "kinexplore/Scissors-v0"
 INFORMATION_WEIGHT = 1.0

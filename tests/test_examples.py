@@ -17,7 +17,8 @@ def run_example(name: str, argv: list[str]) -> None:
 
 
 def test_every_example_is_tested():
-    tested = {"custom_agent", "identify_offline", "record_video", "train_and_evaluate"}
+    tested = {"custom_agent", "flat_spaces", "identify_offline", "record_video",
+              "train_and_evaluate"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -25,6 +26,12 @@ def test_custom_agent(capsys):
     run_example("custom_agent", ["--quick"])
     out = capsys.readouterr().out
     assert "circle" in out and "Scissors-v0" in out
+
+
+def test_flat_spaces(capsys):
+    run_example("flat_spaces", ["--envs", "2", "--steps", "5"])
+    out = capsys.readouterr().out
+    assert "Box(-1.0, 1.0, (8,), float32)" in out and "observations (2, 37)" in out
 
 
 def test_identify_offline(tmp_path, capsys):

@@ -97,8 +97,9 @@ def zoo_config(**changes) -> dict:
 
 def test_the_record_rebuilds_the_observation_and_action_the_policy_trained_on(tmp_path):
     from kinexplore.agents.shield import ShieldedActions
-    from kinexplore.agents.training.observation import ObservationScaler, rebuild_dict_space
+    from kinexplore.agents.training.observation import rebuild_dict_space
     from kinexplore.agents.training.zoo import read_zoo_run, training_wrappers
+    from kinexplore.envs.wrappers import ObservationScaler
 
     # candidates and the torque limit change the observation's size and bounds
     env_kwargs = {"candidates": ["R", "P", "RR"], "physics": {"torque_limit": 6.0}}

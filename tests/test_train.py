@@ -15,9 +15,9 @@ from kinexplore import cli  # noqa: E402
 from kinexplore.agents.evaluation.harness import evaluate  # noqa: E402
 from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E402
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
-from kinexplore.agents.training.observation import ObservationScaler  # noqa: E402
 from kinexplore.agents.training.train_config import load_config  # noqa: E402
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.envs.wrappers import ObservationScaler  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 

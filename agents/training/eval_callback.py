@@ -11,11 +11,11 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from ...baselines.contract import Agent
+from ...envs.wrappers import ObservationScaler
 from ...identification.kinematics import DualArmRobot
 from ..evaluation.harness import evaluate
 from ..evaluation.scores import episode_scores
 from ..policies import make_policy_agent
-from .observation import ObservationScaler
 
 
 class HarnessEvalCallback(BaseCallback):

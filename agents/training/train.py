@@ -14,11 +14,12 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
+from ...envs.wrappers import ObservationScaler
 from ..evaluation.parallel import single_threaded_children
 from ..optional import require_sb3
 from ..policies import check_model_file
 from ..records import dump_json, writable_folder
-from .observation import ObservationScaler, dict_space_of, rebuild_dict_space
+from .observation import dict_space_of, rebuild_dict_space
 from .train_config import RECORD_KEYS, ConfigError, TrainConfig
 from .train_env import make_training_env
 

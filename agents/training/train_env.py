@@ -15,12 +15,11 @@ from numpy.typing import ArrayLike
 from ...baselines.base import read_belief
 from ...baselines.contract import Observation
 from ...envs.linkage_env import linkage_env_of
-from ...envs.wrappers import BoxActionWrapper
+from ...envs.wrappers import BoxActionWrapper, flat_observation
 from ...identification.kinematics import DualArmRobot
 from ...identification.scoring import POSITION_TOLERANCE, PRIOR_STD, worst_std_ratio
 from ...identification.se2 import wrap_angle
 from ..shield import ShieldedActions
-from .observation import ScaledObservation
 from .train_config import RewardShaping
 
 START_RATIO = PRIOR_STD / POSITION_TOLERANCE
@@ -260,4 +259,4 @@ def wrap_training_env(env: gym.Env, shaping: RewardShaping | None = None) -> gym
     env = BoxActionWrapper(env)
     for wrap in reward_wrappers(shaping):
         env = wrap(env)
-    return ScaledObservation(gym.wrappers.FlattenObservation(env))
+    return flat_observation(env)

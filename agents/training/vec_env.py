@@ -5,7 +5,7 @@
 once: Box(8) actions (:func:`~kinexplore.envs.wrappers.box_to_dict`, through the
 :func:`~kinexplore.agents.shield.shield` when asked), the training-only reward terms of the
 shaping (:func:`~kinexplore.agents.training.train_env.reward_wrappers`), and the flat observation
-scaled to [-1, 1] (:class:`~kinexplore.agents.training.observation.ObservationScaler`).  SB3
+scaled to [-1, 1] (:class:`~kinexplore.envs.wrappers.ObservationScaler`).  SB3
 resets an env in the step that ends its episode (the final observation goes to
 ``info["terminal_observation"]``), so the adapter resets it at once instead of leaving it to
 the vector env's next-step autoreset; with the same seeds it plays the episodes a
@@ -26,9 +26,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from ...envs.robot import robot_of
 from ...envs.spaces import dict_space
 from ...envs.vector import LinkageVectorEnv
-from ...envs.wrappers import BOX_SIZE, box_to_dict
+from ...envs.wrappers import BOX_SIZE, ObservationScaler, box_to_dict
 from ..shield import shield
-from .observation import ObservationScaler
 from .train_config import RewardShaping
 from .train_env import RewardTerm, reward_wrappers, with_term
 
