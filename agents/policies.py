@@ -119,7 +119,8 @@ def training_record(path: Path) -> dict[str, Any]:
     """How the model at ``path`` was trained, as far as scoring it needs (``algo``, the
     ``observation`` layout, ``shield``): the ``config.json`` that ``kinexplore train`` saved
     beside it, else the run record rl-zoo3 saved there
-    (:func:`~kinexplore.agents.training.zoo.read_zoo_run`)."""
+    (:func:`~kinexplore.agents.training.zoo.read_zoo_run`), else the training env's defaults
+    (:func:`assumed_record`)."""
     from .training.zoo import WRAPPER, ZooRunError, read_zoo_run
 
     try:
@@ -131,11 +132,42 @@ def training_record(path: Path) -> dict[str, Any]:
             config = read_zoo_run(path)
         except ZooRunError as err:
             raise ModelFileError(f"{path}: {err}") from err
+    if config is None:
+        return assumed_record(path)
     if not isinstance(config, dict) or "observation" not in config:
-        raise ModelFileError(f"no config.json with an 'observation' entry and no rl-zoo3 run "
-                             f"record beside {path}: models must come from `kinexplore "
-                             f"train`, or from rl-zoo3 with the env_wrapper {WRAPPER}")
+        raise ModelFileError(f"the config.json beside {path} has no 'observation' entry: "
+                             f"models must come from `kinexplore train`, from rl-zoo3 with "
+                             f"the env_wrapper {WRAPPER}, or from SB3 on make_training_env's "
+                             f"defaults with no config.json beside them")
     return config
+
+
+DEFAULT_TRAINING_ENV = "kinexplore/Linkage-v0"
+"""The environment whose observation layout a model with no record is assumed to have: every
+id's, made without keyword arguments (the layout depends only on the candidate structures and
+the torque limit, the same for all of them by default)."""
+
+
+def assumed_record(path: Path) -> dict[str, Any]:
+    """The record of a model saved with no ``config.json`` and no rl-zoo3 run beside it:
+    :func:`~kinexplore.agents.training.train_env.make_training_env`'s defaults (the
+    observation of :data:`DEFAULT_TRAINING_ENV`, no shield, PPO or SAC), with ``assumed``
+    saying so in one line."""
+    import gymnasium as gym
+
+    from .training.observation import dict_space_of
+
+    env = gym.make(DEFAULT_TRAINING_ENV)
+    try:
+        observation = dict_space_of(env)
+    finally:
+        env.close()
+    return {"observation": observation, "shield": False, "assumed": (
+        f"{path}: no config.json or rl-zoo3 run record beside it; assumed "
+        f"make_training_env's defaults: the observation of {DEFAULT_TRAINING_ENV} made "
+        f"without keyword arguments ({observation['n_candidates']} candidate structures, "
+        f"efforts within {observation['max_effort']:g} N m), the Box(8) action, no shield, "
+        f"a PPO or SAC model")}
 
 
 class LearnedAgentFactory:
@@ -153,6 +185,9 @@ class LearnedAgentFactory:
         self.path = str(path)
         self.config = config
         self.shielded = bool(config.get("shield", False)) if shielded is None else shielded
+        self.assumed: str | None = config.get("assumed")
+        """What was assumed of a model saved without a record of its training (None: it has
+        one)."""
         self._model: BaseAlgorithm | None = None
         self.model()  # a bad model is reported now, before any episode
 
@@ -166,8 +201,9 @@ class LearnedAgentFactory:
         if self._model is None:
             model = _load_cached(self.path, self.config.get("algo"))
             if model.observation_space.shape != self.scaler.space.shape:
+                source = "the assumed defaults give" if self.assumed else "the config describes"
                 raise ModelFileError(f"{self.path}: the model expects observations of shape "
-                                     f"{model.observation_space.shape}, the config describes "
+                                     f"{model.observation_space.shape}, {source} "
                                      f"{self.scaler.space.shape}")
             self._model = model
         return self._model

@@ -141,6 +141,10 @@ def run(args: argparse.Namespace) -> int:
     from ..agents.evaluation.harness import evaluate
     from ..agents.evaluation.summary import format_table
 
+    for factory in agents.values():
+        assumed = getattr(factory, "assumed", None)  # a model without a training record
+        if assumed:
+            print(assumed, file=sys.stderr)
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json,
                                  env_kwargs=env_kwargs, video_dir=args.video,

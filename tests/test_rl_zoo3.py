@@ -76,6 +76,19 @@ def test_the_shipped_file_holds_the_linkage_recipes_ppo_settings():
     assert zoo == recipe.algo_kwargs()
 
 
+def test_the_shipped_file_has_the_same_settings_for_every_id():
+    """rl-zoo3 finds hyperparameters for every kinexplore id that takes the package's wrappers
+    (the flat variants have Box spaces already)."""
+    from kinexplore.agents.training.zoo import HYPERPARAMETERS
+    from kinexplore.envs.registration import ENTRY_POINT
+
+    zoo = yaml.safe_load(HYPERPARAMETERS.read_text())
+    ids = {i for i, spec in gym.registry.items()
+           if spec.entry_point == ENTRY_POINT and not spec.kwargs.get("flat")}
+    assert len(ids) >= 3 and ids <= set(zoo)
+    assert all(zoo[i] == zoo[ENV_ID] for i in ids)
+
+
 def write_run(folder: Path, config: dict, args: dict | None = None) -> str:
     """An rl-zoo3 run folder (record and an SB3-shaped zip) written by hand."""
     record = folder / RUN_NAME

@@ -96,6 +96,29 @@ def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
 
 
 @pytest.mark.slow
+def test_evaluate_scores_a_model_trained_by_sb3_alone_and_says_what_it_assumed(tmp_path,
+                                                                             capsys):
+    """A model trained with SB3 directly on make_training_env's defaults, saved with no
+    config.json: scored on those defaults, with one line on stderr saying so."""
+    sb3 = require_sb3()
+    model = sb3.PPO("MlpPolicy", make_training_env(SCISSORS), n_steps=32, batch_size=32,
+                    n_epochs=1, seed=0, device="cpu")
+    model.learn(32)
+    path = tmp_path / "direct" / "model.zip"
+    path.parent.mkdir()
+    model.save(path)
+    code = cli.main(["evaluate", "--agent", str(path), "--env", SCISSORS, "--episodes", "1",
+                     "--env-kwargs", json.dumps({"max_episode_steps": 10}), "--json",
+                     "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    (line,) = captured.err.strip().splitlines()
+    assert str(path) in line and "assumed make_training_env's defaults" in line
+    (episode,) = json.loads(captured.out)["episodes"]
+    assert episode["agent"] == "direct" and episode["steps"] == 10
+
+
+@pytest.mark.slow
 def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
     code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",

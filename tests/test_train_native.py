@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -18,6 +17,7 @@ from kinexplore import cli  # noqa: E402
 from kinexplore.agents.training.train import read_evaluations  # noqa: E402
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
 from kinexplore.agents.training.vec_env import NativeVecEnv  # noqa: E402
+from kinexplore.envs.vector import LinkageVectorEnv  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 SHORT = {"max_episode_steps": 15}
@@ -30,9 +30,7 @@ def test_native_adapter_plays_the_dummy_vec_envs_episodes():
     n, seed = 2, 4
     dummy = make_vec_env(lambda: make_training_env(SCISSORS, SHORT, shaping=shaping),
                          n_envs=n, seed=seed, vec_env_cls=DummyVecEnv)
-    native = NativeVecEnv(gym.make_vec(SCISSORS, num_envs=n,
-                                       vectorization_mode="vector_entry_point", **SHORT),
-                          shaping)
+    native = NativeVecEnv.from_id(SCISSORS, n, SHORT, shaping=shaping)
     native.seed(seed)
     assert native.observation_space == dummy.observation_space
     assert native.action_space == dummy.action_space
@@ -70,3 +68,12 @@ def test_a_tiny_training_run_through_the_native_vector_env(tmp_path):
     assert (out / "model.zip").is_file()
     assert json.loads((out / "config.json").read_text())["vec_env"] == "native"
     assert read_evaluations(out)[-1]["timesteps"] == 256
+
+
+def test_from_id_makes_the_native_vector_env_or_says_there_is_none():
+    native = NativeVecEnv.from_id(SCISSORS, 2)
+    assert native.num_envs == 2 and isinstance(native.venv, LinkageVectorEnv)
+    assert native.reset().shape == (2, 37)
+    with pytest.raises(TypeError, match="no native vector env"):
+        NativeVecEnv.from_id(SCISSORS, 2, {"flat": True})  # already flat: not a LinkageVectorEnv
+

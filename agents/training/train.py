@@ -12,8 +12,6 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import gymnasium as gym
-
 from ...envs.wrappers import ObservationScaler
 from ..evaluation.parallel import single_threaded_children
 from ..optional import require_sb3
@@ -119,14 +117,10 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     if config.vec_env == "native":
-        from ...envs.vector import LinkageVectorEnv
         from .vec_env import NativeVecEnv
 
-        vector = gym.make_vec(config.env, num_envs=config.n_envs,
-                              vectorization_mode="vector_entry_point", **config.env_kwargs)
-        if not isinstance(vector, LinkageVectorEnv):
-            raise TypeError(f"{config.env} has no native vector env")
-        native = NativeVecEnv(vector, config.shaping())
+        native = NativeVecEnv.from_id(config.env, config.n_envs, config.env_kwargs,
+                                      shaping=config.shaping())
         native.seed(config.seed)
         return VecMonitor(native)
     make = functools.partial(make_training_env, config.env, config.env_kwargs,

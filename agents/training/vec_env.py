@@ -34,7 +34,25 @@ from .train_env import RewardTerm, reward_wrappers, with_term
 
 class NativeVecEnv(VecEnv):
     """SB3's VecEnv API over a :class:`LinkageVectorEnv`, with the training env's actions,
-    reward terms and observation (see the module docstring)."""
+    reward terms and observation (see the module docstring).
+
+    ``NativeVecEnv(venv, shaping)`` takes a made :class:`LinkageVectorEnv` (``gym.make_vec(id,
+    num_envs=N, vectorization_mode="vector_entry_point")``); :meth:`from_id` makes it from an
+    environment id.
+    """
+
+    @classmethod
+    def from_id(cls, env_id: str, num_envs: int, env_kwargs: dict[str, Any] | None = None, *,
+                shaping: RewardShaping | None = None) -> NativeVecEnv:
+        """``num_envs`` envs of ``env_id`` made with ``env_kwargs`` as one native vector env,
+        behind SB3's API; TypeError if the id has no native vector env."""
+        venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                            **(env_kwargs or {}))
+        if not isinstance(venv, LinkageVectorEnv):
+            venv.close()
+            raise TypeError(f"{env_id} with {env_kwargs or {}} has no native vector env "
+                            f"(got {type(venv).__name__})")
+        return cls(venv, shaping)
 
     def __init__(self, venv: LinkageVectorEnv, shaping: RewardShaping | None = None) -> None:
         self.venv = venv

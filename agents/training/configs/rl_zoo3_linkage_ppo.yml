@@ -1,5 +1,6 @@
-# rl-zoo3 hyperparameters: PPO on kinexplore/Linkage-v0 through the package's own SB3 wrappers
-# (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's).
+# rl-zoo3 hyperparameters: PPO on every kinexplore id through the package's own SB3 wrappers
+# (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's,
+# for every id alike: Linkage-v0's entry, which the others repeat as a YAML alias).
 #
 #   python -m rl_zoo3.train --algo ppo --env kinexplore/Linkage-v0 --gym-packages kinexplore \
 #       -conf THIS_FILE -f logs --num-threads 1
@@ -11,7 +12,7 @@
 # only env_wrapper is kinexplore.agents.training.zoo.training_wrappers (whose arguments are the
 # RewardShaping fields: information_weight, load_penalty_weight, load_penalty_start,
 # excursion_weight, shield), without normalize or frame_stack.
-kinexplore/Linkage-v0:
+kinexplore/Linkage-v0: &linkage_ppo
   policy: MlpPolicy
   n_timesteps: 300000
   n_envs: 4
@@ -29,3 +30,9 @@ kinexplore/Linkage-v0:
   env_wrapper:
     - kinexplore.agents.training.zoo.training_wrappers:
         shield: false
+kinexplore/Scissors-v0: *linkage_ppo
+kinexplore/Glasses-v0: *linkage_ppo
+kinexplore/LinkageFriction-v0: *linkage_ppo
+kinexplore/LinkageFragile-v0: *linkage_ppo
+kinexplore/LinkageHard-v0: *linkage_ppo
+kinexplore/LinkageOOD-v0: *linkage_ppo
