@@ -16,7 +16,19 @@ from .common import Subcommands, parse_json_object
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
     from ..agents.evaluation.episode import Episode
 
-DEFAULT_EPISODES = 2
+DEFAULT_EPISODES = 20
+"""Episodes per agent and environment of a plain ``kinexplore evaluate``: the fewest whose
+paired comparisons are reported (``MIN_PAIRED_SEEDS`` of the summary)."""
+DEFAULT_AGENTS = ("paper-pipeline", "info-seeking", "random")
+"""The agents of a plain ``kinexplore evaluate``: the paper's procedure, the strongest scripted
+explorer and random exploration, the reference of the paired comparisons; with the default
+episodes they play in about a minute on 2 cores (benchmarks/results/evaluate_defaults.txt),
+every scripted agent (``--all-agents``) in about twice that."""
+PARALLEL_FROM = 20
+"""Fewest episodes that ``kinexplore evaluate`` plays in one process per CPU by default: a
+worker process starts in about 2 s of CPU (its imports), about what 10 episodes of a scripted
+agent take (0.2 s each on average: 36 in 9.4 s CPU with the start-up), so fewer run quicker
+in this process."""
 ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 
 
@@ -33,14 +45,16 @@ def add_parser(sub: Subcommands) -> None:
         "the same seeded episodes of every environment: an episode ends at a confident "
         "identification, which is a success when it is right and within 1 mm / 0.5 deg with "
         "nothing damaged; success rates, median steps to success, damage and false "
-        "identifications with 95 % intervals, paired per-seed comparisons, and the "
-        "success-against-budget figure.",
+        "identifications with 95 % intervals, per-seed comparisons with random exploration "
+        "(from 20 seeds), and the success-against-budget figure.",
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
                    help="a scripted agent or shipped policy by name, or a trained model .zip "
-                   "(repeatable; default: every scripted agent); scripted agents: "
+                   f"(repeatable; default: {', '.join(DEFAULT_AGENTS)}); scripted agents: "
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
                    f"{', '.join(PRETRAINED)}")
+    p.add_argument("--all-agents", action="store_true",
+                   help="every scripted agent (instead of the default three)")
     p.add_argument("--env", action="append", metavar="ID",
                    help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)})")
     p.add_argument("--env-kwargs", metavar="JSON",
@@ -56,7 +70,7 @@ def add_parser(sub: Subcommands) -> None:
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     from ..agents.evaluation.parallel import add_execution_arguments
 
-    add_execution_arguments(p, "episodes")
+    add_execution_arguments(p, "episodes", every_cpu=True)
     p.set_defaults(func=run)
 
 
@@ -87,6 +101,16 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
         out[name if shipped else path.stem if path.stem != "model"
             else path.parent.name or "model"] = factory
     return out
+
+
+def default_workers(args: argparse.Namespace, jobs: int) -> int:
+    """``--workers`` as given; by default one per CPU for :data:`PARALLEL_FROM` episodes or
+    more on the local backend, else 1."""
+    from ..agents.evaluation.parallel import cpu_count
+
+    if args.workers is not None:
+        return int(args.workers)
+    return cpu_count() if args.backend == "local" and jobs >= PARALLEL_FROM else 1
 
 
 def resolve_envs(ids: list[str] | None) -> list[str]:
@@ -123,11 +147,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--seed must be non-negative, got {args.seed}")
     from ..agents.evaluation.parallel import check_execution
 
-    check_execution(args.workers, args.backend, args.address)
+    if args.agent and args.all_agents:
+        raise UserError("--all-agents plays every scripted agent: give it or --agent, not both")
+    check_execution(1 if args.workers is None else args.workers, args.backend, args.address)
     out_dir = writable_folder(args.out) if args.out else None
     env_ids = resolve_envs(args.env)
     env_kwargs = parse_env_kwargs(args.env_kwargs, env_ids)
-    agents = resolve_agents(args.agent)
+    agents = resolve_agents(args.agent or (None if args.all_agents else list(DEFAULT_AGENTS)))
+    workers = default_workers(args, len(agents) * len(env_ids) * args.episodes)
     if args.video:
         from gymnasium.error import DependencyNotInstalled
 
@@ -148,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
                                  progress=not args.no_progress and not args.json,
                                  env_kwargs=env_kwargs, video_dir=args.video,
-                                 workers=args.workers, backend=args.backend,
+                                 workers=workers, backend=args.backend,
                                  address=args.address)
     payload = {"episodes": [e.public() for e in episodes], "summary": summary}
     # the results reach stdout first: a folder that fails while being written loses nothing

@@ -140,8 +140,7 @@ def test_evaluate_json_schema(capsys, tmp_path):
         assert r["success_ci"][0] <= r["success_rate"] <= r["success_ci"][1]
         assert {"agent", "env", "n", "median_steps_to_success", "damage_rate",
                 "false_identification_rate", "median_peak_force_n"} <= set(r)
-    (pair,) = out["summary"]["paired"]
-    assert pair["wins"] + pair["losses"] + pair["ties"] == pair["seeds"] == 1
+    assert out["summary"]["paired"] == []  # one seed cannot separate two agents
     for name in ("episodes.csv", "results.json", "success.png", "errors.png", "forces.png"):
         assert (tmp_path / "out" / name).stat().st_size > 0
 

@@ -59,18 +59,31 @@ def check_execution(workers: int, backend: str, address: str | None) -> None:
         raise UserError("an address is only for --backend ray")
 
 
-def add_execution_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+def add_execution_arguments(parser: argparse.ArgumentParser, what: str,
+                            every_cpu: bool = False) -> None:
     """Add ``--workers``, ``--backend`` and ``--address`` to a command's ``parser`` (``what``
-    names its jobs in the help); check them with :func:`check_execution`."""
-    parser.add_argument("--workers", type=int, default=1, metavar="N",
-                        help=f"run the {what} in N local processes (default 1: in this "
-                        "process); the results are a serial run's, in the same order")
+    names its jobs in the help); check them with :func:`check_execution`.  ``every_cpu``:
+    ``--workers`` is None unless given, for the command to choose (the help says: one per CPU
+    for a run of many jobs)."""
+    default = (f"one per CPU, here {cpu_count()}, for many {what}, else 1" if every_cpu
+               else "1: in this process")
+    parser.add_argument("--workers", type=int, default=None if every_cpu else 1, metavar="N",
+                        help=f"run the {what} in N local processes (default {default}); "
+                        "the results are a serial run's, in the same order")
     parser.add_argument("--backend", default="local", choices=BACKENDS,
                         help="local (default) or ray: one Ray task per job on a Ray cluster "
                         "(needs the distributed extra)")
     parser.add_argument("--address", metavar="ADDR",
                         help="the Ray cluster of --backend ray (default: a local Ray started "
                         "for the command)")
+
+
+def cpu_count() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
 
 
 def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,

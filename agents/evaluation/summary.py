@@ -6,9 +6,9 @@ Every interval here is distribution-free and deterministic, so a record reproduc
 * a rate's interval is Wilson's score interval for a binomial proportion;
 * a median's interval is the pair of order statistics whose ranks the binomial(n, 1/2)
   distribution puts around the median with at least 95 % coverage;
-* a paired comparison counts the seeds on which one agent succeeded in fewer steps than the
-  other (failures count as the budget; ties are dropped) and gives the two-sided sign test's
-  p-value.
+* a paired comparison counts the seeds on which an agent succeeded in fewer steps than its
+  reference, random exploration (failures count as the budget; ties are dropped), and gives
+  the two-sided sign test's p-value; it is reported from :data:`MIN_PAIRED_SEEDS` shared seeds.
 """
 
 from __future__ import annotations
@@ -90,26 +90,46 @@ def summary_row(agent: str, env: str, eps: list[Episode]) -> dict[str, Any]:
     }
 
 
-def paired(episodes: list[Episode]) -> list[dict[str, Any]]:
-    """Per environment and pair of agents: on how many shared seeds each succeeded in fewer
-    steps (failures count as the budget), ties, and the sign test's p-value."""
+MIN_PAIRED_SEEDS = 20
+"""Fewest shared seeds for a paired comparison to be reported: on 20 seeds the sign test
+separates two agents (p < 0.05) once one is faster on 15, on 10 only on 9; with the 2 of a
+quick run every p is 0.5 or 1."""
+
+REFERENCE_AGENT = "random"
+"""The agent every other is paired against: the floor of random exploration."""
+SHIELD_SUFFIX = "+shield"
+"""An agent name ending in this plays behind the safety shield, and is paired against
+random exploration behind it too (``random+shield``)."""
+
+
+def reference_agent(agent: str) -> str:
+    """The agent ``agent`` is paired against: ``random+shield`` for a shielded agent's name,
+    else ``random``."""
+    return REFERENCE_AGENT + SHIELD_SUFFIX if agent.endswith(SHIELD_SUFFIX) else REFERENCE_AGENT
+
+
+def paired(episodes: list[Episode], min_seeds: int = MIN_PAIRED_SEEDS) -> list[dict[str, Any]]:
+    """Per environment, every agent against its reference (:func:`reference_agent`) where
+    both played at least ``min_seeds`` shared seeds: on how many each succeeded in fewer steps
+    (failures count as the budget), ties, and the sign test's p-value."""
     table: dict[tuple[str, str], dict[int, Episode]] = {}
     for e in episodes:
         table.setdefault((e.env, e.agent), {})[e.seed] = e
     rows = []
-    envs = sorted({env for env, _ in table})
-    for env in envs:
-        agents = sorted(a for e_, a in table if e_ == env)
-        for i, a in enumerate(agents):
-            for b in agents[i + 1:]:
-                seeds = sorted(set(table[env, a]) & set(table[env, b]))
-                diff = [table[env, a][s].steps_to_success - table[env, b][s].steps_to_success
-                        for s in seeds]
-                wins = sum(d < 0 for d in diff)
-                losses = sum(d > 0 for d in diff)
-                rows.append({"env": env, "agent": a, "versus": b, "seeds": len(seeds),
-                             "wins": wins, "losses": losses, "ties": len(seeds) - wins - losses,
-                             "sign_test_p": sign_test(wins, losses)})
+    for env, a in sorted(table):
+        b = reference_agent(a)
+        if a == b or (env, b) not in table:
+            continue
+        seeds = sorted(set(table[env, a]) & set(table[env, b]))
+        if len(seeds) < min_seeds:
+            continue
+        diff = [table[env, a][s].steps_to_success - table[env, b][s].steps_to_success
+                for s in seeds]
+        wins = sum(d < 0 for d in diff)
+        losses = sum(d > 0 for d in diff)
+        rows.append({"env": env, "agent": a, "versus": b, "seeds": len(seeds),
+                     "wins": wins, "losses": losses, "ties": len(seeds) - wins - losses,
+                     "sign_test_p": sign_test(wins, losses)})
     return rows
 
 
@@ -127,7 +147,8 @@ def success_curve(episodes: list[Episode], budget: int | None = None) -> dict[st
 
 
 def summarize(episodes: list[Episode]) -> dict[str, Any]:
-    """``rows``: one per agent and environment; ``paired``: the per-seed comparisons."""
+    """``rows``: one per agent and environment; ``paired``: the per-seed comparisons against
+    the reference agent (:func:`paired`)."""
     groups: dict[tuple[str, str], list[Episode]] = {}
     for e in episodes:
         groups.setdefault((e.agent, e.env), []).append(e)
@@ -157,6 +178,9 @@ def format_table(summary: dict[str, Any]) -> str:
     lines.append("success: identified confidently, right and within 1 mm / 0.5 deg, undamaged; "
                  "steps: median steps to success (a failure counts as the budget); peak N: "
                  f"median peak interaction force; [..]: {summary['confidence']:.0%} intervals.")
+    if any(r["n"] < MIN_PAIRED_SEEDS for r in summary["rows"]):
+        lines.append(f"paired per-seed comparisons with {REFERENCE_AGENT} need "
+                     f"{MIN_PAIRED_SEEDS} episodes per agent and environment.")
     if summary.get("paired"):
         lines.append("")
         lines.append(f"{'paired (steps to success)':<34} {'seeds':>5} {'wins':>5} {'losses':>6} "

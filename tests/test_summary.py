@@ -1,0 +1,73 @@
+"""The summary's paired comparisons: every agent against its reference agent only, and only
+from enough shared seeds for the sign test to separate two agents."""
+
+from __future__ import annotations
+
+from kinexplore.agents.evaluation.episode import Episode
+from kinexplore.agents.evaluation.summary import (
+    MIN_PAIRED_SEEDS,
+    format_table,
+    paired,
+    reference_agent,
+    sign_test,
+    summarize,
+)
+
+ENV = "kinexplore/Scissors-v0"
+
+
+def episode(agent: str, seed: int, steps: int | None, env: str = ENV) -> Episode:
+    """An episode that succeeded at ``steps`` (None: failed at the 500-step budget)."""
+    return Episode(env=env, agent=agent, seed=seed, true_structure="R", found_structure="R",
+                   structure_probability=1.0, true_mobility=2, found_mobility=2,
+                   identified_step=steps, success=steps is not None,
+                   false_identification=False, damaged=False, param_errors={}, param_std={},
+                   worst_length_error=0.0, worst_angle_error=0.0, steps=steps or 500,
+                   budget=500, steps_to_tolerance=steps, peak_force=1.0, peak_torque=0.1,
+                   peak_drift=0.0, physics_failure="", wall_time=0.1)
+
+
+def runs(agent: str, n: int, steps: int | None, env: str = ENV) -> list[Episode]:
+    return [episode(agent, seed, steps, env) for seed in range(n)]
+
+
+def test_the_reference_is_random_and_random_behind_the_shield_for_shielded_agents():
+    assert reference_agent("info-seeking") == "random"
+    assert reference_agent("ppo-linkage") == "random"
+    assert reference_agent("info-seeking+shield") == "random+shield"
+
+
+def test_each_agent_is_paired_with_its_reference_alone():
+    n = MIN_PAIRED_SEEDS
+    episodes = (runs("random", n, 40) + runs("info-seeking", n, 20) + runs("paper-line", n, None)
+                + runs("random+shield", n, 30) + runs("info-seeking+shield", n, 25))
+    rows = {(r["agent"], r["versus"]): r for r in paired(episodes)}
+    assert set(rows) == {("info-seeking", "random"), ("paper-line", "random"),
+                         ("info-seeking+shield", "random+shield")}
+    assert (rows["info-seeking", "random"]["wins"], rows["info-seeking", "random"]["losses"]) \
+        == (n, 0)
+    assert rows["paper-line", "random"]["losses"] == n  # a failure counts as the budget
+    assert rows["info-seeking+shield", "random+shield"]["wins"] == n
+    assert rows["info-seeking", "random"]["sign_test_p"] == sign_test(n, 0) < 1e-5
+
+
+def test_fewer_shared_seeds_than_the_minimum_give_no_row_and_the_table_says_so():
+    few = MIN_PAIRED_SEEDS - 1
+    episodes = runs("random", few, 40) + runs("info-seeking", few, 20)
+    assert paired(episodes) == []
+    summary = summarize(episodes)
+    assert summary["paired"] == []
+    assert f"need {MIN_PAIRED_SEEDS} episodes" in format_table(summary)
+    # seeds played by one agent only do not count
+    other_seeds = [episode("info-seeking", s, 20) for s in range(few, few + 5)]
+    assert paired(episodes + runs("random", 0, 40) + other_seeds) == []
+    last = [episode("random", few, 40), episode("info-seeking", few, 20)]
+    assert len(paired(episodes + last)) == 1
+
+
+def test_without_the_reference_agent_nothing_is_paired():
+    n = MIN_PAIRED_SEEDS
+    assert paired(runs("info-seeking", n, 20) + runs("paper-line", n, 90)) == []
+    # the reference is looked up per environment
+    other = "kinexplore/Glasses-v0"
+    assert paired(runs("info-seeking", n, 20) + runs("random", n, 30, env=other)) == []
