@@ -45,6 +45,15 @@ SPS = re.compile(r"^SPS: (\d+)$", re.MULTILINE)
 TAIL_LINES = 30
 
 
+def scrub(text: str, script: Path, folder: str) -> str:
+    """``text`` without this machine's paths (the script's folder, the run's folder, the
+    Python installation), which the record must not hold."""
+    for path, name in ((str(script.parent), "SCRIPT_DIR"), (folder, "RUN_DIR"),
+                       (sys.prefix, "PYTHON_PREFIX"), (sys.base_prefix, "PYTHON_PREFIX")):
+        text = text.replace(path, name)
+    return text
+
+
 def run(script: Path, env_id: str, steps: int, with_import: bool) -> dict:
     """One run of the script in a fresh folder: command, exit code, wall time, SPS, tail."""
     cmd = [sys.executable, "-c", (IMPORT if with_import else "") + RUNNER, str(script),
@@ -53,9 +62,10 @@ def run(script: Path, env_id: str, steps: int, with_import: bool) -> dict:
         start = time.perf_counter()
         proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
         wall = time.perf_counter() - start
-    out = proc.stdout + proc.stderr
+        out = scrub(proc.stdout + proc.stderr, script, folder)
     sps = [int(s) for s in SPS.findall(proc.stdout)]
-    return {"env_id": env_id, "command": ["python", *cmd[1:]], "returncode": proc.returncode,
+    command = ["python", *cmd[1:3], f"SCRIPT_DIR/{script.name}", *cmd[4:]]
+    return {"env_id": env_id, "command": command, "returncode": proc.returncode,
             "wall_s": round(wall, 2), "sps": sps, "final_sps": sps[-1] if sps else None,
             "tail": out.splitlines()[-TAIL_LINES:]}
 
