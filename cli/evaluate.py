@@ -132,6 +132,9 @@ def parse_env_kwargs(text: str | None, env_ids: list[str]) -> dict | None:
     import gymnasium as gym
 
     kwargs = parse_json_object(text, "--env-kwargs", ENV_KWARGS_EXAMPLE)
+    if kwargs.get("flat"):
+        raise UserError("--env-kwargs: agents play the environments' own Dict spaces; flat "
+                        "is for generic RL code (a learned model's flat view is rebuilt)")
     for env_id in env_ids:
         try:
             gym.make(env_id, **kwargs).close()

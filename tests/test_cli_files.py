@@ -182,7 +182,8 @@ def test_evaluate_help_lists_the_scripted_agents_and_environments(capsys):
 @pytest.mark.parametrize("text, needle", [("{nope", "not valid JSON"),
                                           ("[1, 2]", "must be a JSON object"),
                                           ('"damage_force"', "must be a JSON object"),
-                                          ('{"no_such_option": 1}', "no_such_option")])
+                                          ('{"no_such_option": 1}', "no_such_option"),
+                                          ('{"flat": true}', "Dict spaces")])
 def test_bad_env_kwargs_are_one_line_and_exit_2(capsys, no_episodes, text, needle):
     line = one_line_exit_2(capsys, ["evaluate", "--env", "kinexplore/Scissors-v0",
                                     "--env-kwargs", text])
