@@ -76,6 +76,19 @@ def test_the_shipped_file_holds_the_linkage_recipes_ppo_settings():
     assert zoo == recipe.algo_kwargs()
 
 
+def test_the_shipped_file_has_the_same_settings_for_every_id():
+    """rl-zoo3 finds hyperparameters for every kinexplore id that takes the package's wrappers
+    (the flat variants have Box spaces already)."""
+    from kinexplore.agents.training.zoo import HYPERPARAMETERS
+    from kinexplore.envs.registration import ENTRY_POINT
+
+    zoo = yaml.safe_load(HYPERPARAMETERS.read_text())
+    ids = {i for i, spec in gym.registry.items()
+           if spec.entry_point == ENTRY_POINT and not spec.kwargs.get("flat")}
+    assert len(ids) >= 3 and ids <= set(zoo)
+    assert all(zoo[i] == zoo[ENV_ID] for i in ids)
+
+
 def write_run(folder: Path, config: dict, args: dict | None = None) -> str:
     """An rl-zoo3 run folder (record and an SB3-shaped zip) written by hand."""
     record = folder / RUN_NAME
@@ -97,8 +110,9 @@ def zoo_config(**changes) -> dict:
 
 def test_the_record_rebuilds_the_observation_and_action_the_policy_trained_on(tmp_path):
     from kinexplore.agents.shield import ShieldedActions
-    from kinexplore.agents.training.observation import ObservationScaler, rebuild_dict_space
+    from kinexplore.agents.training.observation import rebuild_dict_space
     from kinexplore.agents.training.zoo import read_zoo_run, training_wrappers
+    from kinexplore.envs.wrappers import ObservationScaler
 
     # candidates and the torque limit change the observation's size and bounds
     env_kwargs = {"candidates": ["R", "P", "RR"], "physics": {"torque_limit": 6.0}}

@@ -15,9 +15,9 @@ from kinexplore import cli  # noqa: E402
 from kinexplore.agents.evaluation.harness import evaluate  # noqa: E402
 from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E402
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
-from kinexplore.agents.training.observation import ObservationScaler  # noqa: E402
 from kinexplore.agents.training.train_config import load_config  # noqa: E402
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.envs.wrappers import ObservationScaler  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
 
@@ -93,6 +93,29 @@ def test_kinexplore_evaluate_accepts_the_model(trained, capsys):
     assert code == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["episodes"][0]["agent"] == trained.name
+
+
+@pytest.mark.slow
+def test_evaluate_scores_a_model_trained_by_sb3_alone_and_says_what_it_assumed(tmp_path,
+                                                                             capsys):
+    """A model trained with SB3 directly on make_training_env's defaults, saved with no
+    config.json: scored on those defaults, with one line on stderr saying so."""
+    sb3 = require_sb3()
+    model = sb3.PPO("MlpPolicy", make_training_env(SCISSORS), n_steps=32, batch_size=32,
+                    n_epochs=1, seed=0, device="cpu")
+    model.learn(32)
+    path = tmp_path / "direct" / "model.zip"
+    path.parent.mkdir()
+    model.save(path)
+    code = cli.main(["evaluate", "--agent", str(path), "--env", SCISSORS, "--episodes", "1",
+                     "--env-kwargs", json.dumps({"max_episode_steps": 10}), "--json",
+                     "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    (line,) = captured.err.strip().splitlines()
+    assert str(path) in line and "assumed make_training_env's defaults" in line
+    (episode,) = json.loads(captured.out)["episodes"]
+    assert episode["agent"] == "direct" and episode["steps"] == 10
 
 
 @pytest.mark.slow

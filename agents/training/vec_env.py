@@ -5,7 +5,7 @@
 once: Box(8) actions (:func:`~kinexplore.envs.wrappers.box_to_dict`, through the
 :func:`~kinexplore.agents.shield.shield` when asked), the training-only reward terms of the
 shaping (:func:`~kinexplore.agents.training.train_env.reward_wrappers`), and the flat observation
-scaled to [-1, 1] (:class:`~kinexplore.agents.training.observation.ObservationScaler`).  SB3
+scaled to [-1, 1] (:class:`~kinexplore.envs.wrappers.ObservationScaler`).  SB3
 resets an env in the step that ends its episode (the final observation goes to
 ``info["terminal_observation"]``), so the adapter resets it at once instead of leaving it to
 the vector env's next-step autoreset; with the same seeds it plays the episodes a
@@ -26,16 +26,33 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from ...envs.robot import robot_of
 from ...envs.spaces import dict_space
 from ...envs.vector import LinkageVectorEnv
-from ...envs.wrappers import BOX_SIZE, box_to_dict
+from ...envs.wrappers import BOX_SIZE, ObservationScaler, box_to_dict
 from ..shield import shield
-from .observation import ObservationScaler
 from .train_config import RewardShaping
 from .train_env import RewardTerm, reward_wrappers, with_term
 
 
 class NativeVecEnv(VecEnv):
     """SB3's VecEnv API over a :class:`LinkageVectorEnv`, with the training env's actions,
-    reward terms and observation (see the module docstring)."""
+    reward terms and observation (see the module docstring).
+
+    ``NativeVecEnv(venv, shaping)`` takes a made :class:`LinkageVectorEnv` (``gym.make_vec(id,
+    num_envs=N, vectorization_mode="vector_entry_point")``); :meth:`from_id` makes it from an
+    environment id.
+    """
+
+    @classmethod
+    def from_id(cls, env_id: str, num_envs: int, env_kwargs: dict[str, Any] | None = None, *,
+                shaping: RewardShaping | None = None) -> NativeVecEnv:
+        """``num_envs`` envs of ``env_id`` made with ``env_kwargs`` as one native vector env,
+        behind SB3's API; TypeError if the id has no native vector env."""
+        venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                            **(env_kwargs or {}))
+        if not isinstance(venv, LinkageVectorEnv):
+            venv.close()
+            raise TypeError(f"{env_id} with {env_kwargs or {}} has no native vector env "
+                            f"(got {type(venv).__name__})")
+        return cls(venv, shaping)
 
     def __init__(self, venv: LinkageVectorEnv, shaping: RewardShaping | None = None) -> None:
         self.venv = venv
