@@ -1,0 +1,202 @@
+"""The online identifier: the filter bank (:mod:`.bank`), its restarts (:mod:`.restarts`) and
+the check before a claim (:mod:`.claim`), driven one pose sample at a time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ...constants import PARAM_SLOTS
+from ..scoring import is_confident
+from ..se2 import FloatArray
+from .bank import FilterBank
+from .claim import CONFIRM_GROWTH, Posterior, check_rivals
+from .restarts import Restarts
+from .samples import MIN_JOINT_MOTION, MIN_MOTION, MIN_SAMPLES, moved
+
+
+class OnlineIdentifier:
+    """Posterior over ``candidates`` and their constants, updated with :meth:`add` per pose.
+
+    Parameters
+    ----------
+    candidates : structures to select among (``""`` rigid, ``"R"``, ``"P"``, ``"RR"``, ...).
+    noise : (position m, angle rad) std of one relative-pose sample.
+    min_motion : see :data:`~.samples.MIN_MOTION`.
+    """
+
+    def __init__(self, candidates: tuple[str, ...], noise: tuple[float, float],
+                 min_motion: float = MIN_MOTION) -> None:
+        if not candidates:
+            raise ValueError("the online identifier needs at least one candidate structure")
+        if not (noise[0] > 0 and noise[1] > 0):
+            raise ValueError(f"pose noise must be positive, got {noise}")
+        self.candidates = tuple(candidates)
+        self.noise = (float(noise[0]), float(noise[1]))
+        self.min_motion = float(min_motion)
+        whiten = 1.0 / np.array([self.noise[0], self.noise[0], self.noise[1]])
+        self._diag_whiten = np.diag(whiten)
+        self._bank = FilterBank(self.candidates, whiten)
+        self._restarts = Restarts(self._bank)
+        self.reset()
+
+    # -- state --------------------------------------------------------------------------------
+
+    def reset(self, guess: dict[str, float] | None = None) -> None:
+        """Forget every sample.  ``guess`` (constants by name, e.g. a coarse vision reading of
+        every slot) is where each candidate's first fit starts instead of the blind guess."""
+        n = len(self.candidates)
+        self._bank.reset(guess)
+        self._restarts.reset()
+        self._last_joints: FloatArray | None = None
+        self._started = False
+        self._settled = False
+        self._confirmed = 0  # samples at the last check of every rival
+        self._probs = np.full(n, 1.0 / n)
+        self._top: int | None = None
+        self._x = self._std = np.zeros(0)
+        self._residual = 0.0
+        self._posterior: Posterior | None = Posterior({s: 1.0 / n for s in self.candidates})
+
+    @property
+    def n_samples(self) -> int:
+        return self._bank.n_samples
+
+    @property
+    def relinearizations(self) -> int:
+        """Batch relinearizations of any candidate since the last reset."""
+        return self._bank.relinearizations
+
+    def samples(self) -> FloatArray:
+        """Every kept sample, (l, 3)."""
+        return self._bank.samples()
+
+    # -- updates ------------------------------------------------------------------------------
+
+    def add(self, z: ArrayLike, joints: ArrayLike | None = None,
+            covariance: ArrayLike | None = None) -> bool:
+        """Take one relative pose z (x m, y m, phi rad); True if it was kept and the posterior
+        updated.
+
+        A pose is kept when the chain moved since the last kept one: judged on the arms'
+        measured ``joints`` (rad) when given -- a rigid object moves the arms but not z, and
+        its still poses are its evidence -- else on z itself (see
+        :data:`~.samples.MIN_MOTION`).  ``covariance`` (3, 3) is this pose's noise covariance
+        (m^2, rad^2), for example the encoder noise carried through the arms' kinematics;
+        without it the identifier's ``noise`` is used, uncorrelated.
+        """
+        bank = self._bank
+        z = np.asarray(z, dtype=float).reshape(3)
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"relative pose must be finite, got {z}")
+        if joints is not None:
+            joints = np.asarray(joints, dtype=float).reshape(-1)
+            if self._last_joints is not None and float(
+                    np.max(np.abs(joints - self._last_joints))) <= MIN_JOINT_MOTION:
+                return False
+            self._last_joints = joints
+        elif bank.n_samples and not moved(z, bank.samples()[-1], self.min_motion):
+            return False
+        if covariance is None:
+            whitening = self._diag_whiten
+        else:
+            cov = np.asarray(covariance, dtype=float).reshape(3, 3)
+            whitening = np.linalg.inv(np.linalg.cholesky(cov))
+        bank.keep(z, whitening)
+        if not self._started:
+            if bank.n_samples >= MIN_SAMPLES:
+                self._start()
+            return self._started
+        bank.update(z)
+        step, chi2 = bank.solve()
+        poor = self._restarts.poor_fit(chi2)
+        if self._restarts.scheduled() or poor:
+            self._restarts.restart_stuck(every=poor)
+            step, chi2 = bank.solve()
+        self._publish(step, chi2)
+        return True
+
+    def _start(self) -> None:
+        """First fit of every candidate on the samples so far: from the blind (algebraic)
+        guess, or the vision reading, by Gauss-Newton."""
+        bank = self._bank
+        z = bank.samples()
+        for c in range(len(self.candidates)):
+            bank.relinearize(c, bank.first_guess(c, z), fresh=True)
+        self._started = True
+        bank.settle(range(len(self.candidates)), *bank.solve())
+        self._publish(*bank.solve())
+
+    def _publish(self, step: FloatArray, chi2: FloatArray) -> None:
+        """Relinearize candidates whose estimate moved away from their linearization points
+        (``step`` and ``chi2`` of the bank's solve), then form the posterior."""
+        bank = self._bank
+        step, chi2 = bank.refresh(step, chi2)
+        # The leading candidate is what the posterior reports: it is always iterated to where
+        # its estimate and linearization point agree (a Gauss-Newton solve of Method II).
+        step, chi2, self._settled = bank.settle([bank.leader(chi2)], step, chi2)
+        leader = self._form_posterior(step, chi2)
+        top = bank.layout.models[leader].structure
+        claims = self._settled and is_confident(float(self._probs[leader]), top, self._std)
+        if claims and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
+            self._confirmed = self.n_samples
+            step, chi2, self._settled = check_rivals(bank, self._restarts, step, chi2)
+            self._form_posterior(step, chi2)
+        # Only a posterior whose rivals were checked at this very sample may be confident.
+        self._settled = self._settled and self._confirmed == self.n_samples
+
+    # -- the posterior ------------------------------------------------------------------------
+
+    def _form_posterior(self, step: FloatArray, chi2: FloatArray) -> int:
+        """Form the top structure's estimate, std and the probabilities; return the top."""
+        bank = self._bank
+        lay = bank.layout
+        n_eq = 3 * self.n_samples
+        bic = bank.bic(chi2)
+        weights = np.exp(-0.5 * (bic - bic.min()))
+        self._probs = weights / weights.sum()
+        top = int(np.argmax(self._probs))
+        model = lay.models[top]
+        slots = lay.param_slots[top]
+        std = bank.constant_std(top)
+        x = (bank.lin[top] + step[top])[slots]
+        self._top = top
+        self._x = model.canonical(x)[0] if model.n_params else x
+        self._std = std
+        self._residual = self.noise[0] * math.sqrt(float(chi2[top]) / n_eq)
+        self._posterior = None
+        return top
+
+    @property
+    def posterior(self) -> Posterior:
+        """The current :class:`~.claim.Posterior` (built on demand from the latest update)."""
+        if self._posterior is None:
+            if self._top is None:  # pragma: no cover - reset() publishes the uninformed one
+                raise RuntimeError("no posterior has been formed")
+            model = self._bank.layout.models[self._top]
+            self._posterior = Posterior(
+                probabilities={s: float(p)
+                               for s, p in zip(self.candidates, self._probs, strict=True)},
+                structure=model.structure,
+                estimate=dict(zip(model.param_names, map(float, self._x), strict=True)),
+                std=dict(zip(model.param_names, map(float, self._std), strict=True)),
+                residual=self._residual,
+                n_samples=self.n_samples,
+                settled=self._settled,
+            )
+        return self._posterior
+
+    def slot_values(self) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """Arrays for an observation: probabilities (n_candidates,), the top structure's
+        estimate and std in :data:`PARAM_SLOTS` order (7,) (0 where it has no such constant),
+        and its residual (m).  Before the first fit: uniform, zeros, zeros, 0."""
+        est = np.zeros(len(PARAM_SLOTS))
+        std = np.zeros(len(PARAM_SLOTS))
+        if self._top is None:
+            return self._probs, est, std, 0.0
+        where = self._bank.layout.obs_slots[self._top]
+        est[where] = self._x
+        std[where] = self._std
+        return self._probs, est, std, self._residual
