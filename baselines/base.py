@@ -5,8 +5,10 @@ An agent is built from what an environment makes public only (``env.unwrapped.ro
 link lengths, forward kinematics, actuation and timing; ``env.unwrapped.candidates``) and acts
 on observations.  It never holds the environment, so it cannot reach the hidden linkage: the
 harness constructs agents with ``AgentClass(robot, seed=..., candidates=...)`` and feeds them
-observations, nothing else.  The estimate an agent designs its moves for is the environment's
-online identifier's, read from the observation (:func:`read_belief`).
+observations, nothing else.  Its generator ``rng`` draws from :func:`~.contract.agent_stream`
+of its seed, a stream independent of the environment's.  The estimate an agent designs its
+moves for is the environment's online identifier's, read from the observation
+(:func:`read_belief`).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from ..identification.chain import DEFAULT_CANDIDATES, chain_model
 from ..identification.kinematics import DualArmRobot
 from ..identification.online import PoseSamples
 from ..identification.se2 import FloatArray
-from .contract import Action, Observation
+from .contract import Action, Observation, agent_stream
 
 
 @dataclass(frozen=True)
@@ -90,7 +92,7 @@ class ScriptedAgent:
         self.robot = robot
         self.candidates = tuple(candidates)
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(agent_stream(seed))  # never the environment's stream
         self.mobility: int | None = None
         self.steps = 0
         self.reset()
