@@ -108,35 +108,53 @@ class FilterBank:
     # -- per sample ---------------------------------------------------------------------------
 
     def update(self, z: FloatArray) -> None:
-        """Fold the newest kept sample z into every candidate's filter (O(1))."""
+        """Fold the newest kept sample z into every candidate's filter (O(1)).
+
+        The sample's joint variables are predicted from the last two samples' and corrected by
+        one Gauss-Newton step on this sample alone, and the sample is folded in at the
+        corrected values: the projection removes a joint variable's error to first order only,
+        so a residual taken at the prediction (off by up to a few hundredths of a radian where
+        the chain turns) would carry that error's square into the estimate, several standard
+        deviations at an identification.  The joint variables kept for the next prediction
+        take a second step from the same evaluation.
+        """
         lay = self.layout
         qs = self.q.view()
         last = qs[-1]
         prev = qs[-2] if len(qs) >= 2 else last
-        q = (2.0 * last - prev) * lay.has_var
         values = self.lin.copy()
-        values[lay.var_index] = q[lay.has_var]
-        z_hat, d = padded_evaluate(values)
-        r = z[None, :] - z_hat
-        r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
         w = self.w.view()[-1]
-        r = r @ w.T
-        d = w @ d
-        b = np.take_along_axis(d, lay.var_slot[:, None, :], axis=2) * lay.has_var[:, None, :]
-        bt = b.transpose(0, 2, 1)
-        btb = bt @ b
-        ridge = RIDGE * (np.trace(btb, axis1=1, axis2=2) + RIDGE)[:, None, None] * lay.eye2
-        inv = np.linalg.inv(btb + lay.missing_var + ridge)  # (n, 2, 2)
-        bt_r = (bt @ r[..., None])[..., 0]
-        q = q + (inv @ bt_r[..., None])[..., 0]
-        self.q.append(np.where(lay.revolute, (q + math.pi) % (2 * math.pi) - math.pi, q))
-        proj = lay.eye3 - b @ inv @ bt  # I - B (B^T B)^-1 B^T
+        q = (2.0 * last - prev) * lay.has_var
+        for _ in range(2):  # at the prediction, then at the corrected joints
+            values[lay.var_index] = q[lay.has_var]
+            r, d, b, inv = self._sample_planes(values, z, w)
+            bt = b.transpose(0, 2, 1)
+            q = q + (inv @ (bt @ r[..., None]))[..., 0]
+            q = np.where(lay.revolute, (q + math.pi) % (2 * math.pi) - math.pi, q)
+        self.q.append(q)
+        proj = lay.eye3 - b @ inv @ bt  # I - B (B^T B)^-1 B^T at the corrected joints
         a = d * lay.const[:, None, :]
         pa = proj @ a
         pr = (proj @ r[..., None])[..., 0]
         self.info += a.transpose(0, 2, 1) @ pa
         self.grad += (pa.transpose(0, 2, 1) @ r[..., None])[..., 0]
         self.chi0 += np.sum(r * pr, axis=1)
+
+    def _sample_planes(self, values: FloatArray, z: FloatArray, w: FloatArray
+                       ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """For one sample z (3,) with whitening w (3, 3) and every candidate's padded values
+        (n, 7): the whitened residuals (n, 3), dz/d(symbol) (n, 3, 7), dz/dq (n, 3, 2) and
+        (B^T B)^-1 (n, 2, 2)."""
+        lay = self.layout
+        z_hat, d = padded_evaluate(values)
+        r = z[None, :] - z_hat
+        r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        r = r @ w.T
+        d = w @ d
+        b = np.take_along_axis(d, lay.var_slot[:, None, :], axis=2) * lay.has_var[:, None, :]
+        btb = b.transpose(0, 2, 1) @ b
+        ridge = RIDGE * (np.trace(btb, axis1=1, axis2=2) + RIDGE)[:, None, None] * lay.eye2
+        return r, d, b, np.linalg.inv(btb + lay.missing_var + ridge)
 
     def solve(self) -> tuple[FloatArray, FloatArray]:
         """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
