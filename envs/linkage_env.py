@@ -31,6 +31,14 @@ VISION_LENGTHS = (0.02, 0.3)
 """Range (m) from which a vision reading of a length slot the object does not have is drawn:
 the random linkages' offsets and link lengths."""
 
+MODEL_ERROR = (7e-5, 2.5e-4)
+"""Model-error floor (length m, angle rad) of the environment's identifier, added in quadrature
+to every std it reports: the simulated joints give a little under load, so the true structure
+fitted to the chain's noise-free poses is off its true constants by an RMS of 0.07 mm and
+0.014 deg over the scripted agents' episodes on Linkage-v0, Scissors-v0 and Glasses-v0 (0.13 mm
+for random exploration on Glasses; benchmarks/bench_model_error.py, record model_error.txt):
+an error no number of samples removes, which the std from the sensor noise alone leaves out."""
+
 Obs = dict[str, np.ndarray]
 Act = dict[str, np.ndarray]
 
@@ -235,7 +243,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance
         self._relative_pose = RelativePose(self.robot)
         self.identifier = OnlineIdentifier(
-            self.candidates, self._relative_pose.noise_scale(self.noise.position))
+            self.candidates, self._relative_pose.noise_scale(self.noise.position),
+            model_error=MODEL_ERROR)
         self.render_mode = render_mode
         obs_space = observation_space(len(self.candidates), 2.0 * physics.torque_limit)
         self.action_space = action_space()  # type: ignore[assignment]  # a Dict of arrays

@@ -1,5 +1,14 @@
-"""The posterior the online identifier reports, and the check before it may claim an
-identification."""
+"""The posterior the online identifier reports, the uncertainty it reports with it, and the
+check before it may claim an identification.
+
+The reported std of a constant accounts for what the sensors do not explain
+(:func:`reported_std`): the std from the pose noise alone is scaled by the fit's residual where
+that exceeds the noise (s^2 = chi^2 / degrees of freedom, a chi-square with more than the noise
+means the poses hold an error the model lacks), and a floor of model error is added in
+quadrature (the error a fit keeps however many samples it has, such as a simulated joint's
+give).  The claim rule (:func:`~kinexplore.identification.scoring.is_confident`) reads that
+std.
+"""
 
 from __future__ import annotations
 
@@ -60,6 +69,14 @@ class Posterior:
         is_confident`)."""
         return self.settled and is_confident(self.probability, self.structure,
                                              self.std_array())
+
+
+def reported_std(noise_std: FloatArray, chi2: float, dof: int, floor: FloatArray) -> FloatArray:
+    """Each constant's reported std: ``noise_std`` (from the pose noise alone) scaled by
+    sqrt(s^2) where s^2 = ``chi2`` / ``dof`` exceeds 1, with ``floor`` (the model error, same
+    units) added in quadrature."""
+    s2 = max(1.0, chi2 / dof) if dof > 0 else 1.0
+    return np.sqrt(s2 * noise_std**2 + floor**2)
 
 
 def check_rivals(bank: FilterBank, restarts: Restarts, step: FloatArray,

@@ -12,7 +12,7 @@ from ...constants import PARAM_SLOTS
 from ..scoring import is_confident
 from ..se2 import FloatArray
 from .bank import FilterBank
-from .claim import CONFIRM_GROWTH, Posterior, check_rivals
+from .claim import CONFIRM_GROWTH, Posterior, check_rivals, reported_std
 from .restarts import Restarts
 from .samples import MIN_JOINT_MOTION, MIN_MOTION, MIN_SAMPLES, moved
 
@@ -25,17 +25,25 @@ class OnlineIdentifier:
     candidates : structures to select among (``""`` rigid, ``"R"``, ``"P"``, ``"RR"``, ...).
     noise : (position m, angle rad) std of one relative-pose sample.
     min_motion : see :data:`~.samples.MIN_MOTION`.
+    model_error : (length m, angle rad) std of the error a fit keeps however many samples it
+        has, added in quadrature to every reported std (:func:`~.claim.reported_std`); the
+        environments pass their simulator's
+        (:data:`~kinexplore.envs.linkage_env.MODEL_ERROR`).
     """
 
     def __init__(self, candidates: tuple[str, ...], noise: tuple[float, float],
-                 min_motion: float = MIN_MOTION) -> None:
+                 min_motion: float = MIN_MOTION,
+                 model_error: tuple[float, float] = (0.0, 0.0)) -> None:
         if not candidates:
             raise ValueError("the online identifier needs at least one candidate structure")
         if not (noise[0] > 0 and noise[1] > 0):
             raise ValueError(f"pose noise must be positive, got {noise}")
+        if not (model_error[0] >= 0 and model_error[1] >= 0):
+            raise ValueError(f"model error must be non-negative, got {model_error}")
         self.candidates = tuple(candidates)
         self.noise = (float(noise[0]), float(noise[1]))
         self.min_motion = float(min_motion)
+        self.model_error = (float(model_error[0]), float(model_error[1]))
         whiten = 1.0 / np.array([self.noise[0], self.noise[0], self.noise[1]])
         self._diag_whiten = np.diag(whiten)
         self._bank = FilterBank(self.candidates, whiten)
@@ -160,7 +168,9 @@ class OnlineIdentifier:
         top = int(np.argmax(self._probs))
         model = lay.models[top]
         slots = lay.param_slots[top]
-        std = bank.constant_std(top)
+        floor = np.where(model.angle_params, self.model_error[1], self.model_error[0])
+        dof = n_eq - model.n_params - model.p * self.n_samples
+        std = reported_std(bank.constant_std(top), float(chi2[top]), dof, floor)
         x = (bank.lin[top] + step[top])[slots]
         self._top = top
         self._x = model.canonical(x)[0] if model.n_params else x
