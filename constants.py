@@ -18,4 +18,9 @@ PARAM_SLOTS: tuple[str, ...] = ("a0", "a1", "a2", "theta0", "theta1", "theta2", 
 chain structure (lengths in m, angles in rad); a structure without a constant leaves its slot
 0."""
 
-__all__ = ["JOINT_NAMES", "N_JOINTS", "PARAM_SLOTS"]
+TEST_SEEDS_FROM = 1_000_000
+"""First episode seed of the test split.  Seeds below it are development seeds: anything tuned,
+selected or probed on them.  The test split is for final records only, each taken once and
+saying which split it used (docs/benchmarks.md, "Seeds")."""
+
+__all__ = ["JOINT_NAMES", "N_JOINTS", "PARAM_SLOTS", "TEST_SEEDS_FROM"]

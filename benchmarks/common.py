@@ -58,6 +58,18 @@ def time_identifier(env: Any) -> CallTimer:
     return time_calls(env.unwrapped.identifier, "add")
 
 
+def seed_split(seeds: Any) -> str:
+    """Which split episode ``seeds`` (an iterable of ints) belong to: ``"development"`` (every
+    seed below :data:`~kinexplore.constants.TEST_SEEDS_FROM`), ``"test"`` (every seed from it)
+    or ``"mixed"``."""
+    from kinexplore.constants import TEST_SEEDS_FROM
+
+    test = {int(s) >= TEST_SEEDS_FROM for s in seeds}
+    if not test:
+        raise ValueError("no seeds")
+    return "mixed" if len(test) == 2 else "test" if test == {True} else "development"
+
+
 def machine() -> dict:
     import scipy
 
