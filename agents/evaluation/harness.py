@@ -2,9 +2,11 @@
 
 The harness owns the environment and the hidden truth.  An agent is built from the public
 robot model only (``factory(robot, seed=..., candidates=...)``) and sees nothing but
-observations.  The answer scored is the environment's online identifier: an episode ends when
-it confidently identifies the linkage (top structure at least 0.99, every constant's std at most
-a third of its tolerance), and the harness checks that identification against the truth -- a
+observations; its seed is :func:`~kinexplore.baselines.contract.agent_seed` of the episode
+seed, a stream independent of the one the environment draws the linkage from.  The answer
+scored is the environment's online identifier: an episode ends when it confidently identifies
+the linkage (top structure at least 0.99, every constant's std at most a third of its
+tolerance), and the harness checks that identification against the truth -- a
 *success* when the structure is right, every constant within tolerance and nothing was damaged
 before, a *false identification* otherwise.  An episode that ends without an identification
 (damage, physics failure, the step budget) is a failure; its final posterior is still scored.
@@ -20,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...baselines.contract import Agent, AgentFactory
+from ...baselines.contract import Agent, AgentFactory, agent_seed
 from ...envs.linkage_env import linkage_env_of
 from ...identification.chain import chain_model
 from ...identification.scoring import (
@@ -28,6 +30,7 @@ from ...identification.scoring import (
     parameter_errors,
     within_tolerance,
 )
+from ..shield import ShieldedAgent
 from .episode import Episode
 
 __all__ = ["Agent", "AgentFactory", "evaluate", "make_agent", "play_episode",
@@ -49,10 +52,12 @@ def score(true_structure: str, truth: ArrayLike, structure: str | None,
 
 
 def make_agent(factory: AgentFactory, env: gym.Env, seed: int) -> Agent:
-    """An agent built from what the environment makes public: its robot model (kinematics,
-    actuation, timing) and its identifier's candidate structures."""
+    """An agent for the episode ``seed`` built from what the environment makes public: its
+    robot model (kinematics, actuation, timing) and its identifier's candidate structures, with
+    the agent's own seed (:func:`~kinexplore.baselines.contract.agent_seed`), never the
+    episode's."""
     base = linkage_env_of(env)
-    return factory(base.robot, seed=seed, candidates=base.candidates)
+    return factory(base.robot, seed=agent_seed(seed), candidates=base.candidates)
 
 
 def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
@@ -118,6 +123,7 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
         steps_to_tolerance=record.first_within, peak_force=record.peak_force,
         peak_torque=record.peak_torque, peak_drift=record.peak_drift,
         physics_failure=record.failure, wall_time=time.perf_counter() - t0,
+        shielded=isinstance(agent, ShieldedAgent),
         error_trace=record.errors, force_trace=record.forces,
     )
 
