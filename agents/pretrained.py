@@ -4,8 +4,8 @@ Each lives in ``agents/pretrained/<name>/`` as ``kinexplore train`` left it: ``m
 the ``config.json`` it was trained with (the observation layout and shield that scoring needs),
 with ``provenance.json`` beside them: the commit of the code that trained it, the training seed,
 the training command, and how it was chosen among the sweep's runs.  ``kinexplore evaluate
---agent ppo-linkage`` loads one (behind the safety shield; ``ppo-linkage-unshielded``: the
-policy alone); it needs the ``train`` extra (stable-baselines3 and torch).
+--agent ppo-linkage`` loads one as it was trained (``ppo-linkage+shield``: behind the safety
+shield, see :mod:`.names`); it needs the ``train`` extra (stable-baselines3 and torch).
 """
 
 from __future__ import annotations
@@ -22,15 +22,9 @@ PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 SHIPPED: tuple[str, ...] = ("ppo-linkage",)
 """The shipped policies (a folder of :data:`PRETRAINED_DIR` each)."""
 
-PRETRAINED: dict[str, tuple[str, bool | None]] = {
-    "ppo-linkage": ("ppo-linkage", True),
-    "ppo-linkage-unshielded": ("ppo-linkage", None),
-}
-"""Agent names of the shipped policies, each by its folder and shield setting (None: as it was
-trained).  ``ppo-linkage`` is the policy behind the safety shield (:mod:`.shield`), the
-observation-only reflex that releases a straining joint: trained without it, the policy broke
-3 of 200 held-out linkages, behind it none (benchmarks/results/pipeline_learned/).
-``ppo-linkage-unshielded`` is the policy alone, as it was trained."""
+PRETRAINED: dict[str, str] = {"ppo-linkage": "ppo-linkage"}
+"""Agent names of the shipped policies, each by its folder: the policy as it was trained
+(``ppo-linkage`` was trained without the shield; ``ppo-linkage+shield`` scores it behind it)."""
 
 
 def pretrained_path(name: str) -> Path:
@@ -38,16 +32,17 @@ def pretrained_path(name: str) -> Path:
     ModelFileError if it is not shipped."""
     if name not in PRETRAINED:
         raise ModelFileError(f"no shipped policy {name!r}; shipped: {', '.join(PRETRAINED)}")
-    path = PRETRAINED_DIR / PRETRAINED[name][0] / "model.zip"
+    path = PRETRAINED_DIR / PRETRAINED[name] / "model.zip"
     if not path.is_file():
         raise ModelFileError(f"the shipped policy {name!r} is missing from this installation "
                              f"(expected {path.name} in its package data)")
     return path
 
 
-def pretrained_agent_factory(name: str) -> LearnedAgentFactory:
-    """The harness factory of the shipped policy ``name`` (needs the ``train`` extra)."""
-    return learned_agent_factory(pretrained_path(name), PRETRAINED[name][1])
+def pretrained_agent_factory(name: str, shielded: bool | None = None) -> LearnedAgentFactory:
+    """The harness factory of the shipped policy ``name`` (needs the ``train`` extra): as it
+    was trained, or behind the shield if ``shielded``."""
+    return learned_agent_factory(pretrained_path(name), shielded)
 
 
 def provenance(name: str) -> dict[str, Any]:

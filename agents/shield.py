@@ -96,6 +96,8 @@ class ShieldedAgent:
 class shielded_factory:  # noqa: N801  (used like a function)
     """An agent factory whose agents are shielded (picklable, for parallel evaluation)."""
 
+    shielded = True
+
     def __init__(self, factory: AgentFactory) -> None:
         self.factory = factory
 

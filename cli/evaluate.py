@@ -9,8 +9,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..agents.names import SHIELD_SUFFIX, resolve_agents
 from ..agents.records import UserError, dump_json, writable_folder
-from ..baselines.contract import AgentFactory
 from .common import Subcommands, parse_json_object
 
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
@@ -37,7 +37,8 @@ def add_parser(sub: Subcommands) -> None:
         "success-against-budget figure.",
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
-                   help="a scripted agent or shipped policy by name, or a trained model .zip "
+                   help="a scripted agent or shipped policy by name, or a trained model .zip, "
+                   f"each with the suffix {SHIELD_SUFFIX} to score it behind the safety shield "
                    "(repeatable; default: every scripted agent); scripted agents: "
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
                    f"{', '.join(PRETRAINED)}")
@@ -58,35 +59,6 @@ def add_parser(sub: Subcommands) -> None:
 
     add_execution_arguments(p, "episodes")
     p.set_defaults(func=run)
-
-
-def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
-    """Factories by name: scripted agents and shipped policies by name, trained models by the
-    path of their ``.zip`` (the default: every scripted agent)."""
-    from ..agents.policies import ModelFileError, learned_agent_factory
-    from ..agents.pretrained import PRETRAINED, pretrained_agent_factory
-    from ..baselines.agents import SCRIPTED_AGENTS
-
-    if not names:
-        return dict(SCRIPTED_AGENTS)
-    out: dict[str, AgentFactory] = {}
-    for name in names:
-        if name in SCRIPTED_AGENTS:
-            out[name] = SCRIPTED_AGENTS[name]
-            continue
-        shipped = name in PRETRAINED
-        if not shipped and not (name.endswith(".zip") or Path(name).suffix == ".zip"):
-            raise UserError(f"unknown agent {name!r}; expected one of "
-                           f"{', '.join((*SCRIPTED_AGENTS, *PRETRAINED))} or a path to a "
-                           "model .zip")
-        try:
-            factory = pretrained_agent_factory(name) if shipped else learned_agent_factory(name)
-        except ModelFileError as err:
-            raise UserError(str(err)) from err
-        path = Path(name)
-        out[name if shipped else path.stem if path.stem != "model"
-            else path.parent.name or "model"] = factory
-    return out
 
 
 def resolve_envs(ids: list[str] | None) -> list[str]:

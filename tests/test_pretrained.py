@@ -22,7 +22,7 @@ SHORT = {"max_episode_steps": 40}
 
 
 def test_every_shipped_policy_is_package_data_with_its_config_and_provenance():
-    assert {folder for folder, _ in PRETRAINED.values()} == set(SHIPPED)
+    assert set(PRETRAINED.values()) == set(SHIPPED)
     for name in SHIPPED:
         folder = pretrained_path(name).parent
         assert (folder / "config.json").is_file()
@@ -43,13 +43,16 @@ def test_the_shipped_policy_plays_an_episode():
 
 def test_evaluate_scores_the_shipped_policy_by_name_with_and_without_the_shield(capsys):
     pytest.importorskip("stable_baselines3")
-    assert main(["evaluate", "--agent", "ppo-linkage", "--agent", "ppo-linkage-unshielded",
+    assert main(["evaluate", "--agent", "ppo-linkage", "--agent", "ppo-linkage+shield",
                  "--env", "kinexplore/Scissors-v0", "--episodes", "1",
                  "--env-kwargs", json.dumps(SHORT), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {e["agent"] for e in out["episodes"]} == {"ppo-linkage", "ppo-linkage-unshielded"}
-    assert pretrained_agent_factory("ppo-linkage").shielded
-    assert not pretrained_agent_factory("ppo-linkage-unshielded").shielded
+    assert {(e["agent"], e["shielded"]) for e in out["episodes"]} == {
+        ("ppo-linkage", False), ("ppo-linkage+shield", True)}
+    assert {(r["agent"], r["shielded"]) for r in out["summary"]["rows"]} == {
+        ("ppo-linkage", False), ("ppo-linkage+shield", True)}
+    assert not pretrained_agent_factory("ppo-linkage").shielded  # the policy alone
+    assert pretrained_agent_factory("ppo-linkage", shielded=True).shielded
 
 
 def test_an_unknown_name_lists_the_shipped_policies(capsys):

@@ -16,6 +16,7 @@ class Episode:
     ``param_std`` are the standard deviations that posterior reported.
     ``steps_to_tolerance`` is the first step at which that posterior was right and within
     tolerance, whether or not it was confident yet (an oracle's view, for analysis).
+    ``shielded`` says whether the agent played behind the safety shield.
     """
 
     env: str
@@ -42,6 +43,7 @@ class Episode:
     peak_drift: float  # m: the largest closure error of the simulated chain (physics health)
     physics_failure: str
     wall_time: float
+    shielded: bool = False
     error_trace: list[float] = field(default_factory=list)
     force_trace: list[float] = field(default_factory=list)
 

@@ -72,7 +72,7 @@ def summary_row(agent: str, env: str, eps: list[Episode]) -> dict[str, Any]:
     damage, damage_ci = _rate(eps, "damaged")
     false_id, false_ci = _rate(eps, "false_identification")
     return {
-        "agent": agent, "env": env, "n": n,
+        "agent": agent, "env": env, "n": n, "shielded": all(e.shielded for e in eps),
         "success_rate": success, "success_ci": success_ci,
         "median_steps_to_success": float(np.median(steps)),
         "median_steps_ci": list(median_interval(steps)),
@@ -135,20 +135,24 @@ def summarize(episodes: list[Episode]) -> dict[str, Any]:
             "paired": paired(episodes), "confidence": CONFIDENCE}
 
 
+AGENT_WIDTH = 20
+"""Characters of the table's agent column: the longest agent name, ``info-seeking+shield``."""
+
+
 def _pct(value: float, ci: Sequence[float]) -> str:
     return f"{value:4.0%} [{ci[0]:.0%},{ci[1]:.0%}]"
 
 
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a text table (rates and medians with their 95 % intervals)."""
-    head = (f"{'agent':<16} {'env':<13} {'n':>4} {'success':>15} {'steps':>15} "
+    head = (f"{'agent':<{AGENT_WIDTH}} {'env':<13} {'n':>4} {'success':>15} {'steps':>15} "
             f"{'damaged':>15} {'false id':>15} {'peak N':>7}")
     lines = [head, "-" * len(head)]
     for r in summary["rows"]:
         lo, hi = r["median_steps_ci"]
         steps = f"{r['median_steps_to_success']:.0f} [{lo:.0f},{hi:.0f}]"
         lines.append(
-            f"{r['agent']:<16} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
+            f"{r['agent']:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
             f"{_pct(r['success_rate'], r['success_ci']):>15} "
             f"{steps:>15} "
             f"{_pct(r['damage_rate'], r['damage_ci']):>15} "
