@@ -31,13 +31,14 @@ VISION_LENGTHS = (0.02, 0.3)
 """Range (m) from which a vision reading of a length slot the object does not have is drawn:
 the random linkages' offsets and link lengths."""
 
-MODEL_ERROR = (7e-5, 2.5e-4)
+MODEL_ERROR = (1e-4, 2.5e-4)
 """Model-error floor (length m, angle rad) of the environment's identifier, added in quadrature
 to every std it reports: the simulated joints give a little under load, so the true structure
-fitted to the chain's noise-free poses is off its true constants by an RMS of 0.07 mm and
-0.014 deg over the scripted agents' episodes on Linkage-v0, Scissors-v0 and Glasses-v0 (0.13 mm
-for random exploration on Glasses; benchmarks/bench_model_error.py, record model_error.txt):
-an error no number of samples removes, which the std from the sensor noise alone leaves out."""
+fitted to the chain's noise-free poses stays off its true constants, an error no number of
+samples removes.  Over the scripted agents' episodes on Linkage-v0, Scissors-v0 and Glasses-v0
+that error's RMS is 0.093 mm and 0.0125 deg (random exploration on Glasses: 0.20 mm;
+benchmarks/bench_model_error.py, record model_error.txt), rounded up here to 0.1 mm and
+0.014 deg."""
 
 Obs = dict[str, np.ndarray]
 Act = dict[str, np.ndarray]
