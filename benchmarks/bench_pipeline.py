@@ -1,17 +1,18 @@
-"""Every scripted agent and random exploration on unseen seeds: success against budget.
+"""Every scripted agent and random exploration on one split's seeds: success against budget.
 
 Run: python benchmarks/bench_pipeline.py [--env kinexplore/Linkage-v0] [--episodes 100]
-     [--seed 1000] [--name pipeline]
+     [--seed 1000] [--agent NAME ...] [--name pipeline] [--workers N]
 
-Each agent plays the same seeds (seed, seed+1, ...; the tests use seeds below 1000, so these
-linkages are unseen) through the evaluation harness; an episode ends at the identifier's
-confident identification, and the record gives, per agent, the success rate, the median steps
-to success (a failure counting as the 500-step budget), damage and false identifications, each
-with its 95 % interval, the paired per-seed comparisons with their sign tests, and the
-success-against-budget figure.  It also checks the identifier's calibration: at each
-identification with the right structure, the share of constants within 3 reported standard
-deviations of the truth.  The record goes to benchmarks/results/<name>/, stamped with the
-commit, date and versions that produced it.
+Each agent (any name ``kinexplore evaluate --agent`` takes, ``+shield`` included) plays the
+same seeds (seed, seed+1, ...) through the evaluation harness; an episode ends at the
+identifier's confident identification, and the record gives, per agent, the success rate, the
+median steps to success (a failure counting as the 500-step budget), damage and false
+identifications, each with its 95 % interval, the paired per-seed comparisons with their sign
+tests, and the success-against-budget figure.  It also checks the identifier's calibration: at
+each identification with the right structure, the share of constants within 1, 2 and 3
+reported standard deviations of the truth.  The record goes to benchmarks/results/<name>/,
+stamped with the commit, date and versions that produced it and the seeds' split (development
+below 1,000,000, test from it: final records only, each taken once).
 """
 
 from __future__ import annotations
@@ -22,19 +23,21 @@ import sys
 import time
 
 import numpy as np
-from common import RESULTS, machine, short_commit
+from common import RESULTS, seed_split, stamp, stamp_line
 
 from kinexplore.agents.evaluation.harness import evaluate
 from kinexplore.agents.evaluation.summary import format_table, plot_success
-from kinexplore.cli.evaluate import resolve_agents, write_outputs
+from kinexplore.agents.names import resolve_agents
+from kinexplore.cli.evaluate import write_outputs
 
-CALIBRATION_SIGMAS = 3.0
-"""A constant counts as calibrated when within this many reported std of the truth."""
+CALIBRATION_SIGMAS = (1, 2, 3)
+"""A constant is counted within k reported std of the truth for each k here (a calibrated
+Gaussian estimate: 68.3 %, 95.4 % and 99.7 %)."""
 
 
 def calibration(episodes) -> dict:
-    """Share of constants within ``CALIBRATION_SIGMAS`` reported std at identifications with
-    the right structure, and the z-scores behind it."""
+    """Share of constants within each of ``CALIBRATION_SIGMAS`` reported std at
+    identifications with the right structure, and the median |error| / std."""
     z = []
     for e in episodes:
         if e.identified_step is None or e.found_structure != e.true_structure:
@@ -43,8 +46,9 @@ def calibration(episodes) -> dict:
             std = e.param_std.get(name, np.inf)
             z.append(err / std if std > 0 else np.inf)
     z = np.array(z)
-    share = float(np.mean(z <= CALIBRATION_SIGMAS)) if len(z) else float("nan")
-    return {"constants": int(len(z)), "within_3_std": share,
+    shares = {f"within_{k}_std": float(np.mean(z <= k)) if len(z) else float("nan")
+              for k in CALIBRATION_SIGMAS}
+    return {"constants": int(len(z)), **shares,
             "median_abs_z": float(np.median(z)) if len(z) else float("nan")}
 
 
@@ -66,26 +70,28 @@ def main() -> int:
                                  workers=args.workers)
     elapsed = time.perf_counter() - t0
     calib = calibration(episodes)
-    stamp = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"), "versions": machine(),
-             "command": " ".join(["python", "benchmarks/bench_pipeline.py", *sys.argv[1:]]),
-             "wall_time_s": elapsed}
+    seeds = range(args.seed, args.seed + args.episodes)
+    where = stamp()
+    record = {**where, "split": seed_split(seeds),
+              "command": " ".join(["python", "benchmarks/bench_pipeline.py", *sys.argv[1:]]),
+              "wall_time_s": elapsed}
     out = RESULTS / args.name
-    payload = {"stamp": stamp, "episodes": [e.public() for e in episodes],
+    payload = {"stamp": record, "episodes": [e.public() for e in episodes],
                "summary": summary, "calibration": calib}
     write_outputs(out, episodes, payload)
     plot_success(episodes, out / "success.png",
-                 title=f"{args.env}, seeds {args.seed}-{args.seed + args.episodes - 1}, "
-                       f"commit {stamp['commit']}")
+                 title=f"{args.env}, {record['split']} seeds {seeds[0]}-{seeds[-1]}, "
+                       f"commit {record['commit'][:7]}")
+    within = ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}" for k in CALIBRATION_SIGMAS)
     text = "\n".join([
-        f"{args.env}: {args.episodes} seeds from {args.seed} "
-        f"(commit {stamp['commit']}, {stamp['date']}, {elapsed / 60:.1f} min)",
+        f"{args.env}: {args.episodes} {record['split']} seeds from {args.seed} "
+        f"({elapsed / 60:.1f} min)", stamp_line(where),
         "", format_table(summary), "",
-        f"calibration at identifications with the right structure: "
-        f"{calib['within_3_std']:.1%} of {calib['constants']} constants within "
-        f"{CALIBRATION_SIGMAS:g} reported std (median |error| / std {calib['median_abs_z']:.2f})",
+        f"calibration at identifications with the right structure, of {calib['constants']} "
+        f"constants: {within} reported std (median |error| / std {calib['median_abs_z']:.2f})",
     ])
     (out / "table.txt").write_text(text + "\n")
-    (out / "stamp.json").write_text(json.dumps(stamp, indent=2) + "\n")
+    (out / "stamp.json").write_text(json.dumps(record, indent=2) + "\n")
     print(text)
     return 0
 

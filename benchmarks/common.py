@@ -110,16 +110,22 @@ def short_commit() -> str:
 
 
 def stamp_line(record: dict) -> str:
-    """One line of text for a :func:`stamp`."""
+    """One line of text for a :func:`stamp` (with the seeds' ``split`` where it names one)."""
     dirty = " (with uncommitted changes)" if record["uncommitted_changes"] else ""
     versions = ", ".join(f"{k} {v}" for k, v in record.items()
                          if k not in ("commit", "uncommitted_changes", "date_utc", "machine",
-                                      "cpus"))
+                                      "cpus", "split"))
+    split = f"; {record['split']} seeds" if "split" in record else ""
     return (f"commit {record['commit'][:12]}{dirty}, {record['date_utc']}, "
-            f"{record['cpus']} CPUs ({record['machine']}); {versions}")
+            f"{record['cpus']} CPUs ({record['machine']}); {versions}{split}")
 
 
 def save(name: str, payload: dict, text: str) -> None:
+    """Write the record ``name`` (results/<name>.json and .txt); a payload without its own
+    ``stamp`` gets :func:`stamp`'s, and its text the stamp's line."""
+    if "stamp" not in payload:
+        payload = {"stamp": stamp(), **payload}
+        text = stamp_line(payload["stamp"]) + "\n" + text
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
     (RESULTS / f"{name}.txt").write_text(text + "\n")
