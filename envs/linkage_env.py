@@ -36,7 +36,7 @@ MODEL_ERROR = (1e-4, 2.5e-4)
 to every std it reports: the simulated joints give a little under load, so the true structure
 fitted to the chain's noise-free poses stays off its true constants, an error no number of
 samples removes.  Over the scripted agents' episodes on Linkage-v0, Scissors-v0 and Glasses-v0
-that error's RMS is 0.093 mm and 0.0125 deg (random exploration on Glasses: 0.20 mm;
+that error's RMS is 0.092 mm and 0.0123 deg (random exploration on Glasses: 0.20 mm;
 benchmarks/bench_model_error.py, record model_error.txt), rounded up here to 0.1 mm and
 0.014 deg."""
 
