@@ -32,6 +32,15 @@ VISION_LENGTHS = (0.02, 0.3)
 """Range (m) from which a vision reading of a length slot the object does not have is drawn:
 the random linkages' offsets and link lengths."""
 
+MODEL_ERROR = (1e-4, 2.5e-4)
+"""Model-error floor (length m, angle rad) of the environment's identifier, added in quadrature
+to every std it reports: the simulated joints give a little under load, so the true structure
+fitted to the chain's noise-free poses stays off its true constants, an error no number of
+samples removes.  Over the scripted agents' episodes on Linkage-v0, Scissors-v0 and Glasses-v0
+that error's RMS is 0.092 mm and 0.0123 deg (random exploration on Glasses: 0.20 mm;
+benchmarks/bench_model_error.py, record model_error.txt), rounded up here to 0.1 mm and
+0.014 deg."""
+
 Obs = dict[str, np.ndarray]
 Act = dict[str, np.ndarray]
 
@@ -233,7 +242,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance
         self._relative_pose = RelativePose(self.robot)
         self.identifier = OnlineIdentifier(
-            self.candidates, self._relative_pose.noise_scale(self.noise.position))
+            self.candidates, self._relative_pose.noise_scale(self.noise.position),
+            model_error=MODEL_ERROR)
         self.render_mode = render_mode
         obs_space = observation_space(len(self.candidates), 2.0 * physics.torque_limit)
         self.action_space = action_space()  # type: ignore[assignment]  # a Dict of arrays
