@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import signal
+import sys
+import threading
+import time
 
 import pytest
 
@@ -120,3 +125,97 @@ def test_workers_start_with_one_blas_thread_and_the_parent_keeps_its_own(monkeyp
     assert seen == [expected, expected]
     assert _blas_settings(0) == {"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None,
                                  "MKL_NUM_THREADS": "3"}
+
+
+class LoseFirstAttempt:
+    """A job function (``fn``) whose first attempt at the job ``victim`` records its process id
+    in ``attempts`` and then waits to be killed; every later attempt, and every other job, just
+    runs ``fn``.  Each attempt at the victim appends its worker's pid to ``attempts``."""
+
+    def __init__(self, fn, victim, attempts: str) -> None:
+        self.fn, self.victim, self.attempts = fn, victim, attempts
+
+    def __call__(self, job):
+        if job == self.victim:
+            with open(self.attempts, "a") as f:
+                f.write(f"{os.getpid()}\n")
+            if len(self.pids()) == 1:
+                time.sleep(LOST_WORKER_WAIT)  # the test kills this process long before
+        return self.fn(job)
+
+    def pids(self) -> list[int]:
+        with open(self.attempts) as f:
+            return [int(line) for line in f.read().split()]
+
+
+LOST_WORKER_WAIT = 120.0
+"""Seconds the victim's first attempt waits for the test to kill it: beyond the test's time."""
+
+
+@pytest.fixture
+def ray_ships_this_module(local_ray):
+    """Ray's workers cannot import a test module: its functions go to them by value."""
+    local_ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield local_ray
+    local_ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def kill_first_attempt(loser: LoseFirstAttempt) -> threading.Thread:
+    """A thread that waits for the victim's first attempt and kills its worker (SIGKILL)."""
+    def kill() -> None:
+        deadline = time.monotonic() + LOST_WORKER_WAIT
+        while time.monotonic() < deadline:
+            if os.path.exists(loser.attempts) and loser.pids():
+                os.kill(loser.pids()[0], signal.SIGKILL)
+                return
+            time.sleep(0.05)
+
+    thread = threading.Thread(target=kill, daemon=True)
+    thread.start()
+    return thread
+
+
+def assert_killed_then_retried(loser: LoseFirstAttempt) -> None:
+    first, *retries = loser.pids()
+    assert len(retries) == 1 and retries[0] != first  # run again, in another worker
+    with pytest.raises(ProcessLookupError):
+        os.kill(first, 0)  # the first worker is gone
+
+
+@pytest.mark.slow
+def test_ray_evaluate_loses_no_episode_when_a_worker_is_killed(serial, ray_ships_this_module,
+                                                                tmp_path, monkeypatch, capsys):
+    from kinexplore.agents.evaluation import harness
+
+    victim = ("random", AGENTS["random"], SCISSORS, 3, SHORT, None, None)
+    loser = LoseFirstAttempt(harness._run_job, victim, str(tmp_path / "attempts"))
+    monkeypatch.setattr(harness, "_run_job", loser)  # what evaluate hands to its workers
+    killer = kill_first_attempt(loser)
+    code = main(["evaluate", "--agent", "paper-pipeline", "--agent", "random", "--env",
+                 SCISSORS, "--episodes", "2", "--seed", "3", "--env-kwargs", json.dumps(SHORT),
+                 "--backend", "ray", "--json", "--no-progress"])
+    killer.join(timeout=1.0)
+    assert code == 0
+    assert_killed_then_retried(loser)
+    played = json.loads(capsys.readouterr().out)["episodes"]
+    for e in played:
+        e.pop("wall_time")
+    expected = [e.public() for e in serial[0]]
+    for e in expected:
+        e.pop("wall_time")
+    assert played == json.loads(json.dumps(expected))  # the serial run's, through JSON
+
+
+@pytest.mark.slow
+def test_without_retries_a_killed_worker_loses_its_job(ray_ships_this_module, tmp_path,
+                                                       monkeypatch):
+    """The control of the test above: the job survives by run_jobs' retry, not by chance."""
+    from kinexplore.agents.evaluation import parallel
+
+    monkeypatch.setattr(parallel, "RAY_TASK_RETRIES", 0)
+    loser = LoseFirstAttempt(math.sqrt, 4, str(tmp_path / "attempts"))
+    killer = kill_first_attempt(loser)
+    with pytest.raises(ray_ships_this_module.exceptions.WorkerCrashedError):
+        run_jobs(loser, [1, 4, 9], backend="ray", progress=False)
+    killer.join(timeout=1.0)
+    assert len(loser.pids()) == 1

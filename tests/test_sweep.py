@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -158,3 +163,41 @@ def test_local_workers_train_the_runs_ray_trained(swept, capsys, tmp_path):
         strip = [{k: v for k, v in e.items() if k != "wall_time"} for e in ours["episodes"]]
         assert strip == [{k: v for k, v in e.items() if k != "wall_time"}
                          for e in theirs["episodes"]]
+
+
+def finished_runs(out) -> dict[str, int]:
+    """The score files of a sweep folder, with their modification times."""
+    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in out.glob(f"*/*/{SCORE_NAME}")}
+
+
+RUNS = len(SWEEP["configs"]) * 2
+"""Runs of the swept fixture's sweep (two training seeds)."""
+KILL_DEADLINE = 60.0
+"""Seconds the killed sweep may take to finish its first run before the test gives up."""
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_started_again_skips_its_finished_runs(swept, capsys, tmp_path):
+    folder, out, argv = swept
+    whole = run(argv, capsys)  # the uninterrupted sweep (the fixture's, or trained now)
+    ray = pytest.importorskip("ray")
+    address = ray.get_runtime_context().gcs_address  # the tests' Ray, shared with the command
+    again = [*argv]
+    again[again.index("--out") + 1] = str(tmp_path / "out")
+    killed = tmp_path / "out"
+    command = subprocess.Popen([sys.executable, "-m", "kinexplore.cli", *again, "--address",
+                                address], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + KILL_DEADLINE
+    while not finished_runs(killed) and command.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(command.pid, signal.SIGKILL)  # mid-run: one run has finished, others have not
+    _, err = command.communicate()
+    assert command.returncode == -signal.SIGKILL, err.decode()
+    time.sleep(1.0)  # the cluster stops the dead command's jobs
+    done = finished_runs(killed)
+    assert 1 <= len(done) < RUNS
+    resumed = run(again, capsys)
+    assert resumed["runs_done_before"] == len(done)
+    assert {k: v for k, v in finished_runs(killed).items() if k in done} == done  # not redone
+    assert len(finished_runs(killed)) == RUNS
+    assert resumed["configs"] == whole["configs"]  # seeded runs: the uninterrupted scores

@@ -11,7 +11,10 @@ its own arguments.
   child would inherit the threads of torch or of the physics engine in whatever state they were).
 * ``backend="ray"``: one Ray task per job (one CPU each) on the cluster at ``address``, or on a
   local Ray started for the call when there is none; needs the ``distributed`` extra.  A Ray
-  that is already initialized in this process is used as it is.
+  that is already initialized in this process is used as it is.  A job whose worker process
+  dies (killed, out of memory, its node lost) is run again, up to :data:`RAY_TASK_RETRIES`
+  times: a job is seeded by its arguments, so the retry gives the result the lost attempt would
+  have given, and the run loses no job.
 
 ``fn`` must be a top-level function and the jobs plain picklable values (tuples of names,
 numbers, classes or picklable objects) for the two parallel backends.
@@ -26,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -37,6 +41,10 @@ START_METHOD = "spawn"
 """Start method of the local worker processes (see the module docstring for why not fork)."""
 RAY_TASK_CPUS = 1
 """CPUs Ray reserves for one job: episodes and training runs are single-threaded Python loops."""
+RAY_TASK_RETRIES = 3
+"""Times Ray runs a job again whose worker process died (Ray's ``max_retries``, stated here
+rather than left to Ray's default).  A job's own exception is never retried: it would raise
+again."""
 
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables that set the thread count of numpy's BLAS (OpenBLAS, or MKL) and of
@@ -151,28 +159,37 @@ def _ray(fn: Callable[[J], R], jobs: list[J], address: str | None,
          advance: Callable[[J], None]) -> list[R]:
     ray = require_ray()
     started = not ray.is_initialized()
-    if started:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    try:
-        task = ray.remote(num_cpus=RAY_TASK_CPUS)(_apply)
-        fn_ref = ray.put(fn)  # shipped once, not with every job
-        refs = [task.remote(fn_ref, job) for job in jobs]
-        index = {ref: k for k, ref in enumerate(refs)}
-        pending = list(refs)
-        try:
-            while pending:
-                done, pending = ray.wait(pending, num_returns=1)
-                for ref in done:
-                    ray.get(ref)  # raise the job's own error as soon as it fails
-                    advance(jobs[index[ref]])
-        except BaseException:
-            for ref in pending:
-                ray.cancel(ref)
-            raise
-        return ray.get(refs)
-    finally:
+    # Ray prints its cluster's errors (such as a lost worker) on stdout, where a command's
+    # results go: for the run they go to stderr, with the progress bar
+    with contextlib.redirect_stdout(sys.stderr):
         if started:
-            ray.shutdown()
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        try:
+            return _ray_jobs(ray, fn, jobs, advance)
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def _ray_jobs(ray: Any, fn: Callable[[J], R], jobs: list[J],
+              advance: Callable[[J], None]) -> list[R]:
+    task = ray.remote(num_cpus=RAY_TASK_CPUS, max_retries=RAY_TASK_RETRIES,
+                      retry_exceptions=False)(_apply)
+    fn_ref = ray.put(fn)  # shipped once, not with every job
+    refs = [task.remote(fn_ref, job) for job in jobs]
+    index = {ref: k for k, ref in enumerate(refs)}
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                ray.get(ref)  # raise the job's own error as soon as it fails
+                advance(jobs[index[ref]])
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref)
+        raise
+    return ray.get(refs)
 
 
 def _apply(fn: Callable[[J], R], job: J) -> R:

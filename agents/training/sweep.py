@@ -12,9 +12,11 @@ other key is optional (defaults below).  Each run trains with the
 recipe and its training seed into ``OUT/NAME/seed_S``
 (:func:`~kinexplore.agents.training.train.train`), then plays ``episodes`` harness episodes from
 ``eval_seed`` on and writes ``score.json`` there.
-A run whose ``score.json`` exists is not run again, so an interrupted sweep resumes where it
-stopped; a run whose model exists is only scored, and one interrupted while training is trained
-again from the start.
+A run whose ``score.json`` exists is not run again, so an interrupted sweep (stopped, or its
+process killed) resumes where it stopped: a run whose model is a whole, readable model file is
+only scored, and one interrupted while training or while saving its model is trained again from
+the start.  On Ray, a run whose worker process dies is run again there and then
+(:data:`~kinexplore.agents.evaluation.parallel.RAY_TASK_RETRIES`).
 
 The aggregate of a config is the interquartile mean (IQM, the 25 % trimmed mean, as rliable
 defines it) of every run's per-episode steps to success (a failed episode -- no confident and
@@ -168,14 +170,16 @@ def train_and_score(job: tuple) -> dict[str, Any]:
     """One sweep run (a job of :func:`run_sweep`): train unless the model exists, play the
     held-out episodes, write and return the score."""
     from ..evaluation.harness import evaluate
-    from ..policies import learned_agent_factory
+    from ..policies import ModelFileError, check_model_file, learned_agent_factory
     from .train import MODEL_NAME, train
 
     name, recipe, seed, folder, episodes, eval_seed, eval_env_kwargs = job
     folder = Path(folder)
     config = config_from_values(recipe, {"seed": seed})
     model = folder / MODEL_NAME
-    if not model.is_file():  # not trained, or interrupted while training: start it over
+    try:
+        check_model_file(model)
+    except ModelFileError:  # not trained, or interrupted while training or saving: start over
         train(config, folder, progress=False, force=True)
     played, _ = evaluate({name: learned_agent_factory(model)}, [config.env], episodes,
                          eval_seed, progress=False,
