@@ -1,11 +1,24 @@
-"""Steps per second of each kinexplore id (random actions), against gym-pusht's PushT-v0 and
-the raw pymunk substep rate of the same scene, in one run.  For each id it also gives the rate
-with the CPU time of the online identifier's updates taken out: what any work on the physics,
-observation and wrappers alone could reach.
+"""Steps per second of kinexplore ids (random actions) against gym-pusht's PushT-v0 in the same
+run, with the bounds that say what work on each part of a step could reach.
+
+For each id the CPU time of a step is split into the online identifier's updates
+(``OnlineIdentifier.add``), the world's step (``World.step``: the Python servo loop around
+pymunk's substeps) and pymunk's own substeps inside it (``Space.step``).  Two bounds follow:
+
+* *no identifier*: the rate with the identifier's time taken out;
+* *floor*: the rate with the identifier's time taken out and the world's step cut to pymunk's
+  own substeps, that is with only the observation, measurement, reward, health checks,
+  wrappers and action sampling left in Python.  No work on the identifier and the servo loop
+  alone can make a step faster than this.
+
+The machine may be shared, so PushT and every id are measured in turns (PushT, then each id,
+repeated), each figure is the best of its turns, and the ratios to PushT are given both in CPU
+time (which other processes' load disturbs least) and in wall time; the load average at the
+start and the end is recorded.
 
 PushT runs in its own virtual environment (gym-pusht needs pymunk < 7); pass its Python with
 ``--pusht-python`` (create it with ``benchmarks/make_pusht_venv.sh``).  Writes a JSON record to
-``--out`` and prints a table.  Usage::
+``--out`` (stamped with the commit) and prints a table.  Usage::
 
     python benchmarks/bench_env.py --pusht-python ../venv-pusht/bin/python \
         --out benchmarks/results/env_speed.json
@@ -15,98 +28,118 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import pymunk
-from common import short_commit, time_identifier
+from common import stamp, stamp_line, time_calls
 
 import kinexplore.envs  # noqa: F401
 from kinexplore.envs import ENV_IDS
+from kinexplore.envs.world import World
+
+PUSHT = "gym_pusht/PushT-v0"
 
 
-def env_rate(env_id: str, steps: int, seed: int) -> tuple[float, float]:
-    """Steps per second of the environment, and what it would be without its online
-    identifier's updates (their CPU time taken out): the bound of any work on the rest."""
+def env_rates(env_id: str, steps: int, seed: int) -> dict[str, float]:
+    """Wall and CPU steps per second of the environment under random actions, and its CPU
+    time split into the identifier, the world's step and pymunk's substeps (s)."""
     env = gym.make(env_id)
     env.action_space.seed(seed)
     env.reset(seed=seed)
-    identifier = time_identifier(env)
-    start = time.perf_counter()
-    cpu = time.process_time()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        if term or trunc:
-            env.reset()
-    wall = time.perf_counter() - start
-    cpu = time.process_time() - cpu
-    return steps / wall, steps / (cpu - identifier.seconds)
+    identifier = time_calls(env.unwrapped.identifier, "add")
+    world, space = World.step, pymunk.Space.step
+    world_timer, space_timer = time_calls(World, "step"), time_calls(pymunk.Space, "step")
+    try:
+        start, cpu = time.perf_counter(), time.process_time()
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            if term or trunc:
+                env.reset()
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    finally:
+        World.step, pymunk.Space.step = world, space  # type: ignore[method-assign]
+        env.close()
+    return {"wall": steps / wall, "cpu": steps / cpu, "cpu_s": cpu,
+            "identifier_s": identifier.seconds, "world_s": world_timer.seconds,
+            "pymunk_s": space_timer.seconds}
 
 
-def raw_substep_rate(env_id: str, substeps: int, seed: int) -> float:
-    """pymunk ``space.step`` alone on the env's scene (no Python control between substeps)."""
-    env = gym.make(env_id)
-    env.reset(seed=seed)
-    world = env.unwrapped.world
-    dt = world.config.dt
-    step = world.space.step
-    start = time.perf_counter()
-    for _ in range(substeps):
-        step(dt)
-    return substeps / (time.perf_counter() - start)
-
-
-def pusht_rate(python: str, steps: int, seed: int) -> float | None:
+def pusht_rates(python: str, steps: int, seed: int) -> dict[str, float]:
     script = Path(__file__).with_name("bench_pusht.py")
     out = subprocess.run([python, str(script), "--steps", str(steps), "--seed", str(seed)],
                          capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])["steps_per_s"]
+    line = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"wall": line["steps_per_s"], "cpu": line["cpu_steps_per_s"]}
+
+
+def best(runs: list[dict[str, float]]) -> dict[str, float]:
+    """The turn of the fewest CPU seconds per step, with its wall rate the best of all turns."""
+    chosen = dict(max(runs, key=lambda r: r["cpu"]))
+    chosen["wall"] = max(r["wall"] for r in runs)
+    return chosen
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=5000)
-    parser.add_argument("--substeps", type=int, default=200_000)
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    parser.add_argument("--env", action="append", metavar="ID",
+                        help=f"an id to measure (repeatable; default all of {', '.join(ENV_IDS)})")
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many turns")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--pusht-python", default=None)
+    parser.add_argument("--pusht-python", required=True)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    record = {"commit": short_commit(), "date": time.strftime("%Y-%m-%d"),
-              "python": platform.python_version(), "pymunk": pymunk.version,
-              "numpy": np.__version__, "steps": args.steps, "repeats": args.repeats,
-              "envs": {}, "without_identifier": {}, "raw_pymunk_substeps_per_s": {}}
-    for env_id in ENV_IDS:
-        rates = [env_rate(env_id, args.steps, args.seed) for _ in range(args.repeats)]
-        record["envs"][env_id] = max(r[0] for r in rates)
-        record["without_identifier"][env_id] = max(r[1] for r in rates)
-        record["raw_pymunk_substeps_per_s"][env_id] = max(
-            raw_substep_rate(env_id, args.substeps, args.seed) for _ in range(args.repeats))
-    substeps = gym.make(ENV_IDS[0]).unwrapped.world_config.substeps
-    record["substeps_per_step"] = substeps
-    if args.pusht_python:
-        record["pusht_steps_per_s"] = max(pusht_rate(args.pusht_python, args.steps, args.seed)
-                                          for _ in range(args.repeats))
-    lines = [f"{'env':28s} {'steps/s':>9} {'raw pymunk substeps/s':>22} {'vs PushT':>9} "
-             f"{'no identifier':>14} {'vs PushT':>9}"]
-    pusht = record.get("pusht_steps_per_s")
-    for env_id, rate in record["envs"].items():
-        bound = record["without_identifier"][env_id]
-        ratio = f"{rate / pusht:.2f}x" if pusht else "-"
-        bound_ratio = f"{bound / pusht:.2f}x" if pusht else "-"
-        lines.append(f"{env_id:28s} {rate:9.0f} "
-                     f"{record['raw_pymunk_substeps_per_s'][env_id]:22.0f} {ratio:>9} "
-                     f"{bound:14.0f} {bound_ratio:>9}")
-    if pusht:
-        lines.append(f"{'gym_pusht/PushT-v0 (state)':28s} {pusht:9.0f}")
-    lines.append(f"({substeps} pymunk substeps per env step; best of {args.repeats}; no "
-                 "identifier: CPU steps/s with the online identifier's updates taken out)")
+    ids = args.env or list(ENV_IDS)
+    load_start = os.getloadavg()
+    turns: dict[str, list[dict[str, float]]] = {env_id: [] for env_id in [PUSHT, *ids]}
+    for _ in range(args.repeats):
+        turns[PUSHT].append(pusht_rates(args.pusht_python, args.steps, args.seed))
+        for env_id in ids:
+            turns[env_id].append(env_rates(env_id, args.steps, args.seed))
+    pusht = best(turns[PUSHT])
+    source = stamp("gymnasium", "pymunk")
+    record: dict = {**source, "steps": args.steps,
+                    "repeats": args.repeats, "seed": args.seed,
+                    "load_average_start_end": [load_start[0], os.getloadavg()[0]],
+                    "pusht_steps_per_s": pusht, "envs": {}}
+    head = (f"{'env':26s} {'steps/s':>8} {'CPU steps/s':>11} {'vs PushT (CPU)':>14} "
+            f"{'(wall)':>7} {'identifier':>10} {'world':>6} {'pymunk':>6} "
+            f"{'no identifier':>13} {'floor':>6}")
+    lines = [head]
+    for env_id in ids:
+        r = best(turns[env_id])
+        steps = args.steps
+        no_identifier = steps / (r["cpu_s"] - r["identifier_s"])
+        floor = steps / (r["cpu_s"] - r["identifier_s"] - r["world_s"] + r["pymunk_s"])
+        row = {"steps_per_s": r["wall"], "cpu_steps_per_s": r["cpu"],
+               "vs_pusht_cpu": r["cpu"] / pusht["cpu"], "vs_pusht_wall": r["wall"] / pusht["wall"],
+               "ms_per_step": {k[:-2]: 1e3 * r[k] / steps
+                               for k in ("cpu_s", "identifier_s", "world_s", "pymunk_s")},
+               "no_identifier_vs_pusht_cpu": no_identifier / pusht["cpu"],
+               "floor_vs_pusht_cpu": floor / pusht["cpu"]}
+        record["envs"][env_id] = row
+        share = {k: r[k] / r["cpu_s"] for k in ("identifier_s", "world_s", "pymunk_s")}
+        lines.append(f"{env_id:26s} {r['wall']:8.0f} {r['cpu']:11.0f} "
+                     f"{row['vs_pusht_cpu']:13.2f}x {row['vs_pusht_wall']:6.2f}x "
+                     f"{share['identifier_s']:10.0%} {share['world_s']:6.0%} "
+                     f"{share['pymunk_s']:6.0%} {row['no_identifier_vs_pusht_cpu']:12.2f}x "
+                     f"{row['floor_vs_pusht_cpu']:5.2f}x")
+    lines.append(f"{PUSHT + ' (state)':26s} {pusht['wall']:8.0f} {pusht['cpu']:11.0f}")
+    lines += [
+        f"(random actions, {args.steps} steps per turn, best of {args.repeats} turns taken in "
+        "turn with PushT; identifier, world, pymunk: shares of a step's CPU time in "
+        "OnlineIdentifier.add, World.step and pymunk's Space.step inside it; no identifier: CPU "
+        "rate with the identifier's time taken out; floor: also the world's step cut to "
+        "pymunk's substeps; both against PushT's CPU rate)",
+        f"load average (1 min) at the start and end: {record['load_average_start_end'][0]:.2f}, "
+        f"{record['load_average_start_end'][1]:.2f} on {os.cpu_count()} CPUs",
+        stamp_line(source)]
     print("\n".join(lines))
     if args.out:
         record["table"] = lines
