@@ -1,19 +1,24 @@
-"""PPO training frames per second on kinexplore/Linkage-v0 with 1 and 2 environments against
-Pendulum-v1, in one run.
+"""PPO training frames per second on kinexplore/Linkage-v0 against Pendulum-v1, in one run,
+with the bound that says what a faster environment step could give.
 
 The process starts as ``kinexplore train`` does (numpy with one BLAS thread), and Linkage-v0's
 vector envs are the ones ``kinexplore train`` builds
 (``kinexplore.agents.training.train.make_vec_env``).
 The same PPO settings (the shipped Linkage recipe's hyperparameters, MlpPolicy, one torch
-thread) learn for the same number of steps: Pendulum-v1 and Linkage-v0 with one environment
-(DummyVecEnv), then Linkage-v0 with two environments in subprocesses (SubprocVecEnv, what
-``kinexplore train --n-envs 2`` runs); fps is steps over the wall time of ``model.learn``.
-Linkage-v0 is the recipe's training environment, with the online identifier updating its
-posterior at every step.  Goals: two environments at least 1.5x one, and Linkage-v0 at least
-0.8x Pendulum-v1.  Usage::
+thread) learn for the same number of steps on: Pendulum-v1 with one environment, Linkage-v0
+with one (DummyVecEnv), two in subprocesses (SubprocVecEnv, ``kinexplore train --n-envs 2``, one
+per core) and two in the native vector env (``--vec-env native``, one process); fps is steps
+over the wall time of ``model.learn``.  The machine may be shared, so the runs go in turns,
+``--rounds`` times, and each keeps its fastest; the load average is recorded.
 
-    python benchmarks/bench_train_fps.py --steps 16384 \
-        --out benchmarks/results/train_fps.json
+In the one-env Linkage run the wall time inside the online identifier's updates
+(``OnlineIdentifier.add``) and inside the environment's steps (``VecEnv.step_wait``) is clocked
+(wall time, as the fps are):
+the bounds are the fps with the identifier's time taken out, and with the whole env step cut to
+Pendulum's (PPO's own cost per frame is what remains).  Goal of issue 25: Linkage-v0 at least
+0.5x Pendulum-v1 with one env.  Usage::
+
+    python benchmarks/bench_train_fps.py --steps 8192 --out benchmarks/results/train_fps.json
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import argparse
 import dataclasses
 import functools
 import json
+import os
 import time
 from pathlib import Path
 
@@ -31,23 +37,42 @@ serial_blas("train")  # before numpy loads: the BLAS that `kinexplore train` sta
 
 import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402
-from common import short_commit  # noqa: E402
+from common import CallTimer, stamp, stamp_line, time_calls  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
 from kinexplore.agents.training.train import make_vec_env as training_vec_env  # noqa: E402
 from kinexplore.agents.training.train_config import load_config  # noqa: E402
+from kinexplore.identification.online import OnlineIdentifier  # noqa: E402
 
 RECIPE = (Path(__file__).resolve().parents[1] / "agents" / "training" / "configs"
           / "linkage_ppo.json")
+GOAL = 0.5
+"""Linkage-v0's PPO fps (one env) over Pendulum-v1's at least (issue 25)."""
+PENDULUM = "Pendulum-v1, 1 env"
+ONE = "kinexplore/Linkage-v0 (the recipe's training env), 1 env"
+RUNS = {ONE: (1, "dummy"), "kinexplore/Linkage-v0, 2 envs in subprocesses": (2, "subproc"),
+        "kinexplore/Linkage-v0, 2 envs in the native vector env": (2, "native")}
+"""Linkage-v0's runs: (envs, kinexplore train's --vec-env)."""
 
 
-def linkage_fps(steps: int, config, n_envs: int) -> float:
-    """PPO fps on the recipe's training envs as ``kinexplore train --n-envs N`` builds them."""
-    runs = dataclasses.replace(config, n_envs=n_envs,
-                               vec_env="subproc" if n_envs > 1 else "dummy").validate()
-    return learn_fps(training_vec_env(runs), steps, config, config.seed)
+def linkage_fps(steps: int, config, n_envs: int, vec_env: str,
+                clocks: dict[str, CallTimer] | None = None) -> float:
+    """PPO fps on the recipe's training envs as ``kinexplore train --n-envs N --vec-env V``
+    builds them; with ``clocks``, the wall time of the env steps and identifier updates."""
+    runs = dataclasses.replace(config, n_envs=n_envs, vec_env=vec_env).validate()
+    venv = training_vec_env(runs)
+    if clocks is not None:
+        add, step_wait = OnlineIdentifier.add, type(venv).step_wait
+        clocks["identifier"] = time_calls(OnlineIdentifier, "add", time.perf_counter)
+        clocks["env_step"] = time_calls(type(venv), "step_wait", time.perf_counter)
+        try:
+            return learn_fps(venv, steps, config, config.seed)
+        finally:
+            OnlineIdentifier.add = add  # type: ignore[method-assign]
+            type(venv).step_wait = step_wait  # type: ignore[method-assign]
+    return learn_fps(venv, steps, config, config.seed)
 
 
 def learn_fps(venv, steps: int, config, seed: int) -> float:
@@ -65,35 +90,68 @@ def learn_fps(venv, steps: int, config, seed: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=16384)
+    parser.add_argument("--steps", type=int, default=8192)
+    parser.add_argument("--rounds", type=int, default=2, help="turns of every run; fastest kept")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = load_config(RECIPE, {"seed": args.seed})
-    pendulum = make_vec_env(functools.partial(gym.make, "Pendulum-v1"), n_envs=1,
-                            seed=args.seed, vec_env_cls=DummyVecEnv)
-    fps = {"Pendulum-v1, 1 env": learn_fps(pendulum, args.steps, config, args.seed),
-           "kinexplore/Linkage-v0 (the recipe's training env), 1 env":
-               linkage_fps(args.steps, config, 1),
-           "kinexplore/Linkage-v0, 2 envs in subprocesses": linkage_fps(args.steps, config, 2)}
-    base = fps["Pendulum-v1, 1 env"]
-    one = fps["kinexplore/Linkage-v0 (the recipe's training env), 1 env"]
-    two = fps["kinexplore/Linkage-v0, 2 envs in subprocesses"]
-    lines = [f"{'environment':<62} {'PPO fps':>8} {'vs Pendulum':>11}"]
-    lines += [f"{name:<62} {v:8.0f} {v / base:10.2f}x" for name, v in fps.items()]
-    lines.append(f"2 envs against 1: {two / one:.2f}x (goal at least 1.5x)")
-    lines.append(f"({args.steps} steps each; n_steps={config.algo_kwargs()['n_steps']} per env, "
-                 f"batch {config.algo_kwargs()['batch_size']}, "
-                 f"{config.algo_kwargs()['n_epochs']} epochs, 1 torch thread; "
-                 f"commit {short_commit()})")
+    load_start = os.getloadavg()[0]
+    fps: dict[str, float] = {}
+    clocks: dict[str, float] = {}
+    for _ in range(args.rounds):
+        pendulum = make_vec_env(functools.partial(gym.make, "Pendulum-v1"), n_envs=1,
+                                seed=args.seed, vec_env_cls=DummyVecEnv)
+        fps[PENDULUM] = max(fps.get(PENDULUM, 0.0),
+                            learn_fps(pendulum, args.steps, config, args.seed))
+        for name, (n_envs, vec_env) in RUNS.items():
+            timers: dict[str, CallTimer] = {}
+            rate = linkage_fps(args.steps, config, n_envs, vec_env,
+                               timers if name == ONE else None)
+            if rate > fps.get(name, 0.0):
+                fps[name] = rate
+                if timers:
+                    clocks = {k: 1e3 * t.seconds / args.steps for k, t in timers.items()}
+    base, one = fps[PENDULUM], fps[ONE]
+    frame_ms = 1e3 / one
+    no_identifier = 1e3 / (frame_ms - clocks["identifier"])
+    ppo_ms = 1e3 / base  # Pendulum's frame: PPO's own cost and a step of next to nothing
+    need_ms = 1e3 / (GOAL * base) - (frame_ms - clocks["env_step"])
+    lines = [f"{'environment':<58} {'PPO fps':>8} {'vs Pendulum':>11}"]
+    lines += [f"{name:<58} {v:8.0f} {v / base:10.2f}x" for name, v in fps.items()]
+    two = {name: fps[name] / one for name in RUNS if name != ONE}
+    lines += [
+        "2 envs against 1: " + ", ".join(f"{name.split(', ', 1)[1]} {r:.2f}x"
+                                         for name, r in two.items()),
+        f"one env, per frame: {frame_ms:.2f} ms, of which the env step {clocks['env_step']:.2f} "
+        f"ms with the online identifier's updates {clocks['identifier']:.2f} ms; "
+        f"Pendulum's whole frame {ppo_ms:.2f} ms",
+        f"bounds: identifier free -> {no_identifier:.0f} fps ({no_identifier / base:.2f}x "
+        f"Pendulum); {GOAL:g}x Pendulum needs the env step at {need_ms:.2f} ms or less "
+        f"(now {clocks['env_step']:.2f} ms, and PPO's own part of the frame "
+        f"{frame_ms - clocks['env_step']:.2f} ms)",
+        f"goal, one env at least {GOAL:g}x Pendulum-v1: "
+        f"{'met' if one / base >= GOAL else 'not met'} ({one / base:.2f}x)",
+        f"({args.steps} steps each, fastest of {args.rounds} turns; "
+        f"n_steps={config.algo_kwargs()['n_steps']} per env, "
+        f"batch {config.algo_kwargs()['batch_size']}, {config.algo_kwargs()['n_epochs']} "
+        "epochs, 1 torch thread)",
+        f"load average (1 min) at the start and end: {load_start:.2f}, "
+        f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"]
+    source = stamp("gymnasium", "pymunk", "stable_baselines3", "torch")
+    lines.append(stamp_line(source))
     text = "\n".join(lines)
     print(text)
     if args.out:
-        payload = {"commit": short_commit(), "steps": args.steps, "fps": fps,
-                   "two_envs_over_one": two / one,
+        payload = {**source, "steps": args.steps, "rounds": args.rounds, "fps": fps,
                    "ratio_to_pendulum": {k: v / base for k, v in fps.items()},
-                   "torch": torch.__version__, "table": lines}
+                   "two_envs_over_one": two, "one_env_ms_per_frame": {
+                       "frame": frame_ms, **clocks, "pendulum_frame": ppo_ms},
+                   "bound_identifier_free_vs_pendulum": no_identifier / base,
+                   "env_step_ms_needed_for_goal": need_ms, "goal": GOAL,
+                   "load_average_start_end": [load_start, os.getloadavg()[0]],
+                   "table": lines}
         args.out.write_text(json.dumps(payload, indent=2) + "\n")
 
 
