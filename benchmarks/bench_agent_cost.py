@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
 import gymnasium as gym
 import numpy as np
-from common import RESULTS, machine, short_commit, time_identifier
+from common import RESULTS, stamp, stamp_line, time_identifier
 
 from kinexplore.agents.evaluation.harness import make_agent
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
@@ -70,6 +71,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=1000)
     args = parser.parse_args()
+    load_start = os.getloadavg()[0]
     rows = {}
     for name in SCRIPTED_AGENTS:
         total: dict[str, float] = {}
@@ -81,8 +83,7 @@ def main() -> int:
         total["ratio_without_identifier"] = (
             total["episode_cpu_s"] - total["identifier_cpu_s"]) / physics
         rows[name] = total
-    lines = [f"{args.env}, {args.episodes} seeds from {args.seed} (commit {short_commit()}, "
-             f"{time.strftime('%Y-%m-%d')})",
+    lines = [f"{args.env}, {args.episodes} seeds from {args.seed}",
              f"{'agent':<16} {'steps':>6} {'episode s':>10} {'identifier':>10} {'reset':>6} "
              f"{'physics s':>10} {'ratio':>6} {'no id':>6}"]
     for name, r in rows.items():
@@ -95,12 +96,17 @@ def main() -> int:
     worst = max(r["ratio"] for r in rows.values())
     lines.append(f"worst {worst:.2f}x of the bare physics (goal at most {GOAL:g}x): "
                  f"{'met' if worst <= GOAL else 'NOT met'}; CPU time of this process")
+    load = [load_start, os.getloadavg()[0]]
+    lines.append(f"load average (1 min) at the start and end: {load[0]:.2f}, {load[1]:.2f} on "
+                 f"{os.cpu_count()} CPUs")
+    source = stamp("gymnasium", "pymunk")
+    lines.append(stamp_line(source))
     text = "\n".join(lines)
     print(text)
     (RESULTS / "agent_cost.txt").write_text(text + "\n")
     (RESULTS / "agent_cost.json").write_text(json.dumps(
-        {"commit": short_commit(), "versions": machine(), "rows": rows,
-         "episodes": args.episodes, "seed": args.seed, "env": args.env}, indent=2) + "\n")
+        {**source, "rows": rows, "episodes": args.episodes, "seed": args.seed,
+         "env": args.env, "load_average_start_end": load}, indent=2) + "\n")
     return 0 if np.isfinite(worst) else 1
 
 
