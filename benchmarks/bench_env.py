@@ -2,10 +2,14 @@
 run, with the bounds that say what work on each part of a step could reach.
 
 For each id the CPU time of a step is split into the online identifier's updates
-(``OnlineIdentifier.add``), the world's step (``World.step``: the Python servo loop around
-pymunk's substeps) and pymunk's own substeps inside it (``Space.step``).  Two bounds follow:
+(``OnlineIdentifier.add``, and the share of its rare events in it: first fits, restarts, checks
+before a claim, relinearizations; see ``identifier_clocks.py``), the world's step
+(``World.step``: the Python servo loop around pymunk's substeps) and pymunk's own substeps
+inside it (``Space.step``).  Three bounds follow:
 
 * *no identifier*: the rate with the identifier's time taken out;
+* *per sample free*: the rate with only the identifier's per-sample path taken out (its rare
+  events kept): what a compiled or batched filter pass alone could reach;
 * *floor*: the rate with the identifier's time taken out and the world's step cut to pymunk's
   own substeps, that is with only the observation, measurement, reward, health checks,
   wrappers and action sampling left in Python.  No work on the identifier and the servo loop
@@ -37,6 +41,7 @@ from pathlib import Path
 import gymnasium as gym
 import pymunk
 from common import stamp, stamp_line, time_calls
+from identifier_clocks import rare_event_clock
 
 import kinexplore.envs  # noqa: F401
 from kinexplore.envs import ENV_IDS
@@ -47,7 +52,8 @@ PUSHT = "gym_pusht/PushT-v0"
 
 def env_rates(env_id: str, steps: int, seed: int) -> dict[str, float]:
     """Wall and CPU steps per second of the environment under random actions, and its CPU
-    time split into the identifier, the world's step and pymunk's substeps (s)."""
+    time split into the identifier (and its rare events), the world's step and pymunk's
+    substeps (s)."""
     env = gym.make(env_id)
     env.action_space.seed(seed)
     env.reset(seed=seed)
@@ -55,17 +61,19 @@ def env_rates(env_id: str, steps: int, seed: int) -> dict[str, float]:
     world, space = World.step, pymunk.Space.step
     world_timer, space_timer = time_calls(World, "step"), time_calls(pymunk.Space, "step")
     try:
-        start, cpu = time.perf_counter(), time.process_time()
-        for _ in range(steps):
-            _, _, term, trunc, _ = env.step(env.action_space.sample())
-            if term or trunc:
-                env.reset()
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        with rare_event_clock() as rare:
+            start, cpu = time.perf_counter(), time.process_time()
+            for _ in range(steps):
+                _, _, term, trunc, _ = env.step(env.action_space.sample())
+                if term or trunc:
+                    env.reset()
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     finally:
         World.step, pymunk.Space.step = world, space  # type: ignore[method-assign]
         env.close()
     return {"wall": steps / wall, "cpu": steps / cpu, "cpu_s": cpu,
-            "identifier_s": identifier.seconds, "world_s": world_timer.seconds,
+            "identifier_s": identifier.seconds, "rare_events_s": rare.seconds,
+            "world_s": world_timer.seconds,
             "pymunk_s": space_timer.seconds}
 
 
@@ -110,33 +118,41 @@ def main() -> None:
                     "pusht_steps_per_s": pusht, "envs": {}}
     head = (f"{'env':26s} {'steps/s':>8} {'CPU steps/s':>11} {'vs PushT (CPU)':>14} "
             f"{'(wall)':>7} {'identifier':>10} {'world':>6} {'pymunk':>6} "
-            f"{'no identifier':>13} {'floor':>6}")
+            f"{'rare':>5} {'per sample free':>15} {'no identifier':>13} {'floor':>6}")
     lines = [head]
     for env_id in ids:
         r = best(turns[env_id])
         steps = args.steps
         no_identifier = steps / (r["cpu_s"] - r["identifier_s"])
+        per_sample_free = steps / (r["cpu_s"] - r["identifier_s"] + r["rare_events_s"])
         floor = steps / (r["cpu_s"] - r["identifier_s"] - r["world_s"] + r["pymunk_s"])
         row = {"steps_per_s": r["wall"], "cpu_steps_per_s": r["cpu"],
                "vs_pusht_cpu": r["cpu"] / pusht["cpu"], "vs_pusht_wall": r["wall"] / pusht["wall"],
                "ms_per_step": {k[:-2]: 1e3 * r[k] / steps
-                               for k in ("cpu_s", "identifier_s", "world_s", "pymunk_s")},
+                               for k in ("cpu_s", "identifier_s", "rare_events_s", "world_s",
+                                         "pymunk_s")},
+               "per_sample_free_vs_pusht_cpu": per_sample_free / pusht["cpu"],
+               "per_sample_free_speedup": per_sample_free / r["cpu"],
                "no_identifier_vs_pusht_cpu": no_identifier / pusht["cpu"],
                "floor_vs_pusht_cpu": floor / pusht["cpu"]}
         record["envs"][env_id] = row
-        share = {k: r[k] / r["cpu_s"] for k in ("identifier_s", "world_s", "pymunk_s")}
+        share = {k: r[k] / r["cpu_s"]
+                 for k in ("identifier_s", "rare_events_s", "world_s", "pymunk_s")}
         lines.append(f"{env_id:26s} {r['wall']:8.0f} {r['cpu']:11.0f} "
                      f"{row['vs_pusht_cpu']:13.2f}x {row['vs_pusht_wall']:6.2f}x "
                      f"{share['identifier_s']:10.0%} {share['world_s']:6.0%} "
-                     f"{share['pymunk_s']:6.0%} {row['no_identifier_vs_pusht_cpu']:12.2f}x "
+                     f"{share['pymunk_s']:6.0%} {share['rare_events_s']:5.0%} "
+                     f"{row['per_sample_free_vs_pusht_cpu']:14.2f}x "
+                     f"{row['no_identifier_vs_pusht_cpu']:12.2f}x "
                      f"{row['floor_vs_pusht_cpu']:5.2f}x")
     lines.append(f"{PUSHT + ' (state)':26s} {pusht['wall']:8.0f} {pusht['cpu']:11.0f}")
     lines += [
         f"(random actions, {args.steps} steps per turn, best of {args.repeats} turns taken in "
         "turn with PushT; identifier, world, pymunk: shares of a step's CPU time in "
-        "OnlineIdentifier.add, World.step and pymunk's Space.step inside it; no identifier: CPU "
-        "rate with the identifier's time taken out; floor: also the world's step cut to "
-        "pymunk's substeps; both against PushT's CPU rate)",
+        "OnlineIdentifier.add, World.step and pymunk's Space.step inside it; rare: the "
+        "identifier's rare events; per sample free: CPU rate with the identifier's time but its "
+        "rare events taken out; no identifier: with all of it taken out; floor: also the "
+        "world's step cut to pymunk's substeps; all against PushT's CPU rate)",
         f"load average (1 min) at the start and end: {record['load_average_start_end'][0]:.2f}, "
         f"{record['load_average_start_end'][1]:.2f} on {os.cpu_count()} CPUs",
         stamp_line(source)]

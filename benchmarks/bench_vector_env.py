@@ -10,9 +10,11 @@ the same stages of their episodes: the identifier's cost grows along an episode,
 of env-steps shared by more envs would favour them.  Peers, in one run:
 one plain ``gym.make`` env, and for each N the N plain envs the vector env is equivalent to
 (seeds ``seed + i``, the same actions, so the same trajectories) stepped one after the other.
-Time spent in the physics (``World.step``, ``WorldBatch.step``) and in the online identifier
-(``OnlineIdentifier.add``) is clocked, so that the record shows what bounds the vector env's
-gain: the identifier stays per env.  The configurations run in ``--rounds`` interleaved rounds
+Time spent in the physics (``World.step``, ``WorldBatch.step``), in the online identifier
+(``OnlineIdentifier.add``) and in its rare events (``identifier_clocks.py``) is clocked, so
+that the record shows what bounds the vector env's gain: the identifier stays per env, and
+even a belief whose per-sample path were batched for free would leave each env its rare
+events.  The configurations run in ``--rounds`` interleaved rounds
 and each keeps its fastest (the machine is shared).  Two more tables: the physics alone
 (``WorldBatch.step`` against ``World.step`` on the same worlds and commands, where the batch
 starts to pay), and PPO's training frames per second with 4 envs in a DummyVecEnv, a
@@ -31,6 +33,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 from common import CallTimer, save, stamp, stamp_line, time_calls
+from identifier_clocks import rare_event_clock
 
 import kinexplore  # noqa: F401  (registers the environments)
 from kinexplore.envs.vector import LinkageVectorEnv
@@ -49,7 +52,7 @@ PHYSICS_STEPS = 40
 TRAIN_ENVS = 4
 """Envs of the training table (kinexplore train's default n_envs)."""
 
-CLOCKS: dict[str, list[CallTimer]] = {"physics": [], "identifier": []}
+CLOCKS: dict[str, list[CallTimer]] = {"physics": [], "identifier": [], "rare_events": []}
 """The wall-time timers of each part of a step, filled by :func:`clocked`."""
 
 
@@ -73,7 +76,8 @@ def measure(run: Callable[[], int]) -> dict[str, float]:
     return {"env_steps": steps, "seconds": wall, "env_steps_per_s": steps / wall,
             "env_steps_per_cpu_s": steps / cpu,
             "physics_ms_per_step": 1e3 * clock_seconds("physics") / steps,
-            "identifier_ms_per_step": 1e3 * clock_seconds("identifier") / steps}
+            "identifier_ms_per_step": 1e3 * clock_seconds("identifier") / steps,
+            "rare_events_ms_per_step": 1e3 * clock_seconds("rare_events") / steps}
 
 
 def plain_envs(env_id: str, n: int, seed: int, steps: int) -> int:
@@ -176,11 +180,14 @@ def main() -> int:
     clocked(World, "step", "physics")
     clocked(WorldBatch, "step", "physics")
     clocked(OnlineIdentifier, "add", "identifier")
-    for _ in range(args.rounds):
-        for name, run in configurations.items():
-            result = measure(run)
-            if name not in runs or result["env_steps_per_s"] > runs[name]["env_steps_per_s"]:
-                runs[name] = result
+    with rare_event_clock(time.perf_counter) as rare:
+        CLOCKS["rare_events"].append(rare)
+        for _ in range(args.rounds):
+            for name, run in configurations.items():
+                result = measure(run)
+                if name not in runs or (result["env_steps_per_s"]
+                                        > runs[name]["env_steps_per_s"]):
+                    runs[name] = result
     one = runs["one plain env"]["env_steps_per_s"]
     lines = [f"{args.env}, random actions, {args.steps} steps of every env, fastest of "
              f"{args.rounds} rounds",
@@ -197,6 +204,9 @@ def main() -> int:
     step_ms = 1e3 / plain16["env_steps_per_s"]
     bound = step_ms / plain16["identifier_ms_per_step"]
     no_physics = step_ms / (step_ms - plain16["physics_ms_per_step"])
+    per_env = step_ms - plain16["physics_ms_per_step"] - (
+        plain16["identifier_ms_per_step"] - plain16["rare_events_ms_per_step"])
+    batched_belief = step_ms / per_env
     peers = {n: runs[f"vector env, N={n}"]["env_steps_per_s"]
              / runs[f"{n} plain envs, one after the other"]["env_steps_per_s"] for n in SIZES}
     lines += [
@@ -210,7 +220,9 @@ def main() -> int:
         f"{plain16['physics_ms_per_step']:.2f} ms and the online identifier "
         f"{plain16['identifier_ms_per_step']:.2f} ms (per env, not batched)",
         f"bounds on one core: physics free -> {no_physics:.2f}x; everything but the identifier "
-        f"free -> {bound:.2f}x",
+        f"free -> {bound:.2f}x; physics and the identifier's per-sample path free, its rare "
+        f"events ({plain16['rare_events_ms_per_step']:.2f} ms: first fits, restarts, checks, "
+        f"relinearizations) and the rest per env -> {batched_belief:.2f}x",
         f"load average (1 min) at the start and end: {load[0]:.2f}, {os.getloadavg()[0]:.2f} "
         f"on {os.cpu_count()} CPUs",
     ]
@@ -233,6 +245,7 @@ def main() -> int:
                "load_average": [load[0], os.getloadavg()[0]],
                "vector_over_same_plain_envs": {str(n): r for n, r in peers.items()},
                "bound_physics_free": no_physics, "bound_identifier_only": bound,
+               "bound_batched_belief_rare_events_per_env": batched_belief,
                "physics_only_s_per_env_step": physics, "training_fps": train,
                "stamp": stamp("gymnasium", "pymunk", "numpy", "stable_baselines3")}
     save("vector_env", payload, "\n".join(lines))
