@@ -1,0 +1,585 @@
+"""The oracle: the one privileged agent, and the measured limit of the benchmark.
+
+Every other agent is built from the public robot model and sees only observations.  The
+oracle is handed the environment itself (:class:`OracleFactory` is a
+:class:`PrivilegedAgentFactory`, which only the evaluation harness calls) and reads the hidden
+linkage, its joints' travel stops and its damage thresholds (:func:`object_limits`, the one
+place they are read); :mod:`kinexplore.agents.evaluation.privileged` says what a privileged
+agent is and where it is refused.  It is a reference, never a baseline: every record of its
+episodes says ``privileged: true``, and it is run only when asked for by name.  See
+:class:`Oracle` for the algorithm and what limits it.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..baselines.contract import Action, Observation
+from ..constants import N_JOINTS
+from ..envs.linkage_env import LinkageEnv
+from ..envs.robot import POSE_NOISE_FLOOR, RelativePose
+from ..identification.chain import chain_model
+from ..identification.scoring import (
+    ANGLE_LEVER,
+    IDENTIFIED_PROBABILITY,
+    POSITION_TOLERANCE,
+    PRIOR_STD,
+    STD_FRACTION,
+    worst_std_ratio,
+)
+from ..identification.se2 import FloatArray
+from .evaluation.privileged import ORACLE_NAME, PrivilegedAgentError
+
+__all__ = ["ORACLE", "ObjectLimits", "Oracle", "OracleFactory", "object_limits"]
+
+MAX_CONDITION = 90.0
+"""Largest Frobenius condition number of the closure's 3 x 3 solve for the joints a partition
+leaves free: beyond it the chain is near a singular pose, where small servo errors make the
+free joints whip (with 90, no planned step of 200 Linkage-v0 episodes met one)."""
+
+SECONDARY_SPEED = 2.0
+"""Largest rate of any arm joint on a planned path, in units of the top commanded speed: the
+free joints' rates are the closure's, not the servos'."""
+
+REVOLUTE_RATE = 1.5
+"""Fastest a hidden revolute joint is driven (rad/s), three times the arms' top speed: near a
+singular pose the closure amplifies the arms' rates, and a joint swung at 5 rad/s (seen at 0.2
+rad per step) cannot be stopped short of its stop."""
+
+SLIDE_RATE = 0.3
+"""Fastest a hidden sliding joint is driven (m/s): 1.2 cm per step, one tenth of the widest
+travel (at 0.6 m/s a slide reached its stop inside the margin and loaded it to 126 N)."""
+
+GOAL_FRACTION = 0.9
+"""The planner aims at worst std ratios of this fraction of the identification test's
+``STD_FRACTION``, so that the identifier's own std (which is computed at its estimate, not at
+the truth) is under the test's when the prediction says it is."""
+
+COVERAGE = 0.6
+"""Fraction of each hidden joint's travel the planner seeks to have covered while the structure
+is undecided: a rival structure is told apart by how far each joint moves (a slide moved 2 cm
+passes for a revolute joint of long radius; on 24 two-joint seeds, without this term the true
+structure's probability stalled at 0.95-0.98 for 20 steps after the constants were known)."""
+
+COVERAGE_WEIGHT = 1.0
+"""Weight of the coverage shortfall (a sum of log ratios) against the std cost (log ratios)."""
+
+LOOKAHEAD = 2.0
+"""Steps of motion ahead of the state at which a step's motion toward a stop is judged: the
+step itself and as much again for the servos' lag and the joint's momentum."""
+
+MIN_SPEED = 0.1
+"""Least speed fraction a step is driven at; a drive slowed below it by a stop's margin is
+re-planned instead."""
+
+BRAKE = 0.5
+"""A brake commands this fraction of the joints' present rates: the chain stops within a few
+steps instead of at once."""
+
+GUARD_RATIO = 0.5
+"""Once the identifier's worst std is within this many tolerances of its constants, each action
+is first tried in a copy of the whole environment, and one that would end the episode in a
+false identification is replaced by the next-best safe plan that would not."""
+
+
+@dataclass(frozen=True)
+class ObjectLimits:
+    """What the oracle must not cross: the object's damage thresholds (N, N m) and its hidden
+    joints' travel stops ((low, high) per joint, rad or m)."""
+
+    damage_force: float
+    damage_torque: float
+    stops: tuple[tuple[float, float], ...]
+
+
+def object_limits(env: LinkageEnv) -> ObjectLimits:
+    """The hidden object's true limits (privileged: the oracle's one reader of them).
+
+    Per-object dynamics, where the environment draws them (``env.dynamics`` with damage
+    thresholds and travel stops), take the place of the environment-wide thresholds and the
+    linkage's nominal joint limits.
+    """
+    linkage = env._truth()
+    force, torque = float(env.damage_force), float(env.damage_torque)
+    stops = tuple(tuple(map(float, s)) for s in linkage.joint_limits)
+    dynamics = getattr(env, "dynamics", None)
+    if dynamics is not None:
+        force = float(getattr(dynamics, "damage_force", force))
+        torque = float(getattr(dynamics, "damage_torque", torque))
+        stops = tuple(tuple(map(float, s)) for s in getattr(dynamics, "stops", stops))
+    return ObjectLimits(force, torque, stops)  # type: ignore[arg-type]
+
+
+class Closure:
+    """The true closed chain's first-order kinematics: the arms' relative pose z(qa) (public
+    kinematics) equals the object's z(qo) (hidden), so that J_a dqa = B dqo (3 equations)."""
+
+    def __init__(self, env: LinkageEnv) -> None:
+        linkage = env._truth()
+        self.model = chain_model(linkage.structure)
+        self.x = linkage.x
+        self.p = linkage.p
+        self.kin = RelativePose(env.robot)
+        revolute = self.model.angle_joints
+        top = env.robot.actuation.max_speed
+        self.rate_limit = np.where(revolute, REVOLUTE_RATE, SLIDE_RATE) / top
+        self.subsets = list(itertools.combinations(range(N_JOINTS), self.p + 1))
+
+    def jacobians(self, qa: FloatArray, qo: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """dz/dqa (3, 4) of the arms and dz/dqo (3, p) of the object."""
+        jac_arm = self.kin.with_jacobian(qa)[1]
+        if not self.p:
+            return jac_arm, np.zeros((3, 0))
+        _, _, b = self.model.evaluate_planes(self.x, np.ascontiguousarray(qo[:, None]))
+        return jac_arm, b[:, :, 0].T
+
+    def drive(self, qa: FloatArray, qo: FloatArray, direction: FloatArray, sign: float,
+              subsets: list[tuple[int, ...]] | None = None
+              ) -> tuple[tuple[int, ...], FloatArray, FloatArray, FloatArray] | None:
+        """The partition of ``p + 1`` primary joints (the true mobility) and their normalized
+        rates u (|u| <= 1) that move the object's joints fastest along ``direction`` (p,), the
+        chain's one remaining free motion chosen to keep u smallest; for a rigid object, the
+        chain moved along ``sign`` of that motion.  Returns (partition, u, every arm joint's
+        rate, the object joints' rates), rates per unit of top speed, or None if every
+        partition (of ``subsets``, default all) is near a singular pose."""
+        jac_arm, jac_obj = self.jacobians(qa, qo)
+        best = None
+        for subset in subsets or self.subsets:
+            primary = list(subset)
+            free = [k for k in range(N_JOINTS) if k not in subset]
+            lhs = np.concatenate([jac_arm[:, free], -jac_obj], axis=1)
+            try:
+                inv = np.linalg.inv(lhs)
+            except np.linalg.LinAlgError:
+                continue
+            if not np.linalg.norm(lhs) * np.linalg.norm(inv) < MAX_CONDITION:
+                continue
+            sol = -inv @ jac_arm[:, primary]  # (3, m): the free joints' rates per u
+            g_mat = sol[len(free):]  # the object's rates per u, (p, m)
+            if self.p:
+                null = (np.cross(g_mat[0], g_mat[1]) if self.p == 2
+                        else np.array([-g_mat[0, 1], g_mat[0, 0]]))
+                g = g_mat.T @ np.linalg.solve(g_mat @ g_mat.T, direction)
+                u = _fastest(g, null / max(float(np.linalg.norm(null)), 1e-12))
+            else:
+                u = np.array([sign])
+            arm = np.zeros(N_JOINTS)
+            arm[primary] = u
+            arm[free] = sol[: len(free)] @ u
+            if np.max(np.abs(arm)) > SECONDARY_SPEED:
+                continue
+            obj = g_mat @ u
+            if self.p:  # no faster than the object's joints may whip
+                slow = float(np.max(np.abs(obj) / self.rate_limit))
+                if slow > 1.0:
+                    u, arm, obj = u / slow, arm / slow, obj / slow
+            speed = float(np.linalg.norm(obj / self.rate_limit)) if self.p else 1.0
+            if best is None or speed > best[0] * (1 + 1e-9):
+                best = (speed, subset, u, arm, obj)
+        if best is None:
+            return None
+        return best[1], best[2], best[3], best[4]
+
+
+def _fastest(g: FloatArray, null: FloatArray) -> FloatArray:
+    """u = s (g + beta null) with the largest s such that |u| <= 1: beta minimizes the convex,
+    piecewise-linear max |g + beta null|, whose minimum lies where two of its pieces cross or
+    one is zero."""
+    betas = [0.0]
+    m = len(g)
+    for i in range(m):
+        if abs(null[i]) > 1e-12:
+            betas.append(-g[i] / null[i])
+        for j in range(i + 1, m):
+            for sgn in (1.0, -1.0):
+                den = null[i] - sgn * null[j]
+                if abs(den) > 1e-12:
+                    betas.append((sgn * g[j] - g[i]) / den)
+    values = [float(np.max(np.abs(g + beta * null))) for beta in betas]
+    k = int(np.argmin(values))
+    v = g + betas[k] * null
+    return v / values[k] if values[k] > 0 else v
+
+
+Plan = tuple[FloatArray, float, float]
+"""(direction in the object's joint space, sign of the free motion, speed fraction)."""
+
+
+class Oracle:
+    """The privileged model-predictive explorer: the measured limit of the benchmark.
+
+    It reads the hidden linkage (structure, constants, joint stops) and the object's damage
+    thresholds, and plans in three layers:
+
+    **Drive (the true mobility, closed loop).**  Knowing the structure, it commands exactly
+    m = p + 1 primary joints, so the chain is neither loose nor fighting itself.  For a wanted
+    direction d of the object's joint rates, the closure J_a dqa = B dqo fixes every other
+    joint's rate given the primary ones; of the partitions of size m that are not near a
+    singular pose, it takes the one and the rates (|move| <= 1, the chain's remaining free
+    motion chosen by a small linear program) that move the object's joints fastest along d.
+    This is re-solved at every step from the true state, so the object follows d.
+
+    **Plan (information per step, re-planned every ``replan`` steps).**  Candidates are
+    ``directions`` directions on the circle of the object's joint space (in units of each
+    joint's travel; +-1 for one joint; the free motion's two senses for a rigid object).  Each
+    is rolled out kinematically for ``horizon`` steps until it would enter a stop's margin
+    (``stop_margin`` of the travel) or a singular pose.  Its cost is what the rolled-out poses
+    add to the Fisher information at the truth (every kept sample so far included, each pose
+    whitened by its encoder noise through the arms' kinematics, the joint variables eliminated
+    as the identifier does, the identifier's prior added): the step at which the worst
+    constant's predicted std reaches ``GOAL_FRACTION`` of the test's third of a tolerance, or
+    if none does, the log of the worst ratio (plus a fifth of the others' logs) at the end.
+    While the identifier has not settled on the true structure, a shortfall of each joint's
+    covered travel (``COVERAGE``) is added: the structure entropy falls with how far each joint
+    has moved.  The cheapest candidate that passes the safety check is executed.
+
+    **Safety (in a copy of the true simulation).**  Before a plan is taken, its closed-loop
+    drive is run for ``replan + 1`` steps in a deep copy of the pymunk world (a copy, not a
+    pickle restore, follows the original's substeps); the plan is taken only if the peak load
+    stays under ``load_margin`` of the object's true thresholds, else at half speed, else the
+    next plan.  While executing, a step that would carry a joint into a stop's margin brakes
+    and re-plans.  Near the end (the identifier's worst std within ``GUARD_RATIO`` tolerances),
+    each action is first tried in a copy of the whole environment with fresh sensor noise, and
+    one that would end in a false identification is replaced.  The oracle reads the hidden
+    dynamics but never the future noise: copies draw their own.
+
+    **Cost.**  Per step about 8 candidates x ``horizon`` kinematic steps / ``replan``, one world
+    copy and ``replan + 1`` physics steps per plan, and near the end one environment copy and
+    step per guarded action (benchmarks/bench_oracle.py measures the ratio to the
+    environment's own steps).
+
+    **What limits it.**  (1) The identifier: the first fit needs ``MIN_SAMPLES`` = 12 poses, so
+    no agent identifies before step 11, where the oracle identifies every rigid, one-joint and
+    most sliding objects; (2) the arms' top speed (0.5 rad/s) bounds how fast information
+    arrives on two-joint chains; (3) the planner is greedy over a short horizon, a constant
+    direction per candidate; (4) a confident identification is false whenever some constant's
+    error exceeds three reported stds, which calibrated noise makes happen at a small rate for
+    every agent; the guard only avoids the predictable ones; (5) the simulated joints give a
+    little under load (about 0.1 mm at 25 N), which biases the estimate.
+    """
+
+    name: ClassVar[str] = ORACLE_NAME
+    privileged: ClassVar[bool] = True
+
+    def __init__(self, env: LinkageEnv, *, seed: int | None = None, replan: int = 3,
+                 horizon: int = 10, directions: int = 8, load_margin: float = 0.5,
+                 stop_margin: float = 0.1, guard: bool = True) -> None:
+        if not isinstance(env, LinkageEnv):
+            raise PrivilegedAgentError(
+                f"the oracle is privileged: it is built by the evaluation harness from the "
+                f"unwrapped environment, not from {type(env).__name__} (ask for it by name: "
+                f"--agent oracle)")
+        if replan < 1 or horizon < replan or directions < 2:
+            raise ValueError(f"need 1 <= replan <= horizon and directions >= 2, got "
+                             f"replan={replan}, horizon={horizon}, directions={directions}")
+        if not 0.0 < load_margin <= 1.0 or not 0.0 <= stop_margin < 0.5:
+            raise ValueError(f"need 0 < load_margin <= 1 and 0 <= stop_margin < 0.5, got "
+                             f"{load_margin}, {stop_margin}")
+        self.env = env
+        self.replan, self.horizon, self.n_directions = replan, horizon, directions
+        self.load_margin, self.stop_margin, self.guard = load_margin, stop_margin, guard
+        self._seed_sequence = np.random.SeedSequence(seed)
+        self.reset()
+
+    # -- the agent contract -------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the episode (the truth is read again at the next action)."""
+        self._rng = np.random.default_rng(self._seed_sequence.spawn(1)[0])
+        self._info: FloatArray | None = None
+        self._samples = 0
+        self._left = 0
+        self._plan: Plan | None = None
+        self._alternatives: list[Plan] = []
+        self.rollout_steps = 0  # physics steps run in copies
+        self.guard_checks = 0
+
+    def found_mobility(self) -> int | None:
+        """None: the oracle does not search for the mobility, it reads it."""
+        return None
+
+    def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Action, Any]:
+        if self._info is None:
+            self._begin()
+        self._absorb()
+        if self._left <= 0 or self._plan is None:
+            self._replan()
+        self._left -= 1
+        action = self._act(self._plan)
+        if action is None:  # heading into a stop's margin: plan again from here
+            self._replan()
+            action = self._act(self._plan) or self._brake()
+        if self.guard and self._near_claim() and self._claims_falsely(action):
+            for plan in self._alternatives:
+                other = self._act(plan)
+                if other is not None and self._safe(plan) and not self._claims_falsely(other):
+                    self._plan = plan
+                    return other, state
+        return action, state
+
+    # -- the truth and the information so far -------------------------------------------------
+
+    def _begin(self) -> None:
+        env = self.env
+        self.closure = Closure(env)
+        self.structure = env._truth().structure
+        self.model = self.closure.model
+        self.p = self.closure.p
+        self.limits = object_limits(env)
+        self._scale = np.where(self.model.angle_params, ANGLE_LEVER, 1.0)
+        self._prior = np.diag((self._scale / PRIOR_STD) ** 2)
+        k = self.model.n_params
+        self._info = np.zeros((k, k))
+        self._noise = env.noise.position
+        self._goal = GOAL_FRACTION * STD_FRACTION
+        stops = np.array(self.limits.stops, dtype=float).reshape(self.p, 2)
+        self._width = stops[:, 1] - stops[:, 0]
+        self._lo = stops[:, 0] + self.stop_margin * self._width
+        self._hi = stops[:, 1] - self.stop_margin * self._width
+        start = env._sim().object_joints()
+        self._seen = (start.copy(), start.copy())
+        if self.p == 0:
+            self._candidates = [(np.zeros(0), s) for s in (1.0, -1.0)]
+        elif self.p == 1:
+            self._candidates = [(np.array([s]), 1.0) for s in (1.0, -1.0)]
+        else:
+            angles = 2 * math.pi * np.arange(self.n_directions) / self.n_directions
+            self._candidates = [(np.array([math.cos(a), math.sin(a)]), 1.0) for a in angles]
+
+    def _absorb(self) -> None:
+        """Add the information of the pose the identifier kept at the last step, if it kept
+        one (at the true joints: the information is the truth's)."""
+        n = self.env.identifier.n_samples
+        if n > self._samples and self._info is not None:
+            world = self.env._sim()
+            qa, qo = world.joint_positions()[None, :], world.object_joints()[None, :]
+            self._info = self._info + self._information(qa, qo).sum(axis=0)
+            self._samples = n
+            self._seen = (np.minimum(self._seen[0], qo[0]), np.maximum(self._seen[1], qo[0]))
+
+    def _information(self, qa: FloatArray, qo: FloatArray) -> FloatArray:
+        """Each pose's reduced information (l, k, k) about the constants, at the truth, for
+        arm joints qa (l, 4) and object joints qo (l, p): whitened by the encoder noise carried
+        through the arms' kinematics, the pose's joint variables eliminated."""
+        k, p, n = self.model.n_params, self.p, len(qa)
+        if k == 0 or n == 0:
+            return np.zeros((n, k, k))
+        _, a, b = self.model.evaluate_planes(self.closure.x, np.ascontiguousarray(qo.T))
+        jac = np.array([self.closure.kin.with_jacobian(q)[1] for q in qa])  # (l, 3, 4)
+        cov = (self._noise**2 * jac @ jac.transpose(0, 2, 1)
+               + POSE_NOISE_FLOOR**2 * np.eye(3))
+        w = np.linalg.inv(np.linalg.cholesky(cov))  # (l, 3, 3)
+        aw = w @ a.transpose(2, 1, 0)  # (l, 3, k)
+        if not p:
+            return aw.transpose(0, 2, 1) @ aw
+        bw = w @ b.transpose(2, 1, 0)  # (l, 3, p)
+        btb = bw.transpose(0, 2, 1) @ bw + 1e-12 * np.eye(p)
+        proj = np.eye(3) - bw @ np.linalg.solve(btb, bw.transpose(0, 2, 1))
+        return aw.transpose(0, 2, 1) @ proj @ aw
+
+    def _ratios(self, info: FloatArray) -> FloatArray:
+        """Each constant's predicted std over its tolerance, given the information."""
+        try:
+            cov = np.linalg.inv(info + self._prior)
+        except np.linalg.LinAlgError:
+            return np.full(self.model.n_params, PRIOR_STD / POSITION_TOLERANCE)
+        return np.sqrt(np.clip(np.diag(cov), 0.0, None)) * self._scale / POSITION_TOLERANCE
+
+    # -- planning -----------------------------------------------------------------------------
+
+    def _rollout(self, d: FloatArray, sign: float) -> tuple[FloatArray, FloatArray]:
+        """The arm and object joints (l, 4), (l, p) predicted over the horizon for the
+        closed-loop drive along ``d``, until a stop's margin or a singular pose."""
+        world = self.env._sim()
+        qa, qo = world.joint_positions(), world.object_joints()
+        period = self.env.robot.actuation.control_period
+        speed = self.env.robot.actuation.max_speed
+        direction = d * self._width
+        qas: list[FloatArray] = []
+        qos: list[FloatArray] = []
+        subsets = None
+        for _ in range(self.horizon):
+            drive = self.closure.drive(qa, qo, direction, sign, subsets)
+            if drive is None:
+                break
+            subset, _, arm, obj = drive
+            subsets = [subset]  # the partition is kept over one prediction
+            qa = qa + arm * speed * period
+            qo = qo + obj * speed * period
+            if self._into_stop(qo, obj):
+                break
+            qas.append(qa)
+            qos.append(qo)
+        return (np.array(qas).reshape(len(qas), N_JOINTS),
+                np.array(qos).reshape(len(qos), self.p))
+
+    def _into_stop(self, qo: FloatArray, rate: FloatArray) -> bool:
+        """Whether a joint is inside a stop's margin and moving further in."""
+        return bool(self.p and (np.any((qo < self._lo) & (rate < 0.0))
+                                or np.any((qo > self._hi) & (rate > 0.0))))
+
+    def _cost(self, qa: FloatArray, qo: FloatArray) -> float:
+        """A predicted path's cost (see the class docstring): below 0 if it reaches the goal
+        (the earlier, the lower), else the log shortfall of its worst constant at the end."""
+        if self.model.n_params == 0:
+            return 0.0
+        info = self._info.copy() if self._info is not None else None
+        assert info is not None
+        for i, extra in enumerate(self._information(qa, qo)):
+            info += extra
+            if np.max(self._ratios(info)) <= self._goal:
+                return (i + 1) / self.horizon - 1.0
+        r = np.log(self._ratios(info) / self._goal)
+        return float(np.max(r) + 0.2 * np.sum(np.maximum(r, 0.0)))
+
+    def _coverage_shortfall(self, qo: FloatArray) -> float:
+        """How far each hidden joint's covered travel (kept samples and the predicted path)
+        falls short of ``COVERAGE`` of its travel, as a sum of log ratios."""
+        if not self.p or not len(qo):
+            return 0.0
+        lo = np.minimum(self._seen[0], qo.min(axis=0))
+        hi = np.maximum(self._seen[1], qo.max(axis=0))
+        covered = np.maximum(hi - lo, 1e-9) / self._width
+        return float(np.sum(np.maximum(0.0, np.log(COVERAGE / covered))))
+
+    def _replan(self) -> None:
+        """Score every candidate, keep the safe best as the plan, the rest as alternatives."""
+        posterior = self.env.identifier.posterior
+        undecided = not (posterior.structure == self.structure
+                         and posterior.probability >= IDENTIFIED_PROBABILITY)
+        scored = []
+        for d, sign in self._candidates:
+            qa, qo = self._rollout(d, sign)
+            if not len(qa):
+                continue
+            cost = self._cost(qa, qo)
+            if undecided:
+                cost += COVERAGE_WEIGHT * self._coverage_shortfall(qo)
+            # a path cut short before the next re-plan ranks after every full one
+            scored.append((cost if len(qa) >= self.replan else math.inf, -len(qa), d, sign))
+        scored.sort(key=lambda s: (s[0], s[1]))
+        plans = [(d, sign, 1.0) for _, _, d, sign in scored]
+        self._plan, self._left = None, self.replan
+        for plan in plans:
+            for speed in (1.0, 0.5):
+                trial = (plan[0], plan[1], speed)
+                if self._safe(trial):
+                    self._plan = trial
+                    break
+            if self._plan is not None:
+                break
+        self._alternatives = [p for p in plans if self._plan is None or p[0] is not self._plan[0]]
+        if self._plan is None:
+            self._plan = (np.zeros(self.p), 0.0, 0.0)  # nothing safe: hold still
+
+    # -- acting -------------------------------------------------------------------------------
+
+    def _act(self, plan: Plan | None, world: Any = None) -> Action | None:
+        """The action that drives along the plan from the (true) state of ``world`` (default
+        the environment's); a brake if no partition can; None if it would carry a joint into
+        a stop's margin."""
+        if plan is None:
+            return None
+        d, sign, speed = plan
+        world = world or self.env._sim()
+        qa, qo = world.joint_positions(), world.object_joints()
+        drive = (None if speed == 0.0
+                 else self.closure.drive(qa, qo, d * self._width, sign))
+        if drive is None:
+            return self._brake(world)
+        subset, u, _, obj = drive
+        speed = self._stop_speed(qo, obj, speed)
+        if speed < MIN_SPEED:
+            return None
+        pas = np.zeros(N_JOINTS, dtype=np.int8)
+        move = np.zeros(N_JOINTS, dtype=np.float32)
+        pas[list(subset)] = 1
+        move[list(subset)] = np.clip(u * speed, -1.0, 1.0)
+        return {"pas": pas, "move": move}
+
+    def _stop_speed(self, qo: FloatArray, rate: FloatArray, speed: float) -> float:
+        """The largest speed fraction, up to ``speed``, at which a step's motion (at
+        ``rate`` per unit of top speed, with ``LOOKAHEAD`` for the servos' lag) keeps every
+        joint moving toward a stop out of that stop's margin."""
+        if not self.p:
+            return speed
+        reach = rate * self.env.robot.actuation.max_speed * self.env.robot.actuation.control_period
+        reach = LOOKAHEAD * reach
+        room = np.where(reach > 0.0, self._hi - qo, qo - self._lo)
+        need = np.abs(reach)
+        limits = np.where(need > 0.0, np.maximum(room, 0.0) / np.maximum(need, 1e-12), np.inf)
+        return float(min(speed, np.min(limits)))
+
+    def _brake(self, world: Any = None) -> Action:
+        """Slow the partition in force (every joint if none is) to ``BRAKE`` of its joints'
+        present rates: a stop from full speed within one step loads the object most."""
+        world = world or self.env._sim()
+        partition = self.env.partition
+        pas = (partition if partition.any() else np.ones(N_JOINTS, dtype=bool)).astype(np.int8)
+        rates = world.joint_velocities() / self.env.robot.actuation.max_speed
+        move = np.where(pas.astype(bool), np.clip(BRAKE * rates, -1.0, 1.0), 0.0)
+        return {"pas": pas, "move": move.astype(np.float32)}
+
+    def _safe(self, plan: Plan) -> bool:
+        """Whether the plan's closed-loop drive keeps the peak load under ``load_margin`` of
+        the object's true thresholds for ``replan + 1`` steps in a copy of the true world."""
+        world = copy.deepcopy(self.env._sim())
+        limits = (self.limits.damage_force, self.limits.damage_torque)
+        top = self.env.robot.actuation.max_speed
+        for _ in range(self.replan + 1):
+            action = self._act(plan, world) or self._brake(world)
+            world.step(action["pas"].astype(bool), action["move"].astype(float) * top, limits)
+            self.rollout_steps += 1
+            force, torque = world.peak
+            if max(force / limits[0], torque / limits[1]) > self.load_margin:
+                return False
+        return True
+
+    def _near_claim(self) -> bool:
+        posterior = self.env.identifier.posterior
+        std = posterior.std_array()
+        if posterior.structure is None or std is None:
+            return False
+        return worst_std_ratio(posterior.structure, std) <= GUARD_RATIO
+
+    def _claims_falsely(self, action: Action) -> bool:
+        """Whether ``action`` would end the episode in a false identification, tried in a copy
+        of the whole environment (identifier included) whose sensors draw fresh noise."""
+        env = copy.deepcopy(self.env)
+        env.np_random = np.random.default_rng(self._rng.integers(2**63))
+        env.step(action)
+        self.rollout_steps += 1
+        self.guard_checks += 1
+        return bool(env._identified and not env.identification_right())
+
+
+class OracleFactory:
+    """The oracle's factory, a
+    :class:`~kinexplore.agents.evaluation.privileged.PrivilegedAgentFactory` (picklable, for
+    parallel evaluation).  Called as an ordinary factory, with the public robot model, it
+    raises."""
+
+    privileged = True
+    name = Oracle.name
+
+    def __init__(self, **options: Any) -> None:
+        self.options = options
+
+    def __call__(self, env: LinkageEnv, *, seed: int | None = None, **public: Any) -> Oracle:
+        if public or not isinstance(env, LinkageEnv):
+            raise PrivilegedAgentError(
+                "the oracle is privileged and cannot be built from the public robot model: "
+                "only the evaluation harness builds it, from the unwrapped environment (ask "
+                "for it by name: --agent oracle)")
+        return Oracle(env, seed=seed, **self.options)
+
+
+ORACLE = OracleFactory()
+"""The oracle's factory with its default settings."""
