@@ -15,6 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..baselines.contract import AgentFactory
+from .evaluation.privileged import ORACLE_NAME, PrivilegedAgentFactory, refuse_privileged
 from .records import UserError
 
 SHIELD_SUFFIX = "+shield"
@@ -34,10 +35,11 @@ def known_names() -> tuple[str, ...]:
     return (*SCRIPTED_AGENTS, *PRETRAINED)
 
 
-def agent_factory(name: str) -> tuple[str, AgentFactory]:
+def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory]:
     """The factory of the agent ``name`` and the name it is scored under (a model path's
     name is its file's stem, or its folder's for ``model.zip``; a shielded agent's ends in
-    :data:`SHIELD_SUFFIX`).  UserError for an unknown name or an unreadable model."""
+    :data:`SHIELD_SUFFIX`).  The privileged oracle only by its name, never shielded.
+    UserError for an unknown name or an unreadable model."""
     from ..baselines.agents import SCRIPTED_AGENTS
     from .policies import ModelFileError, learned_agent_factory
     from .pretrained import PRETRAINED, pretrained_agent_factory
@@ -45,14 +47,21 @@ def agent_factory(name: str) -> tuple[str, AgentFactory]:
 
     shield = name.endswith(SHIELD_SUFFIX)
     base = name.removesuffix(SHIELD_SUFFIX) if shield else name
+    if base == ORACLE_NAME:
+        from .oracle import ORACLE
+
+        if shield:
+            refuse_privileged(ORACLE, "the shield")  # the oracle plans within the true limits
+        return name, ORACLE
     factory: AgentFactory
     if base in SCRIPTED_AGENTS:
         factory = shielded_factory(SCRIPTED_AGENTS[base]) if shield else SCRIPTED_AGENTS[base]
         return name, factory
     shipped = base in PRETRAINED
     if not shipped and Path(base).suffix != ".zip":
-        raise UserError(f"unknown agent {name!r}; expected one of {', '.join(known_names())} "
-                        f"or a path to a model .zip, each optionally with {SHIELD_SUFFIX!r}")
+        raise UserError(f"unknown agent {name!r}; expected one of {', '.join(known_names())}, "
+                        f"{ORACLE_NAME} (privileged) or a path to a model .zip, each "
+                        f"optionally with {SHIELD_SUFFIX!r}")
     try:
         if shipped:
             factory = pretrained_agent_factory(base, shielded=True if shield else None)
@@ -65,7 +74,8 @@ def agent_factory(name: str) -> tuple[str, AgentFactory]:
     return label + (SHIELD_SUFFIX if is_shielded(factory) else ""), factory
 
 
-def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
+def resolve_agents(names: list[str] | None
+                   ) -> dict[str, AgentFactory | PrivilegedAgentFactory]:
     """Factories by the names they are scored under (:func:`agent_factory`); the default is
     every scripted agent as it is.  UserError if two different names are scored under one
     (two ``model.zip`` files in folders of one name)."""
@@ -73,7 +83,7 @@ def resolve_agents(names: list[str] | None) -> dict[str, AgentFactory]:
 
     if not names:
         return dict(SCRIPTED_AGENTS)
-    out: dict[str, AgentFactory] = {}
+    out: dict[str, AgentFactory | PrivilegedAgentFactory] = {}
     given: dict[str, str] = {}
     for name in names:
         label, factory = agent_factory(name)

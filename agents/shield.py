@@ -28,6 +28,7 @@ from ..baselines.motion import govern
 from ..envs.robot import robot_of
 from ..identification.chain import DEFAULT_CANDIDATES
 from ..identification.kinematics import Actuation, DualArmRobot
+from .evaluation.privileged import refuse_privileged
 
 
 def shield(action: dict[str, np.ndarray], obs: dict,
@@ -99,6 +100,7 @@ class shielded_factory:  # noqa: N801  (used like a function)
     shielded = True
 
     def __init__(self, factory: AgentFactory) -> None:
+        refuse_privileged(factory, "the shield")  # it already plans within the true limits
         self.factory = factory
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,

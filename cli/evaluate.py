@@ -33,6 +33,7 @@ ENV_KWARGS_EXAMPLE = '{"damage_force": 100.0}'
 
 
 def add_parser(sub: Subcommands) -> None:
+    from ..agents.evaluation.privileged import ORACLE_NAME
     from ..agents.pretrained import PRETRAINED
     from ..baselines.agents import SCRIPTED_AGENTS
     from ..envs.registration import ENV_IDS, TIER_IDS
@@ -53,7 +54,8 @@ def add_parser(sub: Subcommands) -> None:
                    f"each with the suffix {SHIELD_SUFFIX} to score it behind the safety shield "
                    f"(repeatable; default: {', '.join(DEFAULT_AGENTS)}); scripted agents: "
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
-                   f"{', '.join(PRETRAINED)}")
+                   f"{', '.join(PRETRAINED)}; the privileged {ORACLE_NAME} (the measured limit; "
+                   "only by name)")
     p.add_argument("--all-agents", action="store_true",
                    help="every scripted agent (instead of the default three)")
     p.add_argument("--env", action="append", metavar="ID",
@@ -175,7 +177,7 @@ CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure",
               "structure_probability", "true_mobility", "found_mobility", "identified_step",
               "success", "false_identification", "damaged", "worst_length_error",
               "worst_angle_error", "steps", "budget", "steps_to_tolerance", "peak_force",
-              "peak_torque", "peak_drift", "physics_failure", "wall_time")
+              "peak_torque", "peak_drift", "physics_failure", "wall_time", "privileged")
 
 
 def write_outputs(out_dir: Path, episodes: list[Episode], payload: dict[str, Any]) -> None:

@@ -44,6 +44,7 @@ class Episode:
     physics_failure: str
     wall_time: float
     shielded: bool = False
+    privileged: bool = False  # a privileged agent (the oracle) read the hidden object
     error_trace: list[float] = field(default_factory=list)
     force_trace: list[float] = field(default_factory=list)
 

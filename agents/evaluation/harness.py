@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -32,6 +32,7 @@ from ...identification.scoring import (
 )
 from ..shield import ShieldedAgent
 from .episode import Episode
+from .privileged import PrivilegedAgentFactory, is_privileged
 
 __all__ = ["Agent", "AgentFactory", "evaluate", "make_agent", "play_episode",
            "run_episode", "score"]
@@ -51,17 +52,22 @@ def score(true_structure: str, truth: ArrayLike, structure: str | None,
     return errors, (max(lengths) if lengths else 0.0), (max(angles) if angles else 0.0)
 
 
-def make_agent(factory: AgentFactory, env: gym.Env, seed: int) -> Agent:
+def make_agent(factory: AgentFactory | PrivilegedAgentFactory, env: gym.Env,
+               seed: int) -> Agent:
     """An agent for the episode ``seed`` built from what the environment makes public: its
     robot model (kinematics, actuation, timing) and its identifier's candidate structures, with
     the agent's own seed (:func:`~kinexplore.baselines.contract.agent_seed`), never the
-    episode's."""
+    episode's.  A privileged factory (the oracle's) is handed the unwrapped environment
+    instead: here, and only here."""
     base = linkage_env_of(env)
-    return factory(base.robot, seed=agent_seed(seed), candidates=base.candidates)
+    if is_privileged(factory):
+        return factory(base, seed=agent_seed(seed))
+    return cast(AgentFactory, factory)(base.robot, seed=agent_seed(seed),
+                                       candidates=base.candidates)
 
 
-def run_episode(factory: AgentFactory, agent_name: str, env_id: str, seed: int,
-                env_kwargs: dict | None = None, max_steps: int | None = None,
+def run_episode(factory: AgentFactory | PrivilegedAgentFactory, agent_name: str, env_id: str,
+                seed: int, env_kwargs: dict | None = None, max_steps: int | None = None,
                 video_dir: str | None = None) -> Episode:
     """Make the environment once, build the agent from what it makes public, play one seeded
     episode and score it against the hidden truth.
@@ -124,6 +130,7 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
         peak_torque=record.peak_torque, peak_drift=record.peak_drift,
         physics_failure=record.failure, wall_time=time.perf_counter() - t0,
         shielded=isinstance(agent, ShieldedAgent),
+        privileged=bool(getattr(agent, "privileged", False)),
         error_trace=record.errors, force_trace=record.forces,
     )
 
@@ -162,7 +169,8 @@ class _Record:
             self.identified_step = self.steps
 
 
-Job = tuple[str, AgentFactory, str, int, dict | None, int | None, str | None]
+Job = tuple[str, AgentFactory | PrivilegedAgentFactory, str, int, dict | None, int | None,
+            str | None]
 """(agent name, factory, env id, seed, env kwargs, max steps, video folder)."""
 
 
@@ -173,15 +181,16 @@ def _run_job(job: Job) -> Episode:
                        video_dir=video_dir)
 
 
-def evaluate(agents: dict[str, AgentFactory], env_ids: list[str], episodes: int,
-             seed: int = 0, progress: bool = True, env_kwargs: dict | None = None,
-             max_steps: int | None = None, video_dir: str | None = None, *, workers: int = 1,
-             backend: str = "local",
+def evaluate(agents: dict[str, AgentFactory | PrivilegedAgentFactory], env_ids: list[str],
+             episodes: int, seed: int = 0, progress: bool = True,
+             env_kwargs: dict | None = None, max_steps: int | None = None,
+             video_dir: str | None = None, *, workers: int = 1, backend: str = "local",
              address: str | None = None) -> tuple[list[Episode], dict[str, Any]]:
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
-    only what the environment makes public.  With ``video_dir`` every episode is recorded there
+    only what the environment makes public (or to a privileged factory, handed the unwrapped
+    environment by :func:`make_agent`).  With ``video_dir`` every episode is recorded there
     as an mp4.  ``workers``, ``backend`` and ``address`` choose how the episodes run (see
     :func:`~kinexplore.agents.evaluation.parallel.run_jobs`; the parallel backends need picklable
     factories); every backend gives the same episodes in the same order.  Returns the episodes

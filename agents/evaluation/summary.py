@@ -73,6 +73,7 @@ def summary_row(agent: str, env: str, eps: list[Episode]) -> dict[str, Any]:
     false_id, false_ci = _rate(eps, "false_identification")
     return {
         "agent": agent, "env": env, "n": n, "shielded": all(e.shielded for e in eps),
+        "privileged": any(e.privileged for e in eps),
         "success_rate": success, "success_ci": success_ci,
         "median_steps_to_success": float(np.median(steps)),
         "median_steps_ci": list(median_interval(steps)),
@@ -156,8 +157,11 @@ def summarize(episodes: list[Episode]) -> dict[str, Any]:
             "paired": paired(episodes), "confidence": CONFIDENCE}
 
 
-AGENT_WIDTH = 20
-"""Characters of the table's agent column: the longest agent name, ``info-seeking+shield``."""
+AGENT_WIDTH = 22
+"""Characters of the table's agent column: the longest agent name, ``info-seeking+shield``,
+with room for the privileged mark."""
+PRIVILEGED_MARK = " *"
+"""What marks a privileged agent's rows in the printed table."""
 
 
 def _pct(value: float, ci: Sequence[float]) -> str:
@@ -172,8 +176,9 @@ def format_table(summary: dict[str, Any]) -> str:
     for r in summary["rows"]:
         lo, hi = r["median_steps_ci"]
         steps = f"{r['median_steps_to_success']:.0f} [{lo:.0f},{hi:.0f}]"
+        name = r["agent"] + (PRIVILEGED_MARK if r.get("privileged") else "")
         lines.append(
-            f"{r['agent']:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
+            f"{name:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
             f"{_pct(r['success_rate'], r['success_ci']):>15} "
             f"{steps:>15} "
             f"{_pct(r['damage_rate'], r['damage_ci']):>15} "
@@ -185,6 +190,9 @@ def format_table(summary: dict[str, Any]) -> str:
     if any(r["n"] < MIN_PAIRED_SEEDS for r in summary["rows"]):
         lines.append(f"paired per-seed comparisons with {REFERENCE_AGENT} need "
                      f"{MIN_PAIRED_SEEDS} episodes per agent and environment.")
+    if any(r.get("privileged") for r in summary["rows"]):
+        lines.append(f"{PRIVILEGED_MARK.strip()}: privileged (reads the hidden object): the "
+                     "benchmark's measured limit, not a baseline.")
     if summary.get("paired"):
         lines.append("")
         lines.append(f"{'paired (steps to success)':<34} {'seeds':>5} {'wins':>5} {'losses':>6} "
