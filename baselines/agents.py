@@ -110,10 +110,12 @@ class InformationSeekingAgent(ScriptedAgent):
 
 
 def _registry() -> dict[str, type[ScriptedAgent]]:
+    from .info_gain import InfoGainAgent
     from .random_agent import RandomAgent
 
     return {cls.name: cls for cls in (PaperPipelineAgent, PaperCircleAgent, PaperLineAgent,
-                                      InformationSeekingAgent, MobilitySearchAgent, RandomAgent)}
+                                      InformationSeekingAgent, InfoGainAgent,
+                                      MobilitySearchAgent, RandomAgent)}
 
 
 SCRIPTED_AGENTS = _registry()
