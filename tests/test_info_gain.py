@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import kinexplore.envs  # noqa: F401  (registers the ids)
-from kinexplore.agents.harness import make_agent, play_episode
+from kinexplore.agents.evaluation.harness import make_agent, play_episode
 from kinexplore.baselines.agents import SCRIPTED_AGENTS
 from kinexplore.baselines.info_gain import (
     ClosurePredictor,
