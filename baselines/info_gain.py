@@ -1,47 +1,53 @@
 """The model-predictive information-gain explorer (``info-gain``).
 
-At every decision the agent predicts, for each candidate action, the relative poses it would
-produce and scores the action by the information those poses would bring about the constants
-that are still least known; it then runs the best action for a few steps, watching the efforts,
-and plans again.  Everything comes from the observation and the public robot model.
+At each decision the agent predicts, for every candidate action, the relative poses the action
+would produce and scores it by the information those poses would bring about the constants
+still least known; it runs the best action for ``HORIZON`` steps while watching the efforts,
+and plans again as the belief changes.  It reads the observation and the public robot model
+only (``env.unwrapped.robot``: kinematics, actuation, timing), never the hidden linkage.
 
 **Candidate actions.**  An action is a partition (the primary joints, PAS) and a move pattern
-(a sign per primary joint at full speed) held for ``HORIZON`` steps.  For a structure with p
-joints the chain has mobility m = p + 1; with exactly m primary joints the closure fixes every
-other joint (section 3.2: neither loose nor over-constrained), so the motion is predictable
-from the kinematics alone: step the primary joints by their commanded rates, solve the closure
+(a sign per primary joint, at the top speed times the risk governor's speed scale).  For a
+structure with p joints the closed chain has mobility m = p + 1 (eq. 3); with exactly m primary
+joints it is neither loose nor over-constrained (section 3.2), so its motion follows from the
+kinematics alone: step the primary joints by their commanded rates and solve the closure
 z_arms(q_arms) = z_chain(x, q_object) for the secondary arm joints and the object's joint
-variables by Newton's method.  The candidates are every m-joint partition with every sign
-pattern.
+variables (three equations, three unknowns, Newton's method; :class:`ClosurePredictor`).  The
+candidates are every m-joint partition with every sign pattern: 8, 24 or 32 actions.  An action
+is ruled out where the closure cannot be solved, an arm comes near its stretched (singular)
+elbow, or it would carry an object joint further towards a stop learned earlier; its speed is
+scaled down where a secondary joint would swing faster than the brake allows
+(:func:`~kinexplore.baselines.motion.govern`), and where an object joint would leave the range
+it has been seen to travel faster than ``OBJECT_RATE`` (unknown stops lie beyond that range).
 
-**Prediction under the belief.**  The structures the prediction runs under are the belief's
-leading candidates: the top structure with the estimate the observation publishes, and the
-observation's probabilities weight the two parts of the score below.  Before the identifier's
-first fit (no belief yet) the agent drives one joint at a time (m >= 1, so one primary joint is
-never over-constrained) and switches joint when that one strains.
+**Prediction under the belief.**  The prediction runs under the belief's leading structure with
+the estimate the observation publishes; the observation's probabilities weight the two parts of
+the score.  Before the identifier's first fit (no belief yet) the agent probes: one primary
+joint (never over-constrained) until the relative pose moves -- a rigid object never makes it
+move -- then both elbows (``EARLY_PAS``), which constrain a one-joint chain exactly.
 
-**Score: expected information gain per step.**  The past information J (the reduced Fisher
-information of the agent's own pose samples about the top structure's constants, the joint
-variables eliminated as in Method II) plus the predicted samples' J' gives a predicted
-covariance (J + J')^-1.  The score is the drop it predicts in the log of the worst
-std / tolerance (the quantity the confident-identification test is about; the minimum
-eigenvalue criterion in tolerance units) plus ``D_WEIGHT`` times the D-optimal gain
-(log det per constant).  While the top structure is not yet certain, the structure entropy term
-favours actions that move the top structure's joints through the largest predicted range
-(what separates a structure from its rivals with more or fewer joints: a rival with fewer
-joints cannot follow the motion, one with more shows it by drifting or straining), weighted by
-1 - P(top).  Predicted poses that bring an arm near its singular (stretched) posture or leave
-the closure unsolvable score minus infinity.
+**Score: expected information gain per step.**  J, the reduced Fisher information of the
+agent's own pose samples about the leading structure's constants (the joint variables
+eliminated as in Method II, each pose whitened by its encoder noise carried through the arms'
+kinematics), plus J', that of the predicted poses, gives a predicted covariance (J + J')^-1.
+The score is the drop it predicts in log(worst std / tolerance) -- the quantity the confident
+identification waits for, a minimum-eigenvalue criterion in tolerance units -- plus
+``D_WEIGHT`` times the D-optimal gain (log det per constant), per step.  While the leading
+structure is below the identification probability, a structure term adds the predicted travel
+of its joints weighted by 1 - P(top): motion is what separates a structure from its rivals
+(a rival with fewer joints cannot follow it; one with more joints drifts or strains).
 
-**Risk bound.**  The load is predicted from the primary joints' efforts and their trend (one
-step ahead: effort + its smoothed rise).  The margin it must stay under is learned online from
-the object's response: it starts at the robot's strain effort (a property of the actuators,
-not of the object), is the running effort level of free motion plus a learned headroom, and
-shrinks each time the object pushes back (an effort rise the prediction did not explain: a
-stop, stiction, an over-constrained closure).  When the predicted effort crosses the margin the
-agent backs off: the action is reversed at once, the partition and direction that strained are
-barred for ``BAR_STEPS`` steps, and the speed scale drops (recovering slowly while motion stays
-free).  The damage threshold is never used.
+**Risk bound.**  The risk governor (:class:`RiskGovernor`) predicts the primary joints' effort
+one step ahead from its level and smoothed trend and compares it with a margin learned online
+from the object's response: the running effort of free motion plus a headroom that starts at
+the robot's strain effort (a property of the actuators, not of the object) and shrinks at each
+stall.  When the prediction crosses the margin while the primary joints still follow their
+commands, the cause is the chain's own inertia at a hand-over and the agent only slows down;
+when they fall behind (a stop, stiction, a closure the belief got wrong) it is a stall: the
+agent learns a stop for each object joint that was moving into it (or bars that partition and
+direction), relaxes the strain with the most strained joint alone moving away from its effort,
+and plans again.  The speed scale and the headroom recover while motion stays free.  The
+damage threshold is never used.
 """
 
 from __future__ import annotations
@@ -58,6 +64,7 @@ from ..identification.block_solver import reduced_information
 from ..identification.chain import CONST, DEFAULT_CANDIDATES, chain_model
 from ..identification.initial import initial_joints
 from ..identification.kinematics import DualArmRobot
+from ..identification.online import moved
 from ..identification.scoring import IDENTIFIED_PROBABILITY, tolerances
 from ..identification.se2 import FloatArray
 from .base import ObservedBelief, ScriptedAgent, make_action
@@ -83,8 +90,8 @@ been seen to travel (a slide: m/s over ``SLIDE_LEVER``).  Under exact constraint
 meeting an unknown stop is stopped by the primary servos' full torque within a step, before
 its effort shows; the cap bounds that impact (through the closure's lever the object's joints
 may otherwise turn several times faster than the arms' own top speed, 0.5 rad/s).  Measured
-on Glasses-v0 seeds 5000-5019: uncapped, 2 of 20 episodes damaged; at 1.0, none (median 89
-steps); at 0.5, none (median 125.5 steps)."""
+during development on Glasses-v0 seeds 5000-5019: uncapped, 2 of 20 episodes damaged; at 1.0,
+none (median 89 steps); at 0.5, none (median 125.5 steps)."""
 
 SLIDE_LEVER = 0.2
 """m/rad: the lever that converts a slide's travel to an equivalent turn for ``OBJECT_RATE``."""
@@ -163,6 +170,14 @@ RELAX_STEPS = 3
 RELAX_SPEED = 0.3
 """Normalized speed of the relaxing move."""
 
+PROBE_PAS = (1,)
+"""The one primary joint (arm 1's elbow) that probes the object at the first steps: a rigid
+object moves with it as a whole (its relative pose stays), an object with joints gives."""
+
+JOINTED_MOTION = 2e-3
+"""m (angles through the angle lever): relative-pose motion that shows the object has joints,
+some twenty times the pose noise of the default encoders."""
+
 EARLY_PAS = (1, 3)
 """The primary joints before the identifier's first fit: both elbows.  Two primary joints
 constrain a one-joint chain exactly (its first fit then sees motion the closure determines);
@@ -170,6 +185,12 @@ a rigid object strains at once and the agent backs off to one joint; a two-joint
 loose by one and swings.  Chosen on development seeds 5000-5029 among (0,), (0, 2), (0, 1)
 and (1, 3) with both sign patterns (median steps: 13 here, 14 for (0, 1) turning together,
 20.5-22 for the rest)."""
+
+EARLY_SPEED = 0.6
+"""Speed scale of ``EARLY_PAS`` before a belief: with no range seen yet, a one-joint chain
+driven at the top speed meets its unknown stop with the servos' torque saturated within a
+step (Linkage-v0 seed 5048 broke so at step 6); at 0.6 the torque builds over steps, which
+the risk governor sees."""
 
 EARLY_MOVE = (1.0, -1.0)
 """Directions of ``EARLY_PAS`` (the elbows turn opposite ways, so the hands move apart and
@@ -499,7 +520,7 @@ class InfoGainAgent(ScriptedAgent):
         if self.left <= 0 or self.plan is None:
             before = self.plan
             self.plan = self.choose(obs, belief)
-            self.left = HORIZON
+            self.left = HORIZON if belief is not None else 1  # probing: decide every step
             if before is None or before[0] != self.plan[0]:  # hand over at the current rates
                 self.age = 0
                 vel = np.asarray(obs["joint_vel"], dtype=float) / self.robot.actuation.max_speed
@@ -608,16 +629,25 @@ class InfoGainAgent(ScriptedAgent):
         return math.log(worst0 / worst) + d_gain
 
     def _single(self, obs: Observation) -> tuple[tuple[int, ...], FloatArray]:
-        """Before a belief: ``EARLY_PAS`` driven by ``EARLY_MOVE``; once that strains, one
-        joint at a time (never over-constrained), the next one after each strain."""
+        """Before a belief: ``PROBE_PAS`` alone until the relative pose moves (a rigid object
+        never makes it move, and one primary joint holds it exactly), then ``EARLY_PAS``
+        driven by ``EARLY_MOVE``; once that strains, one joint at a time (never
+        over-constrained), the next one after each strain."""
+        if not self.fallback and not self._jointed():
+            return PROBE_PAS, np.array([1.0])
         early = (EARLY_PAS, EARLY_MOVE)
         if not self.fallback and self.barred.get(early, -1) <= self.steps:
-            return EARLY_PAS, np.array(EARLY_MOVE)
+            return EARLY_PAS, EARLY_SPEED * np.array(EARLY_MOVE)
         self.fallback = True
         key = ((self.single,), (1.0,))
         if self.barred.get(key, -1) > self.steps:
             self.single = (self.single + 1) % N_JOINTS
         return (self.single,), np.array([1.0])
+
+    def _jointed(self) -> bool:
+        """Whether the relative pose has moved since the episode began (the object has
+        joints): by more than ``JOINTED_MOTION`` (m; angles through the angle lever)."""
+        return bool(self.poses) and moved(self.poses[-1], self.poses[0], JOINTED_MOTION)
 
     def _past_information(self, structure: str, x: FloatArray) -> FloatArray:
         model = chain_model(structure)

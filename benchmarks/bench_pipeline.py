@@ -65,6 +65,13 @@ def main() -> int:
                         help="local worker processes (the same episodes as serial)")
     args = parser.parse_args()
     agents = resolve_agents(args.agent)  # scripted agents and shipped policies by name
+    print(record(agents, args, "benchmarks/bench_pipeline.py"))
+    return 0
+
+
+def record(agents: dict, args: argparse.Namespace, script: str) -> str:
+    """Play ``agents`` on ``args.env`` for ``args.episodes`` seeds from ``args.seed`` and write
+    the record to results/``args.name``/; return its table."""
     t0 = time.perf_counter()
     episodes, summary = evaluate(agents, [args.env], args.episodes, args.seed,
                                  workers=args.workers)
@@ -73,7 +80,7 @@ def main() -> int:
     seeds = range(args.seed, args.seed + args.episodes)
     where = stamp()
     record = {**where, "split": seed_split(seeds),
-              "command": " ".join(["python", "benchmarks/bench_pipeline.py", *sys.argv[1:]]),
+              "command": " ".join(["python", script, *sys.argv[1:]]),
               "wall_time_s": elapsed}
     out = RESULTS / args.name
     payload = {"stamp": record, "episodes": [e.public() for e in episodes],
@@ -92,8 +99,7 @@ def main() -> int:
     ])
     (out / "table.txt").write_text(text + "\n")
     (out / "stamp.json").write_text(json.dumps(record, indent=2) + "\n")
-    print(text)
-    return 0
+    return text
 
 
 if __name__ == "__main__":
