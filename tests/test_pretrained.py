@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -19,6 +20,7 @@ from kinexplore.agents.training.train_config import load_config
 from kinexplore.cli import main
 
 SHORT = {"max_episode_steps": 40}
+DATA = Path(__file__).resolve().parent / "data"
 
 
 def test_every_shipped_policy_is_package_data_with_its_config_and_provenance():
@@ -31,14 +33,21 @@ def test_every_shipped_policy_is_package_data_with_its_config_and_provenance():
         assert pretrained_path(name).stat().st_size <= 5 * 2**20  # at most 5 MB
 
 
-def test_the_shipped_policy_plays_an_episode():
+@pytest.mark.slow
+def test_the_shipped_policy_reproduces_its_recorded_episodes():
+    """The policy alone on six development seeds plays exactly the recorded episodes: the same
+    steps, identification step, outcome and structure (an untrained or different model, or a
+    changed observation, plays others)."""
     pytest.importorskip("stable_baselines3")
-    episodes, _ = evaluate({"ppo-linkage": pretrained_agent_factory("ppo-linkage")},
-                           ["kinexplore/Linkage-v0"], 1, seed=3, progress=False,
-                           env_kwargs=SHORT)
-    (episode,) = episodes
-    assert episode.agent == "ppo-linkage"
-    assert 0 < episode.steps <= SHORT["max_episode_steps"]
+    record = json.loads((DATA / "ppo_linkage_episodes.json").read_text())
+    episodes, _ = evaluate({record["agent"]: pretrained_agent_factory(record["agent"])},
+                           record["envs"], record["episodes_per_env"], seed=record["first_seed"],
+                           progress=False)
+    played = [{"env": e.env, "seed": e.seed, "steps": e.steps,
+               "identified_step": e.identified_step, "success": e.success,
+               "damaged": e.damaged, "found_structure": e.found_structure,
+               "true_structure": e.true_structure} for e in episodes]
+    assert played == record["episodes"]
 
 
 def test_evaluate_scores_the_shipped_policy_by_name_with_and_without_the_shield(capsys):
