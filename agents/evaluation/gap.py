@@ -95,10 +95,11 @@ def format_gaps(rows: Sequence[Gap]) -> str:
              f"{'limit':>6} {'gap':>6}  95% interval"]
     for g in rows:
         env = g.env.split("/")[-1]
+        structure = g.structure or "rigid"
         if g.seeds == 0:
-            lines.append(f"{g.agent:<22} {env:<20} {g.structure:<9} {0:>5}      -      -      -")
+            lines.append(f"{g.agent:<22} {env:<20} {structure:<9} {0:>5}      -      -      -")
             continue
-        lines.append(f"{g.agent:<22} {env:<20} {g.structure:<9} {g.seeds:>5} "
+        lines.append(f"{g.agent:<22} {env:<20} {structure:<9} {g.seeds:>5} "
                      f"{g.agent_median:>6.0f} {g.limit_median:>6.0f} {g.ratio:>5.2f}x  "
                      f"[{g.interval[0]:.2f}, {g.interval[1]:.2f}]")
     return "\n".join(lines)

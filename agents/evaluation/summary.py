@@ -109,28 +109,53 @@ def reference_agent(agent: str) -> str:
     return REFERENCE_AGENT + SHIELD_SUFFIX if agent.endswith(SHIELD_SUFFIX) else REFERENCE_AGENT
 
 
-def paired(episodes: list[Episode], min_seeds: int = MIN_PAIRED_SEEDS) -> list[dict[str, Any]]:
-    """Per environment, every agent against its reference (:func:`reference_agent`) where
-    both played at least ``min_seeds`` shared seeds: on how many each succeeded in fewer steps
-    (failures count as the budget), ties, and the sign test's p-value."""
+def _by_seed(episodes: list[Episode]) -> dict[tuple[str, str], dict[int, Episode]]:
     table: dict[tuple[str, str], dict[int, Episode]] = {}
     for e in episodes:
         table.setdefault((e.env, e.agent), {})[e.seed] = e
+    return table
+
+
+def _pair(env: str, a: str, b: str, ours: dict[int, Episode], theirs: dict[int, Episode],
+          min_seeds: int) -> dict[str, Any] | None:
+    seeds = sorted(set(ours) & set(theirs))
+    if len(seeds) < min_seeds:
+        return None
+    diff = [ours[s].steps_to_success - theirs[s].steps_to_success for s in seeds]
+    wins = sum(d < 0 for d in diff)
+    losses = sum(d > 0 for d in diff)
+    return {"env": env, "agent": a, "versus": b, "seeds": len(seeds), "wins": wins,
+            "losses": losses, "ties": len(seeds) - wins - losses,
+            "sign_test_p": sign_test(wins, losses)}
+
+
+def compare(episodes: list[Episode], agent: str, versus: str,
+            min_seeds: int = MIN_PAIRED_SEEDS) -> list[dict[str, Any]]:
+    """Per environment where both played at least ``min_seeds`` shared seeds, ``agent``
+    against ``versus`` seed by seed: on how many each succeeded in fewer steps (failures count
+    as the budget), ties, and the sign test's p-value."""
+    table = _by_seed(episodes)
+    rows = []
+    for env in sorted({e.env for e in episodes}):
+        if (env, agent) in table and (env, versus) in table:
+            row = _pair(env, agent, versus, table[env, agent], table[env, versus], min_seeds)
+            if row is not None:
+                rows.append(row)
+    return rows
+
+
+def paired(episodes: list[Episode], min_seeds: int = MIN_PAIRED_SEEDS) -> list[dict[str, Any]]:
+    """Per environment, every agent against its reference (:func:`reference_agent`) where
+    both played at least ``min_seeds`` shared seeds (:func:`compare`'s rows)."""
+    table = _by_seed(episodes)
     rows = []
     for env, a in sorted(table):
         b = reference_agent(a)
         if a == b or (env, b) not in table:
             continue
-        seeds = sorted(set(table[env, a]) & set(table[env, b]))
-        if len(seeds) < min_seeds:
-            continue
-        diff = [table[env, a][s].steps_to_success - table[env, b][s].steps_to_success
-                for s in seeds]
-        wins = sum(d < 0 for d in diff)
-        losses = sum(d > 0 for d in diff)
-        rows.append({"env": env, "agent": a, "versus": b, "seeds": len(seeds),
-                     "wins": wins, "losses": losses, "ties": len(seeds) - wins - losses,
-                     "sign_test_p": sign_test(wins, losses)})
+        row = _pair(env, a, b, table[env, a], table[env, b], min_seeds)
+        if row is not None:
+            rows.append(row)
     return rows
 
 
