@@ -132,15 +132,31 @@ def test_long_random_run_stays_in_space(env_id):
             obs, _ = env.reset()
 
 
+PUBLIC_OBSERVATION = {"joint_pos", "joint_vel", "joint_effort", "pas", "estimate", "std",
+                      "residual", "structure_probs"}
+"""What a real robot would have: its own joints' sensors, the commanded partition, and the
+identifier's outputs computed from those sensors."""
+
+
 def test_truth_is_hidden_and_robot_public():
-    env = gym.make("kinexplore/Scissors-v0")
-    obs, _ = env.reset(seed=0)
-    u = env.unwrapped
-    assert u.linkage.structure == "R"
-    assert u.linkage.params == pytest.approx({"a0": 0.25, "a1": 0.25, "theta0": 0.0,
-                                              "theta2": np.pi})
+    """The observation holds the robot's sensors and the identifier's outputs only: at reset,
+    objects of different structures and constants give the same belief part (nothing from the
+    hidden linkage), and only the noisy joint readings differ."""
+    env = gym.make("kinexplore/Linkage-v0")
+    beliefs, structures = [], set()
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        assert set(obs) == PUBLIC_OBSERVATION
+        structures.add(env.unwrapped.linkage.structure)
+        beliefs.append({k: obs[k] for k in PUBLIC_OBSERVATION if not k.startswith("joint_")})
+    assert len(structures) > 1  # the four objects differ
+    for belief in beliefs[1:]:
+        for key, value in belief.items():
+            np.testing.assert_array_equal(value, beliefs[0][key], err_msg=key)
+    u = gym.make("kinexplore/Scissors-v0").unwrapped
+    u.reset(seed=0)
     assert u.robot.bases.shape == (2, 3) and u.robot.link_lengths.shape == (2, 2)
-    assert np.all(obs["estimate"] == 0) and np.all(obs["std"] == 0)
+    assert u.linkage.structure == "R"  # the truth is there, for the harness to score
 
 
 def test_rgb_render():
