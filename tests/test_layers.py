@@ -147,3 +147,14 @@ def test_no_layer_imports_a_higher_one():
 ])
 def test_the_cycle_finder_finds_cycles(graph, expected):
     assert cycles(graph) == expected
+
+
+MAX_MODULE_LINES = 500
+"""Longest a module of the package may be: a file has one job, and a longer one has two."""
+
+
+def test_no_module_is_longer_than_the_limit():
+    lengths = {name: len(path.read_text(encoding="utf-8").splitlines())
+               for name, path in module_files().items()}
+    assert len(lengths) > 50  # it sees the package
+    assert {n: k for n, k in lengths.items() if k > MAX_MODULE_LINES} == {}

@@ -1,60 +1,29 @@
-"""The oracle: the one privileged agent, and the measured limit of the benchmark.
-
-Every other agent is built from the public robot model and sees only observations.  The
-oracle is handed the environment itself (:class:`OracleFactory` is a
-:class:`PrivilegedAgentFactory`, which only the evaluation harness calls) and reads the hidden
-linkage, its joints' travel stops and its damage thresholds (:func:`object_limits`, the one
-place they are read); :mod:`kinexplore.agents.evaluation.privileged` says what a privileged
-agent is and where it is refused.  It is a reference, never a baseline: every record of its
-episodes says ``privileged: true``, and it is run only when asked for by name.  See
-:class:`Oracle` for the algorithm and what limits it.
-"""
+"""The oracle's planner: information per step at the truth, re-planned as it goes."""
 
 from __future__ import annotations
 
-import copy
-import itertools
 import math
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ..baselines.contract import Action, Observation
-from ..constants import N_JOINTS
-from ..envs.linkage_env import LinkageEnv
-from ..envs.robot import POSE_NOISE_FLOOR, RelativePose
-from ..identification.chain import chain_model
-from ..identification.scoring import (
+from ...baselines.contract import Action, Observation
+from ...constants import N_JOINTS
+from ...envs.linkage_env import LinkageEnv
+from ...envs.robot import POSE_NOISE_FLOOR
+from ...identification.scoring import (
     ANGLE_LEVER,
     IDENTIFIED_PROBABILITY,
     POSITION_TOLERANCE,
     PRIOR_STD,
     STD_FRACTION,
-    worst_std_ratio,
 )
-from ..identification.se2 import FloatArray
-from .evaluation.privileged import ORACLE_NAME, PrivilegedAgentError
+from ...identification.se2 import FloatArray
+from ..evaluation.privileged import ORACLE_NAME, PrivilegedAgentError
+from .closure import Closure, object_limits
+from .safety import Plan, SafeDrive
 
-__all__ = ["ORACLE", "ObjectLimits", "Oracle", "OracleFactory", "object_limits"]
-
-MAX_CONDITION = 90.0
-"""Largest Frobenius condition number of the closure's 3 x 3 solve for the joints a partition
-leaves free: beyond it the chain is near a singular pose, where small servo errors make the
-free joints whip (with 90, no planned step of 200 Linkage-v0 episodes met one)."""
-
-SECONDARY_SPEED = 2.0
-"""Largest rate of any arm joint on a planned path, in units of the top commanded speed: the
-free joints' rates are the closure's, not the servos'."""
-
-REVOLUTE_RATE = 1.5
-"""Fastest a hidden revolute joint is driven (rad/s), three times the arms' top speed: near a
-singular pose the closure amplifies the arms' rates, and a joint swung at 5 rad/s (seen at 0.2
-rad per step) cannot be stopped short of its stop."""
-
-SLIDE_RATE = 0.3
-"""Fastest a hidden sliding joint is driven (m/s): 1.2 cm per step, one tenth of the widest
-travel (at 0.6 m/s a slide reached its stop inside the margin and loaded it to 126 N)."""
+__all__ = ["ORACLE", "Oracle", "OracleFactory"]
 
 GOAL_FRACTION = 0.9
 """The planner aims at worst std ratios of this fraction of the identification test's
@@ -70,148 +39,14 @@ structure's probability stalled at 0.95-0.98 for 20 steps after the constants we
 COVERAGE_WEIGHT = 1.0
 """Weight of the coverage shortfall (a sum of log ratios) against the std cost (log ratios)."""
 
-LOOKAHEAD = 2.0
-"""Steps of motion ahead of the state at which a step's motion toward a stop is judged: the
-step itself and as much again for the servos' lag and the joint's momentum."""
-
-MIN_SPEED = 0.1
-"""Least speed fraction a step is driven at; a drive slowed below it by a stop's margin is
-re-planned instead."""
-
-BRAKE = 0.5
-"""A brake commands this fraction of the joints' present rates: the chain stops within a few
-steps instead of at once."""
-
-GUARD_RATIO = 0.5
-"""Once the identifier's worst std is within this many tolerances of its constants, each action
-is first tried in a copy of the whole environment, and one that would end the episode in a
-false identification is replaced by the next-best safe plan that would not."""
+COMMIT = 0.05
+"""Cost bonus (log std ratio) of the direction being driven at a re-plan: a sweep goes on to
+the stop's margin unless another direction is clearly better (without it, a 6 cm slide with
+stiction was dithered over its middle 1.7 cm and not identified in 500 steps, seed 30023 of
+LinkageHard-v0)."""
 
 
-@dataclass(frozen=True)
-class ObjectLimits:
-    """What the oracle must not cross: the object's damage thresholds (N, N m) and its hidden
-    joints' travel stops ((low, high) per joint, rad or m)."""
-
-    damage_force: float
-    damage_torque: float
-    stops: tuple[tuple[float, float], ...]
-
-
-def object_limits(env: LinkageEnv) -> ObjectLimits:
-    """The hidden object's true limits (privileged: the oracle's one reader of them).
-
-    Per-object dynamics, where the environment draws them (``env.dynamics`` with damage
-    thresholds and travel stops), take the place of the environment-wide thresholds and the
-    linkage's nominal joint limits.
-    """
-    linkage = env._truth()
-    force, torque = float(env.damage_force), float(env.damage_torque)
-    stops = tuple(tuple(map(float, s)) for s in linkage.joint_limits)
-    dynamics = getattr(env, "dynamics", None)
-    if dynamics is not None:
-        force = float(getattr(dynamics, "damage_force", force))
-        torque = float(getattr(dynamics, "damage_torque", torque))
-        stops = tuple(tuple(map(float, s)) for s in getattr(dynamics, "stops", stops))
-    return ObjectLimits(force, torque, stops)  # type: ignore[arg-type]
-
-
-class Closure:
-    """The true closed chain's first-order kinematics: the arms' relative pose z(qa) (public
-    kinematics) equals the object's z(qo) (hidden), so that J_a dqa = B dqo (3 equations)."""
-
-    def __init__(self, env: LinkageEnv) -> None:
-        linkage = env._truth()
-        self.model = chain_model(linkage.structure)
-        self.x = linkage.x
-        self.p = linkage.p
-        self.kin = RelativePose(env.robot)
-        revolute = self.model.angle_joints
-        top = env.robot.actuation.max_speed
-        self.rate_limit = np.where(revolute, REVOLUTE_RATE, SLIDE_RATE) / top
-        self.subsets = list(itertools.combinations(range(N_JOINTS), self.p + 1))
-
-    def jacobians(self, qa: FloatArray, qo: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """dz/dqa (3, 4) of the arms and dz/dqo (3, p) of the object."""
-        jac_arm = self.kin.with_jacobian(qa)[1]
-        if not self.p:
-            return jac_arm, np.zeros((3, 0))
-        _, _, b = self.model.evaluate_planes(self.x, np.ascontiguousarray(qo[:, None]))
-        return jac_arm, b[:, :, 0].T
-
-    def drive(self, qa: FloatArray, qo: FloatArray, direction: FloatArray, sign: float,
-              subsets: list[tuple[int, ...]] | None = None
-              ) -> tuple[tuple[int, ...], FloatArray, FloatArray, FloatArray] | None:
-        """The partition of ``p + 1`` primary joints (the true mobility) and their normalized
-        rates u (|u| <= 1) that move the object's joints fastest along ``direction`` (p,), the
-        chain's one remaining free motion chosen to keep u smallest; for a rigid object, the
-        chain moved along ``sign`` of that motion.  Returns (partition, u, every arm joint's
-        rate, the object joints' rates), rates per unit of top speed, or None if every
-        partition (of ``subsets``, default all) is near a singular pose."""
-        jac_arm, jac_obj = self.jacobians(qa, qo)
-        best = None
-        for subset in subsets or self.subsets:
-            primary = list(subset)
-            free = [k for k in range(N_JOINTS) if k not in subset]
-            lhs = np.concatenate([jac_arm[:, free], -jac_obj], axis=1)
-            try:
-                inv = np.linalg.inv(lhs)
-            except np.linalg.LinAlgError:
-                continue
-            if not np.linalg.norm(lhs) * np.linalg.norm(inv) < MAX_CONDITION:
-                continue
-            sol = -inv @ jac_arm[:, primary]  # (3, m): the free joints' rates per u
-            g_mat = sol[len(free):]  # the object's rates per u, (p, m)
-            if self.p:
-                null = (np.cross(g_mat[0], g_mat[1]) if self.p == 2
-                        else np.array([-g_mat[0, 1], g_mat[0, 0]]))
-                g = g_mat.T @ np.linalg.solve(g_mat @ g_mat.T, direction)
-                u = _fastest(g, null / max(float(np.linalg.norm(null)), 1e-12))
-            else:
-                u = np.array([sign])
-            arm = np.zeros(N_JOINTS)
-            arm[primary] = u
-            arm[free] = sol[: len(free)] @ u
-            if np.max(np.abs(arm)) > SECONDARY_SPEED:
-                continue
-            obj = g_mat @ u
-            if self.p:  # no faster than the object's joints may whip
-                slow = float(np.max(np.abs(obj) / self.rate_limit))
-                if slow > 1.0:
-                    u, arm, obj = u / slow, arm / slow, obj / slow
-            speed = float(np.linalg.norm(obj / self.rate_limit)) if self.p else 1.0
-            if best is None or speed > best[0] * (1 + 1e-9):
-                best = (speed, subset, u, arm, obj)
-        if best is None:
-            return None
-        return best[1], best[2], best[3], best[4]
-
-
-def _fastest(g: FloatArray, null: FloatArray) -> FloatArray:
-    """u = s (g + beta null) with the largest s such that |u| <= 1: beta minimizes the convex,
-    piecewise-linear max |g + beta null|, whose minimum lies where two of its pieces cross or
-    one is zero."""
-    betas = [0.0]
-    m = len(g)
-    for i in range(m):
-        if abs(null[i]) > 1e-12:
-            betas.append(-g[i] / null[i])
-        for j in range(i + 1, m):
-            for sgn in (1.0, -1.0):
-                den = null[i] - sgn * null[j]
-                if abs(den) > 1e-12:
-                    betas.append((sgn * g[j] - g[i]) / den)
-    values = [float(np.max(np.abs(g + beta * null))) for beta in betas]
-    k = int(np.argmin(values))
-    v = g + betas[k] * null
-    return v / values[k] if values[k] > 0 else v
-
-
-Plan = tuple[FloatArray, float, float]
-"""(direction in the object's joint space, sign of the free motion, speed fraction)."""
-
-
-class Oracle:
+class Oracle(SafeDrive):
     """The privileged model-predictive explorer: the measured limit of the benchmark.
 
     It reads the hidden linkage (structure, constants, joint stops) and the object's damage
@@ -243,16 +78,19 @@ class Oracle:
     drive is run for ``replan + 1`` steps in a deep copy of the pymunk world (a copy, not a
     pickle restore, follows the original's substeps); the plan is taken only if the peak load
     stays under ``load_margin`` of the object's true thresholds, else at half speed, else the
-    next plan.  While executing, a step that would carry a joint into a stop's margin brakes
-    and re-plans.  Near the end (the identifier's worst std within ``GUARD_RATIO`` tolerances),
-    each action is first tried in a copy of the whole environment with fresh sensor noise, and
-    one that would end in a false identification is replaced.  The oracle reads the hidden
-    dynamics but never the future noise: copies draw their own.
+    next plan.  While executing, a step that would carry a joint into a stop's margin, or keep
+    driving a joint that whips (``WHIP``) or coasts into a margin, re-plans; and every action
+    is tried for ``FILTER_STEPS`` steps (itself, then brakes) in a copy of the world before it
+    is sent, an overloading one replaced by the least loading brake of ``BRAKE_FACTORS``.
+    Near the end (the identifier's worst std within ``GUARD_RATIO`` tolerances), each action
+    is first tried in a copy of the whole environment with fresh sensor noise, and one that
+    would end in a false identification is replaced.  The oracle reads the hidden dynamics but
+    never the future noise: copies draw their own.
 
     **Cost.**  Per step about 8 candidates x ``horizon`` kinematic steps / ``replan``, one world
-    copy and ``replan + 1`` physics steps per plan, and near the end one environment copy and
-    step per guarded action (benchmarks/bench_oracle.py measures the ratio to the
-    environment's own steps).
+    copy and ``replan + 1`` physics steps per plan, one copy and ``FILTER_STEPS`` physics steps
+    per action, and near the end one environment copy and step per guarded action
+    (benchmarks/bench_oracle.py measures the ratio to the environment's own steps).
 
     **What limits it.**  (1) The identifier: the first fit needs ``MIN_SAMPLES`` = 12 poses, so
     no agent identifies before step 11, where the oracle identifies every rigid, one-joint and
@@ -261,7 +99,10 @@ class Oracle:
     direction per candidate; (4) a confident identification is false whenever some constant's
     error exceeds three reported stds, which calibrated noise makes happen at a small rate for
     every agent; the guard only avoids the predictable ones; (5) the simulated joints give a
-    little under load (about 0.1 mm at 25 N), which biases the estimate.
+    little under load (about 0.1 mm at 25 N), which biases the estimate; (6) its rollouts are
+    kinematic: a joint held by stiction, or a narrow stop's margin, cuts a sweep short of what
+    was predicted, and on ``LinkageHard-v0`` some two-joint chains run out of the 500-step
+    budget this way (the docs' benchmarks page gives the measured rate).
     """
 
     name: ClassVar[str] = ORACLE_NAME
@@ -298,6 +139,7 @@ class Oracle:
         self._plan: Plan | None = None
         self._alternatives: list[Plan] = []
         self.rollout_steps = 0  # physics steps run in copies
+        self.filtered = 0  # actions replaced by a brake after their trial
         self.guard_checks = 0
 
     def found_mobility(self) -> int | None:
@@ -312,16 +154,22 @@ class Oracle:
         if self._left <= 0 or self._plan is None:
             self._replan()
         self._left -= 1
-        action = self._act(self._plan)
-        if action is None:  # heading into a stop's margin: plan again from here
+        world = self.env._sim()
+        qo = world.object_joints()
+        self._moving = qo - self._last_qo
+        self._last_qo = qo
+        action = self._act(self._plan, world, self._moving)
+        if action is None:  # heading into a stop's margin or whipping: plan again from here
             self._replan()
-            action = self._act(self._plan) or self._brake()
+            action = (self._act(self._plan, world, self._moving)
+                      or self._brake(world))
+        action = self._filtered(action, world)
         if self.guard and self._near_claim() and self._claims_falsely(action):
             for plan in self._alternatives:
-                other = self._act(plan)
+                other = self._act(plan, world, self._moving)
                 if other is not None and self._safe(plan) and not self._claims_falsely(other):
                     self._plan = plan
-                    return other, state
+                    return self._filtered(other, world), state
         return action, state
 
     # -- the truth and the information so far -------------------------------------------------
@@ -345,6 +193,10 @@ class Oracle:
         self._hi = stops[:, 1] - self.stop_margin * self._width
         start = env._sim().object_joints()
         self._seen = (start.copy(), start.copy())
+        self._last_qo, self._moving = start.copy(), np.zeros(self.p)
+        actuation = env.robot.actuation
+        self._step_limit = (self.closure.rate_limit * actuation.max_speed
+                            * actuation.control_period)
         if self.p == 0:
             self._candidates = [(np.zeros(0), s) for s in (1.0, -1.0)]
         elif self.p == 1:
@@ -407,10 +259,12 @@ class Oracle:
         subsets = None
         for _ in range(self.horizon):
             drive = self.closure.drive(qa, qo, direction, sign, subsets)
+            if drive is None and subsets is not None:  # the partition nears a singular pose
+                drive = self.closure.drive(qa, qo, direction, sign)
             if drive is None:
                 break
             subset, _, arm, obj = drive
-            subsets = [subset]  # the partition is kept over one prediction
+            subsets = [subset]  # the partition is kept while it can drive
             qa = qa + arm * speed * period
             qo = qo + obj * speed * period
             if self._into_stop(qo, obj):
@@ -454,6 +308,7 @@ class Oracle:
         posterior = self.env.identifier.posterior
         undecided = not (posterior.structure == self.structure
                          and posterior.probability >= IDENTIFIED_PROBABILITY)
+        current = self._plan[0] if self._plan is not None and self._plan[2] > 0.0 else None
         scored = []
         for d, sign in self._candidates:
             qa, qo = self._rollout(d, sign)
@@ -462,8 +317,11 @@ class Oracle:
             cost = self._cost(qa, qo)
             if undecided:
                 cost += COVERAGE_WEIGHT * self._coverage_shortfall(qo)
-            # a path cut short before the next re-plan ranks after every full one
-            scored.append((cost if len(qa) >= self.replan else math.inf, -len(qa), d, sign))
+            if d is current:  # the sweep in progress goes on to the stop's margin
+                cost -= COMMIT
+            elif len(qa) < self.replan:  # a new path cut short ranks after every full one
+                cost = math.inf
+            scored.append((cost, -len(qa), d, sign))
         scored.sort(key=lambda s: (s[0], s[1]))
         plans = [(d, sign, 1.0) for _, _, d, sign in scored]
         self._plan, self._left = None, self.replan
@@ -478,86 +336,6 @@ class Oracle:
         self._alternatives = [p for p in plans if self._plan is None or p[0] is not self._plan[0]]
         if self._plan is None:
             self._plan = (np.zeros(self.p), 0.0, 0.0)  # nothing safe: hold still
-
-    # -- acting -------------------------------------------------------------------------------
-
-    def _act(self, plan: Plan | None, world: Any = None) -> Action | None:
-        """The action that drives along the plan from the (true) state of ``world`` (default
-        the environment's); a brake if no partition can; None if it would carry a joint into
-        a stop's margin."""
-        if plan is None:
-            return None
-        d, sign, speed = plan
-        world = world or self.env._sim()
-        qa, qo = world.joint_positions(), world.object_joints()
-        drive = (None if speed == 0.0
-                 else self.closure.drive(qa, qo, d * self._width, sign))
-        if drive is None:
-            return self._brake(world)
-        subset, u, _, obj = drive
-        speed = self._stop_speed(qo, obj, speed)
-        if speed < MIN_SPEED:
-            return None
-        pas = np.zeros(N_JOINTS, dtype=np.int8)
-        move = np.zeros(N_JOINTS, dtype=np.float32)
-        pas[list(subset)] = 1
-        move[list(subset)] = np.clip(u * speed, -1.0, 1.0)
-        return {"pas": pas, "move": move}
-
-    def _stop_speed(self, qo: FloatArray, rate: FloatArray, speed: float) -> float:
-        """The largest speed fraction, up to ``speed``, at which a step's motion (at
-        ``rate`` per unit of top speed, with ``LOOKAHEAD`` for the servos' lag) keeps every
-        joint moving toward a stop out of that stop's margin."""
-        if not self.p:
-            return speed
-        reach = rate * self.env.robot.actuation.max_speed * self.env.robot.actuation.control_period
-        reach = LOOKAHEAD * reach
-        room = np.where(reach > 0.0, self._hi - qo, qo - self._lo)
-        need = np.abs(reach)
-        limits = np.where(need > 0.0, np.maximum(room, 0.0) / np.maximum(need, 1e-12), np.inf)
-        return float(min(speed, np.min(limits)))
-
-    def _brake(self, world: Any = None) -> Action:
-        """Slow the partition in force (every joint if none is) to ``BRAKE`` of its joints'
-        present rates: a stop from full speed within one step loads the object most."""
-        world = world or self.env._sim()
-        partition = self.env.partition
-        pas = (partition if partition.any() else np.ones(N_JOINTS, dtype=bool)).astype(np.int8)
-        rates = world.joint_velocities() / self.env.robot.actuation.max_speed
-        move = np.where(pas.astype(bool), np.clip(BRAKE * rates, -1.0, 1.0), 0.0)
-        return {"pas": pas, "move": move.astype(np.float32)}
-
-    def _safe(self, plan: Plan) -> bool:
-        """Whether the plan's closed-loop drive keeps the peak load under ``load_margin`` of
-        the object's true thresholds for ``replan + 1`` steps in a copy of the true world."""
-        world = copy.deepcopy(self.env._sim())
-        limits = (self.limits.damage_force, self.limits.damage_torque)
-        top = self.env.robot.actuation.max_speed
-        for _ in range(self.replan + 1):
-            action = self._act(plan, world) or self._brake(world)
-            world.step(action["pas"].astype(bool), action["move"].astype(float) * top, limits)
-            self.rollout_steps += 1
-            force, torque = world.peak
-            if max(force / limits[0], torque / limits[1]) > self.load_margin:
-                return False
-        return True
-
-    def _near_claim(self) -> bool:
-        posterior = self.env.identifier.posterior
-        std = posterior.std_array()
-        if posterior.structure is None or std is None:
-            return False
-        return worst_std_ratio(posterior.structure, std) <= GUARD_RATIO
-
-    def _claims_falsely(self, action: Action) -> bool:
-        """Whether ``action`` would end the episode in a false identification, tried in a copy
-        of the whole environment (identifier included) whose sensors draw fresh noise."""
-        env = copy.deepcopy(self.env)
-        env.np_random = np.random.default_rng(self._rng.integers(2**63))
-        env.step(action)
-        self.rollout_steps += 1
-        self.guard_checks += 1
-        return bool(env._identified and not env.identification_right())
 
 
 class OracleFactory:
