@@ -135,6 +135,12 @@ def test_a_fragile_object_breaks_at_its_own_threshold_on_the_substep():
         assert world.substep_load()[0] > own >= max(i["interaction_force"] for i in infos[:-1])
 
 
+REWARD_SUM_TOLERANCE = 1e-7
+"""Of the 60 rewards' sum (about 9): the reward reads the identifier's least-squares belief,
+whose last bits follow the CPU's BLAS kernels (the same code and pins gave sums 1.6e-9 apart on
+two machines), while any change to the belief or the reward moves the sum by 1e-4 or more."""
+
+
 def test_defaults_change_no_episode():
     """The joints recorded before the hidden dynamics existed (60 steps of sampled actions),
     and the rewards, which read the identifier's belief, since its std includes model error."""
@@ -159,7 +165,7 @@ def test_defaults_change_no_episode():
             rewards.append(reward)
             assert not (term or trunc)
         np.testing.assert_allclose(obs["joint_pos"], joint_pos, rtol=0, atol=1e-9)
-        assert sum(rewards) == pytest.approx(total, abs=1e-9)
+        assert sum(rewards) == pytest.approx(total, abs=REWARD_SUM_TOLERANCE)
         assert not env.unwrapped.world.clutches
 
 

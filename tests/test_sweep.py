@@ -172,8 +172,9 @@ def finished_runs(out) -> dict[str, int]:
 
 RUNS = len(SWEEP["configs"]) * 2
 """Runs of the swept fixture's sweep (two training seeds)."""
-KILL_DEADLINE = 60.0
-"""Seconds the killed sweep may take to finish its first run before the test gives up."""
+KILL_DEADLINE = 600.0
+"""Seconds the killed sweep may take to finish its first run before the test gives up (a run
+takes seconds on an idle machine; on 2 cores shared with two evaluations it took over 60 s)."""
 
 
 @pytest.mark.slow
