@@ -45,6 +45,7 @@ from kinexplore.agents.evaluation.summary import (
 )
 from kinexplore.agents.names import resolve_agents
 from kinexplore.constants import TEST_SEEDS_FROM
+from kinexplore.envs.registration import ENV_IDS
 
 BASE_AGENTS = ("random", "random+shield", "paper-pipeline", "paper-circle", "paper-line",
                "info-seeking", "mobility-search", "ppo-linkage", "ppo-linkage+shield")
@@ -98,7 +99,7 @@ def load_parts(out: Path) -> tuple[list[Episode], dict[str, dict]]:
             continue
         data = json.loads(path.read_text())
         stamps[path.stem] = data["stamp"]
-        for agent in {d["agent"] for d in data["episodes"]}:
+        for agent in dict.fromkeys(d["agent"] for d in data["episodes"]):  # in play order
             by_agent[agent] = [Episode(**d) for d in data["episodes"] if d["agent"] == agent]
     return [e for eps in by_agent.values() for e in eps], stamps
 
@@ -143,36 +144,117 @@ def report(env_id: str, development: bool) -> None:
     print(text)
 
 
-def overall(development: bool) -> None:
-    """The false identifications and the calibration over every reported environment."""
-    root = RESULTS / ("limit-dev" if development else "limit")
-    episodes: list[Episode] = []
-    stamps: dict[str, dict] = {}
-    for out in sorted(p for p in root.iterdir() if p.is_dir()):
-        eps, parts = load_parts(out)
-        episodes += [e for e in eps if not e.privileged]
-        stamps.update({f"{out.name}/{k}": v for k, v in parts.items()})
+HEADROOM_POINTS = 0.10
+"""Headroom on a tier (issue 23): the best non-privileged agent's success at least this far
+below the oracle's, or its median steps at least :data:`HEADROOM_RATIO` times the oracle's,
+with 95 % intervals that do not overlap."""
+HEADROOM_RATIO = 1.5
+REFERENCE = "random+shield"
+"""The like-for-like peer of every shielded agent, shown beside the best in the headline."""
+
+
+def best_agent(rows: list[dict]) -> dict:
+    """The best non-privileged row: the fewest median steps to success (a failure counts as
+    the budget, so the median also reads success), then the highest success."""
+    return min((r for r in rows if not r["privileged"]),
+               key=lambda r: (r["median_steps_to_success"], -r["success_rate"]))
+
+
+def has_headroom(oracle: dict, row: dict) -> bool:
+    """Whether ``row`` is :data:`HEADROOM_POINTS` below the ``oracle`` row's success or
+    :data:`HEADROOM_RATIO` times its median steps, with 95 % intervals that do not overlap."""
+    points = (oracle["success_rate"] - row["success_rate"] >= HEADROOM_POINTS
+              and row["success_ci"][1] < oracle["success_ci"][0])
+    ratio = row["median_steps_to_success"] / oracle["median_steps_to_success"]
+    return points or (ratio >= HEADROOM_RATIO
+                      and row["median_steps_ci"][0] > oracle["median_steps_ci"][1])
+
+
+def headroom(oracle: dict, rows: list[dict]) -> str:
+    """The tier's headroom: held if every non-privileged agent leaves it (:func:`has_headroom`),
+    else the agents that do not."""
+    short = [r["agent"] for r in rows if not r["privileged"] and not has_headroom(oracle, r)]
+    return "headroom" if not short else "no headroom against " + ", ".join(sorted(short))
+
+
+def headline(rows: list[dict]) -> str:
+    """One line per environment: the oracle, the best non-privileged agent, random+shield."""
+    def cell(r: dict) -> str:
+        lo, hi = r["success_ci"]
+        slo, shi = r["median_steps_ci"]
+        return (f"{r['success_rate']:.1%} [{lo:.0%}, {hi:.0%}], {r['median_steps_to_success']:g} "
+                f"[{slo:g}, {shi:g}] steps, {r['damage_rate']:.1%} damaged")
+
+    lines = []
+    for env in sorted({r["env"] for r in rows}):
+        here = [r for r in rows if r["env"] == env]
+        oracle = next((r for r in here if r["agent"] == ORACLE), None)
+        best = best_agent(here)
+        lines.append(f"{env}:")
+        if oracle is not None:
+            lines.append(f"  oracle *        {cell(oracle)}")
+        ratio = (f"{best['median_steps_to_success'] / oracle['median_steps_to_success']:.2f}x "
+                 f"the oracle's steps; {headroom(oracle, here)}" if oracle is not None else "")
+        lines.append(f"  best: {best['agent']:<18} {cell(best)}"
+                     + (f"  ({ratio})" if ratio else ""))
+        lines += [f"  {REFERENCE:<24} {cell(r)}" for r in here if r["agent"] == REFERENCE]
+    return "\n".join(lines)
+
+
+def pooled(episodes: list[Episode]) -> tuple[dict, list[str]]:
+    """False identifications (rate of the episodes and of the confident identifications, with
+    Wilson intervals) and calibration over ``episodes``: the JSON entry and the text lines."""
     false_ids = sum(e.false_identification for e in episodes)
     confident = sum(e.identified_step is not None for e in episodes)
-    lo, hi = wilson_interval(false_ids, len(episodes))
+    lo, hi = wilson_interval(false_ids, max(len(episodes), 1))
     clo, chi = wilson_interval(false_ids, max(confident, 1))
     calib = calibration(episodes)
     envs = sorted({e.env.split("/")[-1] for e in episodes})
-    text = "\n".join([
-        f"every non-privileged agent on {', '.join(envs)}: {len(episodes)} episodes, "
-        f"{confident} confident identifications",
-        f"false identifications: {false_ids} ({false_ids / len(episodes):.2%} of episodes, 95 % "
-        f"[{lo:.2%}, {hi:.2%}]; {false_ids / max(confident, 1):.2%} of confident "
+    lines = [
+        f"  {', '.join(envs)}: {len(episodes)} episodes, {confident} confident identifications",
+        f"  false identifications: {false_ids} ({false_ids / max(len(episodes), 1):.2%} of "
+        f"episodes, 95 % [{lo:.2%}, {hi:.2%}]; {false_ids / max(confident, 1):.2%} of confident "
         f"identifications, [{clo:.2%}, {chi:.2%}])",
-        f"calibration at identifications with the right structure ({calib['constants']} "
+        f"  calibration at identifications with the right structure ({calib['constants']} "
         f"constants): " + ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}"
                                     for k in (1, 2, 3)) + " reported std",
-    ])
+    ]
+    entry = {"envs": envs, "episodes": len(episodes), "confident": confident,
+             "false_identifications": false_ids, "interval": [lo, hi],
+             "interval_of_confident": [clo, chi], "calibration": calib}
+    return entry, lines
+
+
+def overall(development: bool) -> None:
+    """The headline per environment (the oracle, the best non-privileged agent and
+    random+shield), and the false identifications and the calibration of the non-privileged
+    agents pooled over the three base ids (:data:`~kinexplore.envs.registration.ENV_IDS`) and
+    over every reported environment, and of the oracle apart."""
+    root = RESULTS / ("limit-dev" if development else "limit")
+    episodes: list[Episode] = []
+    privileged: list[Episode] = []
+    stamps: dict[str, dict] = {}
+    rows: list[dict] = []
+    for out in sorted(p for p in root.iterdir() if p.is_dir()):
+        eps, parts = load_parts(out)
+        episodes += [e for e in eps if not e.privileged]
+        privileged += [e for e in eps if e.privileged]
+        rows += summarize(eps)["rows"]
+        stamps.update({f"{out.name}/{k}": v for k, v in parts.items()})
+    groups = {"base ids": [e for e in episodes if e.env in ENV_IDS], "every environment": episodes,
+              "the oracle apart": privileged}
+    entries: dict[str, dict] = {}
+    lines = ["headline (success with 95 % interval, median steps to success with its interval, "
+             "damage; * privileged):", headline(rows)]
+    for label, group in groups.items():
+        if group:
+            entries[label], text = pooled(group)
+            who = "the oracle" if label == "the oracle apart" else "every non-privileged agent"
+            lines += ["", f"{label}, {who}:", *text]
+    text = "\n".join(lines)
     (root / "overall.txt").write_text(text + "\n")
     (root / "overall.json").write_text(json.dumps(
-        {"stamps": stamps, "episodes": len(episodes), "confident": confident,
-         "false_identifications": false_ids, "interval": [lo, hi],
-         "interval_of_confident": [clo, chi], "calibration": calib}, indent=1) + "\n")
+        {"stamps": stamps, **entries, "rows": rows}, indent=1, default=float) + "\n")
     print(text)
 
 

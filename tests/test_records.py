@@ -26,10 +26,21 @@ def _history_available() -> bool:
     return _git("rev-parse", "--is-shallow-repository").stdout.strip() == "false"
 
 
+REPORTS = {"summary.json", "overall.json"}
+"""Files written from other records' episodes (their stamps are those records')."""
+
+
 def records() -> list[Path]:
-    """Each record: a JSON file at the top of results/, or a folder with its stamp.json."""
+    """Each record: a JSON file at the top of results/, a folder with its stamp.json, or the
+    parts of a folder of environments (``limit/<env>/<part>.json``, each with its stamp)."""
     files = sorted(RESULTS.glob("*.json"))
-    folders = sorted(p / "stamp.json" for p in RESULTS.iterdir() if p.is_dir())
+    folders: list[Path] = []
+    for folder in sorted(p for p in RESULTS.iterdir() if p.is_dir()):
+        parts = sorted(q for q in folder.glob("*/*.json") if q.name not in REPORTS)
+        if parts and not (folder / "stamp.json").exists():
+            folders += parts
+        else:
+            folders.append(folder / "stamp.json")
     return files + folders
 
 

@@ -190,24 +190,26 @@ PRIVILEGED_MARK = " *"
 
 
 def _pct(value: float, ci: Sequence[float]) -> str:
-    return f"{value:4.0%} [{ci[0]:.0%},{ci[1]:.0%}]"
+    """A rate to a tenth of a percent (1 of 200 episodes is 0.5 %), its interval to a percent."""
+    return f"{value:.1%} [{ci[0]:.0%},{ci[1]:.0%}]"
 
 
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a text table (rates and medians with their 95 % intervals)."""
-    head = (f"{'agent':<{AGENT_WIDTH}} {'env':<13} {'n':>4} {'success':>15} {'steps':>15} "
-            f"{'damaged':>15} {'false id':>15} {'peak N':>7}")
+    env_width = max([13, *(len(r["env"].split("/")[-1]) for r in summary["rows"])])
+    head = (f"{'agent':<{AGENT_WIDTH}} {'env':<{env_width}} {'n':>4} {'success':>17} "
+            f"{'steps':>15} {'damaged':>17} {'false id':>17} {'peak N':>7}")
     lines = [head, "-" * len(head)]
     for r in summary["rows"]:
         lo, hi = r["median_steps_ci"]
-        steps = f"{r['median_steps_to_success']:.0f} [{lo:.0f},{hi:.0f}]"
+        steps = f"{r['median_steps_to_success']:g} [{lo:g},{hi:g}]"
         name = r["agent"] + (PRIVILEGED_MARK if r.get("privileged") else "")
         lines.append(
-            f"{name:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<13} {r['n']:>4} "
-            f"{_pct(r['success_rate'], r['success_ci']):>15} "
+            f"{name:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<{env_width}} {r['n']:>4} "
+            f"{_pct(r['success_rate'], r['success_ci']):>17} "
             f"{steps:>15} "
-            f"{_pct(r['damage_rate'], r['damage_ci']):>15} "
-            f"{_pct(r['false_identification_rate'], r['false_identification_ci']):>15} "
+            f"{_pct(r['damage_rate'], r['damage_ci']):>17} "
+            f"{_pct(r['false_identification_rate'], r['false_identification_ci']):>17} "
             f"{r['median_peak_force_n']:7.1f}")
     lines.append("success: identified confidently, right and within 1 mm / 0.5 deg, undamaged; "
                  "steps: median steps to success (a failure counts as the budget); peak N: "
