@@ -101,8 +101,9 @@ class Oracle(SafeDrive):
     every agent; the guard only avoids the predictable ones; (5) the simulated joints give a
     little under load (about 0.1 mm at 25 N), which biases the estimate; (6) its rollouts are
     kinematic: a joint held by stiction, or a narrow stop's margin, cuts a sweep short of what
-    was predicted, and on ``LinkageHard-v0`` some two-joint chains run out of the 500-step
-    budget this way (the docs' benchmarks page gives the measured rate).
+    was predicted; (7) under ``LinkageHard-v0``'s noisier encoders a two-joint chain's worst
+    std falls as one over the root of the samples, too slowly for the 500-step budget on some
+    objects (the docs' benchmarks page gives the measured rates).
     """
 
     name: ClassVar[str] = ORACLE_NAME
