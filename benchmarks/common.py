@@ -78,6 +78,12 @@ def machine() -> dict:
             "cpus": __import__("os").cpu_count()}
 
 
+RECORD_PATHS = (":(exclude)benchmarks/results", ":(exclude)docs/images")
+"""What the benchmarks write, left out of the uncommitted-changes check: a script that rewrites
+a committed record or figure leaves the code it measures as it was, so the records taken after
+it in one run are of the commit still."""
+
+
 def stamp(*packages: str) -> dict:
     """Where a record comes from: the commit (and whether the tree had changes), the UTC date,
     and :func:`machine` with the versions of ``packages`` added."""
@@ -97,8 +103,8 @@ def stamp(*packages: str) -> dict:
             versions[name] = version(name)
         except PackageNotFoundError:
             versions[name] = None
-    return {"commit": git("rev-parse", "HEAD"), "uncommitted_changes": bool(git("status",
-            "--porcelain", "--untracked-files=no")),
+    return {"commit": git("rev-parse", "HEAD"), "uncommitted_changes": bool(git(
+            "status", "--porcelain", "--untracked-files=no", "--", ".", *RECORD_PATHS)),
             "date_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             **machine(), **versions}
 
