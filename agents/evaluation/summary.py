@@ -241,25 +241,33 @@ def plot_success(episodes: list[Episode], path: str | Path, title: str = "") -> 
 
     envs = sorted({e.env for e in episodes})
     agents = sorted({e.agent for e in episodes})
-    colours = {a: plt.cm.tab10(i % 10) for i, a in enumerate(agents)}
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.6 * len(envs), 3.8), squeeze=False,
-                             sharey=True)
+    privileged = {e.agent for e in episodes if e.privileged}
+    ordinary = [a for a in agents if a not in privileged]
+    palette = plt.cm.tab20 if len(ordinary) > 10 else plt.cm.tab10  # a colour per agent
+    colours = {a: palette(i % palette.N) for i, a in enumerate(ordinary)}
+    colours.update({a: "black" for a in privileged})  # the limit, drawn apart
+    fig, axes = plt.subplots(1, len(envs), figsize=(4.6 * len(envs) + 2.2, 3.8),
+                             squeeze=False, sharey=True)
     for ax, env in zip(axes[0], envs, strict=True):
         for agent in agents:
             eps = [e for e in episodes if e.env == env and e.agent == agent]
             if not eps:
                 continue
             c = success_curve(eps)
+            mark = f"{PRIVILEGED_MARK} (privileged)" if agent in privileged else ""
             ax.step(c["steps"], c["share"], where="post", color=colours[agent],
-                    label=f"{agent} (n={len(eps)})")
-            ax.fill_between(c["steps"], c["low"], c["high"], step="post", alpha=0.15,
+                    lw=2.0 if agent in privileged else 1.2,
+                    ls="--" if agent in privileged else "-",
+                    label=f"{agent}{mark} (n={len(eps)})")
+            ax.fill_between(c["steps"], c["low"], c["high"], step="post", alpha=0.12,
                             color=colours[agent], lw=0)
         ax.set_title(env.split("/")[-1])
         ax.set_xlabel("step budget")
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("identified safely within budget")
-    axes[0][0].legend(fontsize=7, loc="upper left")
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                       borderaxespad=0.0)
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
