@@ -245,7 +245,7 @@ def plot_success(episodes: list[Episode], path: str | Path, title: str = "") -> 
     ordinary = [a for a in agents if a not in privileged]
     palette = plt.cm.tab20 if len(ordinary) > 10 else plt.cm.tab10  # a colour per agent
     colours = {a: palette(i % palette.N) for i, a in enumerate(ordinary)}
-    colours.update({a: "black" for a in privileged})  # the limit, drawn apart
+    colours.update({a: (0.0, 0.0, 0.0, 1.0) for a in privileged})  # the limit, in black
     fig, axes = plt.subplots(1, len(envs), figsize=(4.6 * len(envs) + 2.2, 3.8),
                              squeeze=False, sharey=True)
     for ax, env in zip(axes[0], envs, strict=True):
