@@ -22,8 +22,8 @@ paired comparisons are reported (``MIN_PAIRED_SEEDS`` of the summary)."""
 DEFAULT_AGENTS = ("paper-pipeline", "info-seeking", "random")
 """The agents of a plain ``kinexplore evaluate``: the paper's procedure, the strongest scripted
 explorer and random exploration, the reference of the paired comparisons; with the default
-episodes they play in about a minute on 2 cores (benchmarks/results/evaluate_defaults.txt),
-every scripted agent (``--all-agents``) in about twice that."""
+episodes they play in under half a minute on 2 cores (26 s on a fresh clone,
+benchmarks/results/evaluate_defaults.txt)."""
 PARALLEL_FROM = 20
 """Fewest episodes that ``kinexplore evaluate`` plays in one process per CPU by default: a
 worker process starts in about 2 s of CPU (its imports), about what 10 episodes of a scripted

@@ -86,9 +86,10 @@ class Fragility:
 
     force : range of the force (N) above which the object breaks: 50 N to 150 N, the fixed
         threshold of ``Linkage-v0`` (so a fragile object is never stronger than a standard
-        one).  50 N is three times the median peak force of the info-seeking agent on
-        ``Linkage-v0`` (16 N, benchmarks/results/tiers.txt), so that careful exploration is
-        safe, yet within reach of servos that fight the closure.
+        one).  50 N is about two and a half times the median peak force of the
+        info-seeking agent on ``Linkage-v0`` (18.5 N on development seeds 30000-30029,
+        benchmarks/results/tiers.txt), so that careful exploration is safe, yet within reach
+        of servos that fight the closure.
     torque : range of the torque (N m) above which it breaks: 10 N m to ``Linkage-v0``'s
         30 N m, in the same proportion.
     """

@@ -31,12 +31,13 @@ REPORTS = {"summary.json", "overall.json"}
 
 
 def records() -> list[Path]:
-    """Each record: a JSON file at the top of results/, a folder with its stamp.json, or the
-    parts of a folder of environments (``limit/<env>/<part>.json``, each with its stamp)."""
+    """Each record: a JSON file at the top of results/, a folder with its stamp.json, or else
+    every JSON file in a folder, each with its stamp (``cleanrl/<run>.json``, the parts of a
+    folder of environments ``limit/<env>/<part>.json``)."""
     files = sorted(RESULTS.glob("*.json"))
     folders: list[Path] = []
     for folder in sorted(p for p in RESULTS.iterdir() if p.is_dir()):
-        parts = sorted(q for q in folder.glob("*/*.json") if q.name not in REPORTS)
+        parts = sorted(q for q in folder.rglob("*.json") if q.name not in REPORTS)
         if parts and not (folder / "stamp.json").exists():
             folders += parts
         else:
