@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from bench_pipeline import calibration
+from bench_pipeline import calibration, within_text
 from common import RESULTS, seed_split, stamp, stamp_line
 
 from kinexplore.agents.evaluation.episode import Episode
@@ -130,7 +130,7 @@ def report(env_id: str, development: bool) -> None:
     if gaps:
         lines += ["", "gap to the limit (median steps over the oracle's on the seeds both "
                   "solve, paired bootstrap):", format_gaps(gaps)]
-    within = ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}" for k in (1, 2, 3))
+    within = within_text(calib)
     lines += ["", f"calibration (non-privileged agents, identifications with the right "
               f"structure, {calib['constants']} constants): {within} reported std"]
     text = "\n".join(lines)
@@ -216,8 +216,7 @@ def pooled(episodes: list[Episode]) -> tuple[dict, list[str]]:
         f"episodes, 95 % [{lo:.2%}, {hi:.2%}]; {false_ids / max(confident, 1):.2%} of confident "
         f"identifications, [{clo:.2%}, {chi:.2%}])",
         f"  calibration at identifications with the right structure ({calib['constants']} "
-        f"constants): " + ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}"
-                                    for k in (1, 2, 3)) + " reported std",
+        f"constants): {within_text(calib)} reported std",
     ]
     entry = {"envs": envs, "episodes": len(episodes), "confident": confident,
              "false_identifications": false_ids, "interval": [lo, hi],
@@ -241,15 +240,16 @@ def overall(development: bool) -> None:
         privileged += [e for e in eps if e.privileged]
         rows += summarize(eps)["rows"]
         stamps.update({f"{out.name}/{k}": v for k, v in parts.items()})
-    groups = {"base ids": [e for e in episodes if e.env in ENV_IDS], "every environment": episodes,
-              "the oracle apart": privileged}
+    everyone = "every non-privileged agent"
+    groups = (("base ids", everyone, [e for e in episodes if e.env in ENV_IDS]),
+              ("every environment", everyone, episodes),
+              ("the oracle apart", "the oracle", privileged))
     entries: dict[str, dict] = {}
     lines = ["headline (success with 95 % interval, median steps to success with its interval, "
              "damage; * privileged):", headline(rows)]
-    for label, group in groups.items():
+    for label, who, group in groups:
         if group:
             entries[label], text = pooled(group)
-            who = "the oracle" if label == "the oracle apart" else "every non-privileged agent"
             lines += ["", f"{label}, {who}:", *text]
     text = "\n".join(lines)
     (root / "overall.txt").write_text(text + "\n")

@@ -52,6 +52,11 @@ def calibration(episodes) -> dict:
             "median_abs_z": float(np.median(z)) if len(z) else float("nan")}
 
 
+def within_text(calib: dict) -> str:
+    """:func:`calibration`'s shares as text: ``"77.6% within 1, 97.0% within 2, ..."``."""
+    return ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}" for k in CALIBRATION_SIGMAS)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -89,7 +94,7 @@ def record(agents: dict, args: argparse.Namespace, script: str) -> str:
     plot_success(episodes, out / "success.png",
                  title=f"{args.env}, {record['split']} seeds {seeds[0]}-{seeds[-1]}, "
                        f"commit {record['commit'][:7]}")
-    within = ", ".join(f"{calib[f'within_{k}_std']:.1%} within {k}" for k in CALIBRATION_SIGMAS)
+    within = within_text(calib)
     text = "\n".join([
         f"{args.env}: {args.episodes} {record['split']} seeds from {args.seed} "
         f"({elapsed / 60:.1f} min)", stamp_line(where),
