@@ -28,6 +28,7 @@ import argparse
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from bench_pipeline import calibration, within_text
@@ -104,6 +105,32 @@ def load_parts(out: Path) -> tuple[list[Episode], dict[str, dict]]:
     return [e for eps in by_agent.values() for e in eps], stamps
 
 
+def failures(episodes: list[Episode]) -> list[str]:
+    """Where each agent fails: its false identifications by true and claimed structure
+    (``rigid`` for the structure without joints), its damaged and unidentified episodes by true
+    structure, and its own calibration within 2 and 3 reported std."""
+    def name(structure: str | None) -> str:
+        return structure or "rigid"
+
+    lines = []
+    for agent in dict.fromkeys(e.agent for e in episodes):
+        mine = [e for e in episodes if e.agent == agent]
+        kinds = {
+            "false": Counter(f"{name(e.true_structure)}->{name(e.found_structure)}"
+                             for e in mine if e.false_identification),
+            "damaged": Counter(name(e.true_structure) for e in mine if e.damaged),
+            "unidentified": Counter(name(e.true_structure) for e in mine
+                                    if e.identified_step is None and not e.damaged),
+        }
+        calib = calibration(mine)
+        parts = [f"{kind} {sum(c.values())} ({', '.join(f'{k} {v}' for k, v in c.most_common())})"
+                 for kind, c in kinds.items() if c]
+        lines.append(f"  {agent}{' *' if mine[0].privileged else ''}: "
+                     + ("; ".join(parts) or "no failure")
+                     + f"; calibration ({calib['constants']} constants) {within_text(calib)} std")
+    return lines
+
+
 def report(env_id: str, development: bool) -> None:
     out = folder(env_id, development)
     episodes, stamps = load_parts(out)
@@ -133,6 +160,8 @@ def report(env_id: str, development: bool) -> None:
     within = within_text(calib)
     lines += ["", f"calibration (non-privileged agents, identifications with the right "
               f"structure, {calib['constants']} constants): {within} reported std"]
+    lines += ["", "failures by true structure (false: true->claimed; unidentified: the budget "
+              "or a physics failure), and each agent's calibration:", *failures(episodes)]
     text = "\n".join(lines)
     (out / "table.txt").write_text(text + "\n")
     (out / "summary.json").write_text(json.dumps(
