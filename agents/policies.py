@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..baselines.contract import Action, Observation
+from ..envs.prior import PublicPrior
 from ..envs.wrappers import (
     ObservationScaler,
     box_to_dict,  # the training wrapper's own rule, re-exported
@@ -209,7 +210,8 @@ class LearnedAgentFactory:
         return self._model
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = ()) -> PolicyAgent | ShieldedAgent:
+                 candidates: tuple[str, ...] = (),
+                 prior: PublicPrior | None = None) -> PolicyAgent | ShieldedAgent:
         model = self.model()
         if seed is not None:
             model.set_random_seed(int(seed))

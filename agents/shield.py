@@ -25,6 +25,7 @@ import numpy as np
 
 from ..baselines.contract import Agent, AgentFactory
 from ..baselines.motion import govern
+from ..envs.prior import PublicPrior
 from ..envs.robot import robot_of
 from ..identification.chain import DEFAULT_CANDIDATES
 from ..identification.kinematics import Actuation, DualArmRobot
@@ -104,5 +105,7 @@ class shielded_factory:  # noqa: N801  (used like a function)
         self.factory = factory
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> ShieldedAgent:
-        return ShieldedAgent(self.factory(robot, seed=seed, candidates=candidates), robot)
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES,
+                 prior: PublicPrior | None = None) -> ShieldedAgent:
+        return ShieldedAgent(self.factory(robot, seed=seed, candidates=candidates,
+                                          prior=prior), robot)

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..constants import N_JOINTS
+from ..envs.prior import PublicPrior
 from ..identification.chain import DEFAULT_CANDIDATES
 from ..identification.kinematics import DualArmRobot
 from .base import ScriptedAgent, make_action
@@ -30,9 +31,10 @@ class MobilitySearchAgent(ScriptedAgent):
     name = "mobility-search"
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES, **search: Any) -> None:
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES,
+                 prior: PublicPrior | None = None, **search: Any) -> None:
         self._search_options = search
-        super().__init__(robot, seed=seed, candidates=candidates)
+        super().__init__(robot, seed=seed, candidates=candidates, prior=prior)
 
     def reset(self) -> None:
         super().reset()

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..constants import N_JOINTS, PARAM_SLOTS
+from ..envs.prior import PublicPrior
 from ..identification.chain import DEFAULT_CANDIDATES, chain_model
 from ..identification.kinematics import DualArmRobot
 from ..identification.online import PoseSamples
@@ -86,11 +87,13 @@ class ScriptedAgent:
     name = "scripted"
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> None:
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES,
+                 prior: PublicPrior | None = None) -> None:
         if not isinstance(robot, DualArmRobot):
             raise TypeError("agents are built from the public robot model (a DualArmRobot)")
         self.robot = robot
         self.candidates = tuple(candidates)
+        self.prior = prior  # the environment's public distribution, when it is handed one
         self.seed = seed
         self.rng = np.random.default_rng(agent_stream(seed))  # never the environment's stream
         self.mobility: int | None = None

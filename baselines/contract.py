@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..envs.prior import PublicPrior
 from ..identification.kinematics import DualArmRobot
 
 AGENT_STREAM = 0x6B6E_6167  # "knag": kinexplore agent
@@ -51,11 +52,14 @@ class Agent(Protocol):
 
 
 class AgentFactory(Protocol):
-    """Builds an agent from the public robot model, a seed and the candidate structures the
-    environment's identifier selects among (a scripted agent's class is one)."""
+    """Builds an agent from the public robot model, a seed, the candidate structures the
+    environment's identifier selects among and the environment's public prior (its
+    distribution of objects and sensing, :class:`~kinexplore.envs.prior.PublicPrior`; never
+    one object's draw) -- a scripted agent's class is one."""
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = ...) -> Agent: ...
+                 candidates: tuple[str, ...] = ...,
+                 prior: PublicPrior | None = None) -> Agent: ...
 
 
 def agent_stream(seed: int | None) -> np.random.SeedSequence:

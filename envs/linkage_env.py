@@ -16,7 +16,15 @@ from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
 from .config import coerce
 from .dynamics import HiddenDynamics, ObjectDynamics, draw_dynamics, draw_stops
 from .linkage import PRESETS, Linkage, LinkageRanges, random_linkage
-from .robot import POSE_NOISE_FLOOR, ArmPhysics, RelativePose, default_robot, with_actuation
+from .prior import PublicPrior
+from .robot import (
+    POSE_NOISE_FLOOR,
+    ArmPhysics,
+    RelativePose,
+    SteadyLoad,
+    default_robot,
+    with_actuation,
+)
 from .sensors import Disturbance, SensorNoise
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
@@ -168,6 +176,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
       carries no joint count or type).  It is where each candidate's first fit starts; the
       observation never shows it.
     - `terminate_on_identified`: end the episode at a confident identification (default True).
+    - `breakaway_evidence`: with friction, a joint that never gave counts as possibly stuck
+      until loads that would break it loose (:mod:`~kinexplore.identification.online.evidence`).
     - reward weights `accuracy_weight`, `force_weight`, `time_cost`, `damage_penalty`,
       `success_bonus`, `false_identification_penalty`.
     - `render_mode`: `None`, `"rgb_array"` or `"human"` (needs the `render` extra: pygame).
@@ -201,6 +211,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         physics: ArmPhysics | dict | None = None,
         robot: DualArmRobot | None = None,
         terminate_on_identified: bool = True,
+        breakaway_evidence: bool = False,
         accuracy_weight: float = 10.0,
         force_weight: float = 0.1,
         time_cost: float = 0.01,
@@ -241,9 +252,14 @@ class LinkageEnv(gym.Env[Obs, Act]):
                             false_identification=false_identification_penalty)
         self.drift_tolerance, self.angle_tolerance = drift_tolerance, angle_tolerance
         self._relative_pose = RelativePose(self.robot)
+        self.prior = PublicPrior.of(linkage, self.structures, self.linkage_ranges,
+                                    self.dynamics_spec, self._thresholds, self.noise,
+                                    self.disturbance)
+        breakaway = self.prior.breakaway() if breakaway_evidence else None
+        self._loads = SteadyLoad(self.noise.effort) if breakaway else None
         self.identifier = OnlineIdentifier(
             self.candidates, self._relative_pose.noise_scale(self.noise.position),
-            model_error=MODEL_ERROR)
+            model_error=MODEL_ERROR, breakaway=breakaway)
         self.render_mode = render_mode
         obs_space = observation_space(len(self.candidates), 2.0 * physics.torque_limit)
         self.action_space = action_space()  # type: ignore[assignment]  # a Dict of arrays
@@ -292,6 +308,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self._pas = np.zeros(4, dtype=bool)
         self._identified = False
         self._drift = self._sim().closure_drift()
+        if self._loads is not None:
+            self._loads.reset()
         self._measure(np.zeros(4))
         self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
         obs = self._observe()
@@ -361,7 +379,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
             return self._last_obs, float(sum(terms.values())), False, True, info
         damaged = world.damaged_substep is not None
         self._measure(effort)
-        self.identifier.add(self._pose, self._measured_pos, self._pose_cov)
+        load = self._loads.read(*self._measured, self._pose_jac) if self._loads else None
+        self.identifier.add(self._pose, self._measured_pos, self._pose_cov, load)
         self._identified = self.identifier.posterior.confident
         terms = self._rewards(damaged)
         obs = self._observe()
@@ -433,6 +452,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
             self.np_random, world.joint_positions(), world.joint_velocities(), effort)
         self._measured = (vel, eff)
         self._pose, jac = self._relative_pose.with_jacobian(self._measured_pos)
+        self._pose_jac = jac
         self._pose_cov = (self.noise.position**2 * (jac @ jac.T)
                           + POSE_NOISE_FLOOR**2 * np.eye(3))
 

@@ -135,3 +135,43 @@ class RelativePose:
         levers2 = float(np.sum(np.sum(lengths, axis=1) ** 2 + lengths[:, -1] ** 2))
         return (max(POSE_NOISE_FLOOR, joint_std * math.sqrt(levers2 / 2.0)),
                 max(POSE_NOISE_FLOOR, joint_std * math.sqrt(float(lengths.size))))
+
+
+STEADY_CHANGE = 0.02
+"""Largest change (rad/s) of any arm joint's measured rate from one step to the next at which
+the chain counts as moving steadily and its efforts as a load it holds (the identifier's
+evidence against joints that did not give): 5 std of that change under the hard tier's rate
+noise (3e-3 rad/s per reading), where the arms' inertia adds little to the efforts
+(``STATIC_LOAD_ERROR`` of :mod:`kinexplore.identification.online.evidence`)."""
+
+
+class SteadyLoad:
+    """Reads the load the chain holds from the measured efforts, at the steps it moves
+    steadily (every joint rate within :data:`STEADY_CHANGE` of the last step's)."""
+
+    def __init__(self, effort_std: float) -> None:
+        self.effort_std = float(effort_std)
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: np.ndarray | None = None
+
+    def read(self, rates: np.ndarray, efforts: np.ndarray,
+             jac: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """:func:`held_force` of this step's ``efforts`` (N m) through dz/dq ``jac`` (3, 4) if
+        the measured ``rates`` (rad/s) changed steadily since the last reading, else None."""
+        last, self._last = self._last, rates
+        if last is None or float(np.max(np.abs(rates - last))) > STEADY_CHANGE:
+            return None
+        return held_force(jac, efforts, self.effort_std)
+
+
+def held_force(jac: np.ndarray, effort: np.ndarray, effort_std: float) -> tuple[np.ndarray, float]:
+    """The generalized force Q (3,) dual to the relative pose z that joint efforts (4,) (N m)
+    hold, by virtual work (efforts = J^T Q with J = dz/dq (3, 4), least squares): the force
+    (N) on arm 2's end effector in arm 1's axes and the moment (N m) about it.  With it the
+    std (N, N m) that bounds its noise in any unit direction, from independent effort noise
+    of std ``effort_std`` (N m)."""
+    gram_inv = np.linalg.inv(jac @ jac.T)
+    force = gram_inv @ (jac @ effort)
+    return force, effort_std * math.sqrt(float(np.linalg.eigvalsh(gram_inv)[-1]))

@@ -1,5 +1,6 @@
 """Structurally, an agent cannot reach the hidden linkage: the harness builds it from the public
-robot model, its own seed and the candidate structures, and hands it observations; nothing
+robot model, its own seed, the candidate structures and the public prior (the distribution,
+never the draw), and hands it observations; nothing
 reachable from any of these is the environment, its world, its linkage, its identifier or its
 random generator."""
 
@@ -17,14 +18,16 @@ import pytest
 from kinexplore.agents.evaluation.harness import evaluate, run_episode
 from kinexplore.baselines.contract import agent_seed
 from kinexplore.baselines.random_agent import RandomAgent
+from kinexplore.envs.dynamics import ObjectDynamics
 from kinexplore.envs.linkage import Linkage
 from kinexplore.envs.linkage_env import LinkageEnv
+from kinexplore.envs.prior import PublicPrior
 from kinexplore.envs.world import World
 from kinexplore.identification.kinematics import DualArmRobot
 from kinexplore.identification.online import OnlineIdentifier
 
-HIDDEN = (gym.Env, LinkageEnv, World, Linkage, OnlineIdentifier, pymunk.Space, pymunk.Body,
-          np.random.Generator, np.random.SeedSequence)
+HIDDEN = (gym.Env, LinkageEnv, World, Linkage, ObjectDynamics, OnlineIdentifier, pymunk.Space,
+          pymunk.Body, np.random.Generator, np.random.SeedSequence)
 """What holds or draws the hidden linkage: none of it may be reachable from an agent."""
 
 OPAQUE = (types.ModuleType, type, types.FunctionType, types.BuiltinFunctionType, types.CodeType,
@@ -60,10 +63,10 @@ class Snoop(RandomAgent):
     handed: list[dict[str, Any]] = []
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = ()) -> None:
-        super().__init__(robot, seed=seed, candidates=candidates)
+                 candidates: tuple[str, ...] = (), prior: PublicPrior | None = None) -> None:
+        super().__init__(robot, seed=seed, candidates=candidates, prior=prior)
         Snoop.handed.append({"robot": robot, "seed": seed, "candidates": candidates,
-                             "observations": []})
+                             "prior": prior, "observations": []})
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         Snoop.handed[-1]["observations"].append(observation)
@@ -90,6 +93,7 @@ def test_an_agent_is_handed_the_public_model_its_own_seed_and_observations(snoop
     assert type(handed["robot"]) is DualArmRobot
     assert handed["seed"] == agent_seed(11) != 11  # never the episode's seed
     assert all(isinstance(c, str) for c in handed["candidates"])
+    assert type(handed["prior"]) is PublicPrior and handed["prior"].structures == ("RR",)
     obs = handed["observations"]
     assert len(obs) == 5
     space = gym.make("kinexplore/Glasses-v0").observation_space
@@ -103,5 +107,18 @@ def test_nothing_an_agent_is_handed_reaches_the_hidden_linkage(snoop):
     assert len(snoop.handed) == 4
     for handed in snoop.handed:
         found = reachable(handed["robot"], handed["seed"], handed["candidates"],
-                          *handed["observations"])
+                          handed["prior"], *handed["observations"])
         assert hidden_among(found) == []
+
+
+@pytest.mark.parametrize("env_id", ["kinexplore/Linkage-v0", "kinexplore/LinkageHard-v0"])
+def test_the_prior_is_the_distribution_never_the_draw(env_id):
+    env = gym.make(env_id)
+    priors, objects = [], []
+    for seed in range(4):
+        env.reset(seed=seed)
+        priors.append(env.unwrapped.prior)
+        objects.append((env.unwrapped.linkage, env.unwrapped.dynamics))
+    assert len({id(p) for p in priors}) == 1  # one prior, whatever was drawn
+    assert len({str(o) for o in objects}) == 4  # from four different objects
+    assert hidden_among(reachable(priors[0])) == []

@@ -55,7 +55,8 @@ def score(true_structure: str, truth: ArrayLike, structure: str | None,
 def make_agent(factory: AgentFactory | PrivilegedAgentFactory, env: gym.Env,
                seed: int) -> Agent:
     """An agent for the episode ``seed`` built from what the environment makes public: its
-    robot model (kinematics, actuation, timing) and its identifier's candidate structures, with
+    robot model (kinematics, actuation, timing), its identifier's candidate structures and its
+    public prior (the distribution its objects are drawn from, never the draw), with
     the agent's own seed (:func:`~kinexplore.baselines.contract.agent_seed`), never the
     episode's.  A privileged factory (the oracle's) is handed the unwrapped environment
     instead: here, and only here."""
@@ -63,7 +64,7 @@ def make_agent(factory: AgentFactory | PrivilegedAgentFactory, env: gym.Env,
     if is_privileged(factory):
         return factory(base, seed=agent_seed(seed))
     return cast(AgentFactory, factory)(base.robot, seed=agent_seed(seed),
-                                       candidates=base.candidates)
+                                       candidates=base.candidates, prior=base.prior)
 
 
 def run_episode(factory: AgentFactory | PrivilegedAgentFactory, agent_name: str, env_id: str,

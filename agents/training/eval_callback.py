@@ -11,6 +11,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from ...baselines.contract import Agent
+from ...envs.prior import PublicPrior
 from ...envs.wrappers import ObservationScaler
 from ...identification.kinematics import DualArmRobot
 from ..evaluation.harness import evaluate
@@ -73,7 +74,7 @@ class HarnessEvalCallback(BaseCallback):
         model = self.model
 
         def factory(robot: DualArmRobot, seed: int | None = None,
-                    candidates: tuple[str, ...] = ()) -> Agent:
+                    candidates: tuple[str, ...] = (), prior: PublicPrior | None = None) -> Agent:
             return make_policy_agent(model, self.scaler, robot, self.shield)
 
         episodes, _ = evaluate({"policy": factory}, [self.env_id], self.episodes, self.seed,

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from ...constants import N_JOINTS
+from ...envs.prior import PublicPrior
 from ...identification.block_solver import reduced_information
 from ...identification.chain import DEFAULT_CANDIDATES, chain_model
 from ...identification.initial import initial_joints
@@ -98,8 +99,9 @@ class InfoGainAgent(ScriptedAgent):
     name = "info-gain"
 
     def __init__(self, robot: DualArmRobot, *, seed: int | None = None,
-                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES) -> None:
-        super().__init__(robot, seed=seed, candidates=candidates)
+                 candidates: tuple[str, ...] = DEFAULT_CANDIDATES,
+                 prior: PublicPrior | None = None) -> None:
+        super().__init__(robot, seed=seed, candidates=candidates, prior=prior)
         self.predictor = ClosurePredictor(robot)
 
     def reset(self) -> None:

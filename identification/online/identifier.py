@@ -13,6 +13,7 @@ from ..scoring import is_confident
 from ..se2 import FloatArray
 from .bank import FilterBank
 from .claim import CONFIRM_GROWTH, Posterior, check_rivals, reported_std
+from .evidence import BreakawayPrior, JointLoads
 from .restarts import Restarts
 from .samples import MIN_JOINT_MOTION, MIN_MOTION, MIN_SAMPLES, moved
 
@@ -29,11 +30,16 @@ class OnlineIdentifier:
         has, added in quadrature to every reported std (:func:`~.claim.reported_std`); the
         environments pass their simulator's
         (:data:`~kinexplore.envs.linkage_env.MODEL_ERROR`).
+    breakaway : the public prior on the joints' breakaway loads where joints may stick (None:
+        they never do).  With it, a joint that was never loaded past its breakaway is not
+        taken for absent: a richer candidate keeps the chance that its extra joint held
+        (:mod:`~.evidence`), from the loads :meth:`add` is given.
     """
 
     def __init__(self, candidates: tuple[str, ...], noise: tuple[float, float],
                  min_motion: float = MIN_MOTION,
-                 model_error: tuple[float, float] = (0.0, 0.0)) -> None:
+                 model_error: tuple[float, float] = (0.0, 0.0),
+                 breakaway: BreakawayPrior | None = None) -> None:
         if not candidates:
             raise ValueError("the online identifier needs at least one candidate structure")
         if not (noise[0] > 0 and noise[1] > 0):
@@ -48,6 +54,7 @@ class OnlineIdentifier:
         self._diag_whiten = np.diag(whiten)
         self._bank = FilterBank(self.candidates, whiten)
         self._restarts = Restarts(self._bank)
+        self._loads = JointLoads(self.candidates, breakaway) if breakaway else None
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -58,6 +65,9 @@ class OnlineIdentifier:
         n = len(self.candidates)
         self._bank.reset(guess)
         self._restarts.reset()
+        if self._loads is not None:
+            self._loads.reset()
+        self._solved: tuple[FloatArray, FloatArray] | None = None
         self._last_joints: FloatArray | None = None
         self._started = False
         self._settled = False
@@ -84,7 +94,8 @@ class OnlineIdentifier:
     # -- updates ------------------------------------------------------------------------------
 
     def add(self, z: ArrayLike, joints: ArrayLike | None = None,
-            covariance: ArrayLike | None = None) -> bool:
+            covariance: ArrayLike | None = None,
+            load: tuple[FloatArray, float] | None = None) -> bool:
         """Take one relative pose z (x m, y m, phi rad); True if it was kept and the posterior
         updated.
 
@@ -93,7 +104,11 @@ class OnlineIdentifier:
         its still poses are its evidence -- else on z itself (see
         :data:`~.samples.MIN_MOTION`).  ``covariance`` (3, 3) is this pose's noise covariance
         (m^2, rad^2), for example the encoder noise carried through the arms' kinematics;
-        without it the identifier's ``noise`` is used, uncorrelated.
+        without it the identifier's ``noise`` is used, uncorrelated.  ``load``, given only
+        while the chain is at rest, is the generalized force dual to z that the arms' efforts
+        read (force N on arm 2's end effector in arm 1's axes, moment N m about it) with the
+        std (N, N m) bounding its noise: evidence against joints that did not give
+        (:class:`~.evidence.JointLoads`; ignored without a ``breakaway`` prior).
         """
         bank = self._bank
         z = np.asarray(z, dtype=float).reshape(3)
@@ -101,12 +116,15 @@ class OnlineIdentifier:
             raise ValueError(f"relative pose must be finite, got {z}")
         if joints is not None:
             joints = np.asarray(joints, dtype=float).reshape(-1)
-            if self._last_joints is not None and float(
-                    np.max(np.abs(joints - self._last_joints))) <= MIN_JOINT_MOTION:
-                return False
-            self._last_joints = joints
-        elif bank.n_samples and not moved(z, bank.samples()[-1], self.min_motion):
+        keep = self._keeps(z, joints)
+        if self._loads is not None and load is not None:
+            self._loads.add(z, *load)
+            if not keep and self._solved is not None:
+                self._publish(*self._solved)  # the same fit, weighed anew
+        if not keep:
             return False
+        if joints is not None:
+            self._last_joints = joints
         if covariance is None:
             whitening = self._diag_whiten
         else:
@@ -125,6 +143,14 @@ class OnlineIdentifier:
             step, chi2 = bank.solve()
         self._publish(step, chi2)
         return True
+
+    def _keeps(self, z: FloatArray, joints: FloatArray | None) -> bool:
+        """Whether pose z (with the arms' ``joints``, if given) moved enough to be kept."""
+        if joints is not None:
+            return self._last_joints is None or float(
+                np.max(np.abs(joints - self._last_joints))) > MIN_JOINT_MOTION
+        bank = self._bank
+        return not bank.n_samples or moved(z, bank.samples()[-1], self.min_motion)
 
     def _start(self) -> None:
         """First fit of every candidate on the samples so far: from the blind (algebraic)
@@ -154,6 +180,7 @@ class OnlineIdentifier:
             self._form_posterior(step, chi2)
         # Only a posterior whose rivals were checked at this very sample may be confident.
         self._settled = self._settled and self._confirmed == self.n_samples
+        self._solved = (step, chi2)
 
     # -- the posterior ------------------------------------------------------------------------
 
@@ -165,7 +192,9 @@ class OnlineIdentifier:
         bic = bank.bic(chi2)
         weights = np.exp(-0.5 * (bic - bic.min()))
         self._probs = weights / weights.sum()
-        top = int(np.argmax(self._probs))
+        top = int(np.argmax(self._probs))  # the best fit, whose constants are reported
+        if self._loads is not None:
+            self._probs = self._loads.reweigh(self._probs)
         model = lay.models[top]
         slots = lay.param_slots[top]
         floor = np.where(model.angle_params, self.model_error[1], self.model_error[0])
