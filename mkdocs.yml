@@ -56,9 +56,9 @@ nav:
       - Scissors-v0: environments/scissors.md
       - Glasses-v0: environments/glasses.md
       - Linkage-v0: environments/linkage.md
-      - LinkageFriction-v0: environments/friction.md
+      - LinkageFriction-v1: environments/friction.md
       - LinkageFragile-v0: environments/fragile.md
-      - LinkageHard-v0: environments/hard.md
+      - LinkageHard-v1: environments/hard.md
       - LinkageOOD-v0: environments/ood.md
   - Identification: identification.md
   - Agents: agents.md

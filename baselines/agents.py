@@ -102,7 +102,8 @@ class InformationSeekingAgent(ScriptedAgent):
         super().reset()
         from .info_seeking import CompliantExplorer
 
-        self.explorer = CompliantExplorer(self.robot)
+        friction = self.prior is not None and self.prior.dynamics.friction is not None
+        self.explorer = CompliantExplorer(self.robot, press=friction)
 
     def act(self, obs: dict) -> dict[str, np.ndarray]:
         belief = self.belief(obs)

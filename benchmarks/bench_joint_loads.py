@@ -92,7 +92,8 @@ def main() -> None:
               "env": ENV, "agents": list(AGENTS), "seeds": [seeds[0], seeds[-1]],
               "steps": args.steps, "static_load_error": list(STATIC_LOAD_ERROR)}
     lines = [f"quasi-static load error at steady steps, free joints of {ENV}",
-             stamp_line(record["stamp"]), f"agents {', '.join(AGENTS)}; seeds {seeds[0]}..{seeds[-1]}",
+             stamp_line(record["stamp"]),
+             f"agents {', '.join(AGENTS)}; seeds {seeds[0]}..{seeds[-1]}",
              f"{'joint':8}{'steady steps':>14}{'q50':>9}{'q99':>9}{'max':>9}{'subtracted':>12}"]
     for kind, unit, margin in (("R", "N m", STATIC_LOAD_ERROR[1]),
                                ("P", "N", STATIC_LOAD_ERROR[0])):

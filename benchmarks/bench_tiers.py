@@ -3,10 +3,10 @@
 Runs ``random``, ``info-seeking`` and ``random+shield`` through the evaluation harness on
 ``Linkage-v0`` and every tier (:data:`kinexplore.envs.registration.TIER_IDS`), the same seeds
 on each, and reports success, damage and median steps to success per agent and tier.  Then it
-times random actions on ``Linkage-v0`` and ``LinkageHard-v0`` in the same run (steps/s of the
+times random actions on ``Linkage-v0`` and ``LinkageHard-v1`` in the same run (steps/s of the
 whole env step, belief included, and CPU time in ``World.step``), so the hidden dynamics' cost
 is a ratio against its peer.  The whole step also differs by the episode mix (random actions
-seldom identify a LinkageHard-v0 object, so its episodes run longer and the belief holds more
+seldom identify a LinkageHard-v1 object, so its episodes run longer and the belief holds more
 samples); the time in ``World.step`` is the physics alone, where the hidden dynamics act.
 
 A development check that the tiers are harder but solvable, not a record of the agents: those
@@ -34,7 +34,7 @@ from kinexplore.envs.registration import TIER_IDS
 from kinexplore.envs.world import World
 
 BASE = "kinexplore/Linkage-v0"
-HARD = "kinexplore/LinkageHard-v0"
+HARD = "kinexplore/LinkageHard-v1"
 
 
 def speed(env_id: str, steps: int, seed: int) -> tuple[float, float]:
@@ -100,10 +100,10 @@ def main() -> None:
         base, hard = rates[BASE], rates[HARD]
         lines += ["", f"random actions, median of 3 alternating runs of "
                       f"{args.speed_steps // 3} steps each:",
-                  f"  whole step: Linkage-v0 {base:.0f} steps/s, LinkageHard-v0 {hard:.0f} "
+                  f"  whole step: Linkage-v0 {base:.0f} steps/s, LinkageHard-v1 {hard:.0f} "
                   f"steps/s (ratio {hard / base:.2f})",
                   f"  physics (World.step, CPU): Linkage-v0 {physics[BASE]:.0f} us/step, "
-                  f"LinkageHard-v0 {physics[HARD]:.0f} us/step (ratio "
+                  f"LinkageHard-v1 {physics[HARD]:.0f} us/step (ratio "
                   f"{physics[HARD] / physics[BASE]:.2f})"]
     payload = {"stamp": record, "seeds": [args.seed, args.seed + args.episodes - 1],
                "rows": summary["rows"], "steps_per_second": rates,

@@ -177,19 +177,17 @@ class LinkageEnv(gym.Env[Obs, Act]):
       observation never shows it.
     - `terminate_on_identified`: end the episode at a confident identification (default True).
     - `breakaway_evidence`: with friction, a joint that never gave counts as possibly stuck
-      until loads that would break it loose (:mod:`~kinexplore.identification.online.evidence`).
+      until loads that would break it loose (:mod:`~kinexplore.identification.online.evidence`);
+      default True (False: the v0 tiers' judge, which took it for absent).
     - reward weights `accuracy_weight`, `force_weight`, `time_cost`, `damage_penalty`,
       `success_bonus`, `false_identification_penalty`.
     - `render_mode`: `None`, `"rgb_array"` or `"human"` (needs the `render` extra: pygame).
 
     ## Version History
 
-    - v0: initial version.  Before the first release it changed twice.  The physics: sliding
-      joints became a pin on the slide's normal plus a travel limit (the groove joint drifted
-      by mm), pushes act as forces, 30 solver iterations, 0.1 m least radius of gyration.  The
-      measurement: forces are judged on every substep over the hidden joints and both grasps
-      (now welds), the belief is the online identifier's posterior updated every step, and a
-      confident identification ends the episode.
+    - v0: initial version (changed twice before the first release: see the CHANGELOG).
+    - v1 (`LinkageFriction`, `LinkageHard`): where joints may stick, a joint that never gave
+      is not claimed absent until the chain held loads that would have broken it loose.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -211,7 +209,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         physics: ArmPhysics | dict | None = None,
         robot: DualArmRobot | None = None,
         terminate_on_identified: bool = True,
-        breakaway_evidence: bool = False,
+        breakaway_evidence: bool = True,
         accuracy_weight: float = 10.0,
         force_weight: float = 0.1,
         time_cost: float = 0.01,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..identification.online.evidence import BreakawayPrior
 from .dynamics import HiddenDynamics
-from .linkage import PRESETS, Linkage, LinkageRanges
+from .linkage import DEG, PRESETS, Linkage, LinkageRanges
 from .sensors import Disturbance, SensorNoise
 
 
@@ -67,6 +67,10 @@ class PublicPrior:
         if friction is None:
             return None
         ranges = self.linkage_ranges or LinkageRanges()
-        reach = max(hi for lo, hi in (*ranges.lengths, *ranges.offsets))
+        lengths = (min(lo for lo, _ in ranges.lengths), max(hi for _, hi in ranges.lengths))
         return BreakawayPrior(revolute=friction.revolute, slide=friction.slide,
-                              ratio=friction.stiction, reach=reach)
+                              ratio=friction.stiction, lengths=lengths,
+                              first_grasp=tuple((lo * DEG, hi * DEG)
+                                                for lo, hi in ranges.first_grasp),
+                              last_grasp=tuple((lo * DEG, hi * DEG)
+                                               for lo, hi in ranges.last_grasp))

@@ -28,21 +28,24 @@ MAX_EPISODE_STEPS = 500
 """Default episode length: 500 steps of 0.04 s (20 s)."""
 
 ENV_IDS = ("kinexplore/Scissors-v0", "kinexplore/Glasses-v0", "kinexplore/Linkage-v0")
-TIER_IDS = ("kinexplore/LinkageFriction-v0", "kinexplore/LinkageFragile-v0",
-            "kinexplore/LinkageHard-v0", "kinexplore/LinkageOOD-v0")
+TIER_IDS = ("kinexplore/LinkageFriction-v1", "kinexplore/LinkageFragile-v0",
+            "kinexplore/LinkageHard-v1", "kinexplore/LinkageOOD-v0")
 """The tiers: ``Linkage-v0``'s random objects with hidden dynamics, or outside its ranges."""
 TIERS = {
-    "kinexplore/LinkageFriction-v0": (
+    "kinexplore/LinkageFriction-v1": (
         "Linkage-v0's objects with dry friction and stiction in every hidden joint (drawn per "
         "joint): a joint the agent does not drive stays put, so a loose chain no longer "
-        "drifts, and a joint moves only once its stiction is overcome."),
+        "drifts, and a joint moves only once its stiction is overcome.  A joint that never "
+        "gave is not taken for absent until the chain has held loads that would have broken "
+        "it loose (v1; v0 claimed it absent on the complexity penalty alone)."),
     "kinexplore/LinkageFragile-v0": (
         "Linkage-v0's objects with travel stops drawn from narrow to wide and damage "
         "thresholds drawn per object (never disclosed): how far a joint goes and how hard the "
         "object may be pushed are unknown."),
-    "kinexplore/LinkageHard-v0": (
+    "kinexplore/LinkageHard-v1": (
         "Everything at once: friction and stiction, narrow-to-wide stops, fragility, and "
-        "noisier sensors (kinexplore.envs.sensors.NOISY_SENSORS)."),
+        "noisier sensors (kinexplore.envs.sensors.NOISY_SENSORS); judged as LinkageFriction-v1 "
+        "(v1)."),
     "kinexplore/LinkageOOD-v0": (
         "Frictionless like Linkage-v0, but every link length, slide offset and grasp angle is "
         "drawn outside Linkage-v0's ranges (kinexplore.envs.linkage.OOD_RANGES), still within "
@@ -76,11 +79,11 @@ def tier_kwargs(env_id: str) -> dict[str, object]:
     from .sensors import NOISY_SENSORS
 
     kwargs: dict[str, object] = {"linkage": "random"}
-    if env_id == "kinexplore/LinkageFriction-v0":
+    if env_id == "kinexplore/LinkageFriction-v1":
         kwargs["dynamics"] = HiddenDynamics(friction=Friction())
     elif env_id == "kinexplore/LinkageFragile-v0":
         kwargs["dynamics"] = HiddenDynamics(stops=Stops(), fragility=Fragility())
-    elif env_id == "kinexplore/LinkageHard-v0":
+    elif env_id == "kinexplore/LinkageHard-v1":
         kwargs["dynamics"] = HiddenDynamics(friction=Friction(), stops=Stops(),
                                             fragility=Fragility())
         kwargs["noise"] = NOISY_SENSORS

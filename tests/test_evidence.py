@@ -19,8 +19,10 @@ from kinexplore.identification.online.evidence import (
     _extensions,
 )
 
-PRIOR = BreakawayPrior(revolute=(0.03, 0.3), slide=(0.3, 2.5), ratio=(1.2, 2.0), reach=0.3)
-FRICTION = "kinexplore/LinkageFriction-v0"
+PRIOR = BreakawayPrior(revolute=(0.03, 0.3), slide=(0.3, 2.5), ratio=(1.2, 2.0),
+                       lengths=(0.12, 0.3))
+"""Joints anywhere within 0.12-0.3 m of their grasp, slides along any axis."""
+FRICTION = "kinexplore/LinkageFriction-v1"
 
 
 def test_the_stuck_probability_is_the_priors_tail():
@@ -37,9 +39,11 @@ def test_the_stuck_probability_is_the_priors_tail():
 
 def test_bad_priors_are_refused():
     with pytest.raises(ValueError, match="ratio"):
-        BreakawayPrior((0.1, 0.2), (1.0, 2.0), (0.5, 2.0), 0.3)
-    with pytest.raises(ValueError, match="reach"):
-        BreakawayPrior((0.1, 0.2), (1.0, 2.0), (1.0, 2.0), 0.0)
+        BreakawayPrior((0.1, 0.2), (1.0, 2.0), (0.5, 2.0), (0.1, 0.3))
+    with pytest.raises(ValueError, match="lengths"):
+        BreakawayPrior((0.1, 0.2), (1.0, 2.0), (1.0, 2.0), (0.0, 0.0))
+    with pytest.raises(ValueError, match="first_grasp"):
+        BreakawayPrior((0.1, 0.2), (1.0, 2.0), (1.0, 2.0), (0.1, 0.3), first_grasp=())
 
 
 def test_each_richer_candidate_knows_which_of_its_joints_must_stick():
@@ -126,3 +130,18 @@ def test_frictionless_environments_take_no_loads():
     env = gym.make("kinexplore/Linkage-v0", breakaway_evidence=True)
     assert env.unwrapped.prior.breakaway() is None
     assert env.unwrapped.identifier._loads is None
+
+
+@pytest.mark.parametrize("old", ["kinexplore/LinkageFriction-v0", "kinexplore/LinkageHard-v0",
+                                 "kinexplore/LinkageFrictionFlat-v0",
+                                 "kinexplore/LinkageHardFlat-v0"])
+def test_the_v0_tiers_name_their_successor(old):
+    new = old.replace("-v0", "-v1")
+    with pytest.warns(DeprecationWarning), pytest.raises(gym.error.DeprecatedEnv, match=new):
+        gym.make(old)
+    assert gym.make(new).unwrapped.identifier._loads is not None  # judged with the evidence
+
+
+def test_the_evidence_judge_is_the_default_where_joints_may_stick():
+    assert gym.make("kinexplore/LinkageFragile-v0").unwrapped.identifier._loads is None
+    assert gym.make("kinexplore/LinkageOOD-v0").unwrapped.identifier._loads is None

@@ -111,7 +111,7 @@ def test_nothing_an_agent_is_handed_reaches_the_hidden_linkage(snoop):
         assert hidden_among(found) == []
 
 
-@pytest.mark.parametrize("env_id", ["kinexplore/Linkage-v0", "kinexplore/LinkageHard-v0"])
+@pytest.mark.parametrize("env_id", ["kinexplore/Linkage-v0", "kinexplore/LinkageHard-v1"])
 def test_the_prior_is_the_distribution_never_the_draw(env_id):
     env = gym.make(env_id)
     priors, objects = [], []

@@ -76,7 +76,7 @@ def test_without_the_reference_agent_nothing_is_paired():
 def test_the_table_gives_one_episode_in_two_hundred_and_a_half_step_median():
     """1 failure in 200 is 99.5 %, not a rounded 100 %; a median between two episodes' steps
     is printed as it is; a long tier id keeps its columns aligned."""
-    env = "kinexplore/LinkageFriction-v0"
+    env = "kinexplore/LinkageFriction-v1"
     episodes = runs("random", 199, 40, env) + [episode("random", 199, None, env)]
     episodes += [episode("info-seeking", s, 20 + s % 2, env) for s in range(200)]
     lines = format_table(summarize(episodes)).splitlines()

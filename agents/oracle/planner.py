@@ -43,7 +43,7 @@ COMMIT = 0.05
 """Cost bonus (log std ratio) of the direction being driven at a re-plan: a sweep goes on to
 the stop's margin unless another direction is clearly better (without it, a 6 cm slide with
 stiction was dithered over its middle 1.7 cm and not identified in 500 steps, seed 30023 of
-LinkageHard-v0)."""
+the hard tier)."""
 
 
 class Oracle(SafeDrive):
@@ -101,7 +101,7 @@ class Oracle(SafeDrive):
     every agent; the guard only avoids the predictable ones; (5) the simulated joints give a
     little under load (about 0.1 mm at 25 N), which biases the estimate; (6) its rollouts are
     kinematic: a joint held by stiction, or a narrow stop's margin, cuts a sweep short of what
-    was predicted; (7) under ``LinkageHard-v0``'s noisier encoders a two-joint chain's worst
+    was predicted; (7) under the hard tier's noisier encoders a two-joint chain's worst
     std falls as one over the root of the samples, too slowly for the 500-step budget on some
     objects (the docs' benchmarks page gives the measured rates).
     """

@@ -21,8 +21,9 @@ could be (:meth:`JointLoads.stuck_probability`); :meth:`JointLoads.reweigh` move
 the simpler candidate's probability to it.  The bound is conservative by construction: the
 load at a place is taken at its least over the grid cell around it (the grid value less the
 largest force times the cell's half-diagonal), each sample's load less ``NOISE_SIGMAS`` of its
-noise and :data:`STATIC_LOAD_ERROR`, and a joint's placement at the least-loaded place its
-reach allows.
+noise and :data:`STATIC_LOAD_ERROR`, and a joint's placement at the least-loaded place or
+axis the prior allows (within a link's length of its grasp, in the directions the grasp angles
+allow).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from itertools import combinations
 
 import numpy as np
 
-from ..se2 import FloatArray
+from ..se2 import BoolArray, FloatArray
 
 GRID_STEP = 5e-3
 """Spacing (m) of the grid of places where a missing revolute joint could be: the least load
@@ -50,44 +51,67 @@ NOISE_SIGMAS = 4.0
 its measured value: the largest of some hundreds of noisy loads overstates the true largest by
 about 3 sigma."""
 
-STATIC_LOAD_ERROR = (1.0, 0.35)
-"""What the quasi-static reading of the efforts may overstate a load by at rest (N, N m),
-subtracted from every sample's load: the efforts also hold the arms' and the object's
-inertia, which the public model does not know.  Set from the loads read across frictionless
-free joints at rest, which are zero in truth
-(``benchmarks/bench_joint_loads.py``, record ``joint_loads.txt``)."""
+STATIC_LOAD_ERROR = (1.5, 0.45)
+"""What the quasi-static reading of the efforts may overstate a load by while the arms move
+steadily (N, N m), subtracted from every sample's load: the efforts also move the arms' and the
+object's inertia, which the public model does not know.  The largest error read across
+frictionless free joints (zero load in truth) over 3,302 and 3,011 steady steps was 1.47 N and
+0.44 N m (q99 0.68 N and 0.27 N m; ``benchmarks/bench_joint_loads.py``, record
+``joint_loads.txt``), rounded up."""
+
+SEPARATION_MARGIN = 0.01
+"""How much nearer (m) than the prior's shortest link a left-out revolute joint is still looked
+for around a kept one: far more than the kept joint's estimate is off at a claim (a third of a
+millimetre)."""
 
 BREAKAWAY_QUADRATURE = 64
 """Midpoints over the breakaway-to-friction ratio's range at which the breakaway's
 distribution function is integrated (its error is far below the probabilities' 1 % scale)."""
 
 
+Intervals = tuple[tuple[float, float], ...]
+"""A union of closed intervals (low, high)."""
+
+
 @dataclass(frozen=True)
 class BreakawayPrior:
-    """Public prior on the breakaway loads of the joints an object may have.
+    """Public prior on the breakaway loads of the joints an object may have, and on where a
+    joint can be.
 
     revolute : range of a revolute joint's sliding friction (N m), drawn uniformly.
     slide : range of a sliding joint's friction (N), drawn uniformly.
     ratio : range of the breakaway-to-friction ratio (>= 1), drawn uniformly.
-    reach : the farthest (m) a joint can be from the grasp frame of its link: the longest link
-        the prior allows.
+    lengths : range (m) of a link's length: how far a revolute joint is from the grasp frame
+        of its link, and from any other revolute joint (a free one holds no moment about
+        itself, so a second one could never be ruled out right beside it).
+    first_grasp : the directions (rad, in arm 1's end-effector frame) in which the object's
+        first link leaves that grasp: the first joint lies that way, a first slide's axis a
+        quarter-turn from it.
+    last_grasp : the last grasp's angle to a half-turn (rad): the last joint lies at minus that
+        angle in arm 2's end-effector frame, and a last slide's axis along it.
     """
 
     revolute: tuple[float, float]
     slide: tuple[float, float]
     ratio: tuple[float, float]
-    reach: float
+    lengths: tuple[float, float]
+    first_grasp: Intervals = ((-math.pi, math.pi),)
+    last_grasp: Intervals = ((-math.pi, math.pi),)
 
     def __post_init__(self) -> None:
-        for name in ("revolute", "slide", "ratio"):
+        for name in ("revolute", "slide", "ratio", "lengths"):
             lo, hi = getattr(self, name)
             if not (0.0 <= lo <= hi and math.isfinite(hi)):
                 raise ValueError(f"breakaway prior {name} must be 0 <= low <= high, got "
                                  f"{(lo, hi)}")
         if self.ratio[0] < 1.0:
             raise ValueError(f"breakaway ratio must be at least 1, got {self.ratio}")
-        if not (self.reach > 0.0 and math.isfinite(self.reach)):
-            raise ValueError(f"reach must be positive, got {self.reach}")
+        if not self.lengths[1] > 0.0:
+            raise ValueError(f"lengths must reach beyond 0, got {self.lengths}")
+        for name in ("first_grasp", "last_grasp"):
+            if not getattr(self, name) or any(lo > hi for lo, hi in getattr(self, name)):
+                raise ValueError(f"{name} must be one or more (low, high), got "
+                                 f"{getattr(self, name)}")
 
     def largest(self, revolute: bool) -> float:
         """The largest breakaway the prior allows (N m revolute, N sliding)."""
@@ -111,39 +135,70 @@ class BreakawayPrior:
         return float(1.0 - np.mean(below))
 
 
-def _disk(reach: float, step: float) -> FloatArray:
-    """Grid points (n, 2) within ``reach`` of the origin, ``step`` apart."""
+def _within(angles: FloatArray, intervals: Intervals, pad: float, period: float) -> BoolArray:
+    """Which ``angles`` lie within ``pad`` of one of ``intervals``, modulo ``period``."""
+    inside = np.zeros(angles.shape, dtype=bool)
+    for lo, hi in intervals:
+        if hi - lo + 2.0 * pad >= period:
+            return np.ones(angles.shape, dtype=bool)
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) + pad
+        off = (angles - centre + 0.5 * period) % period - 0.5 * period
+        inside |= np.abs(off) <= half
+    return inside
+
+
+def _sector(lengths: tuple[float, float], directions: Intervals, step: float) -> FloatArray:
+    """Grid points (n, 2), ``step`` apart, of every cell that meets the annular sector of radii
+    ``lengths`` and directions ``directions`` (rad)."""
+    reach = lengths[1] + step
     axis = np.arange(-reach, reach + 0.5 * step, step)
     xx, yy = np.meshgrid(axis, axis)
     points = np.column_stack([xx.ravel(), yy.ravel()])
-    return points[np.hypot(points[:, 0], points[:, 1]) <= reach + step]
+    radius = np.hypot(points[:, 0], points[:, 1])
+    near = (radius >= lengths[0] - step) & (radius <= reach)
+    pad = np.arcsin(np.clip(step / np.maximum(radius, step), 0.0, 1.0))  # a cell's half-width
+    angle = np.arctan2(points[:, 1], points[:, 0])
+    inside = np.zeros(len(points), dtype=bool)
+    for lo, hi in directions:
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        off = np.abs((angle - centre + math.pi) % (2 * math.pi) - math.pi)
+        inside |= off <= half + pad
+    return points[near & inside]
 
 
 class JointLoads:
-    """The largest loads the chain held at rest, at every place and direction of a joint that
-    a simpler candidate leaves out, and what they say of such a joint (module docstring).
+    """The largest loads the chain held while moving steadily, at every place and axis of a
+    joint that a simpler candidate leaves out, and what they say of such a joint (module
+    docstring).
 
     Frame 0 is arm 1's end effector (the grasp of the object's first link), frame 1 arm 2's
     (the grasp of its last link): a joint that a simpler chain leaves out sits on one of its
-    links, fixed in the frame of that link's grasp, within ``prior.reach`` of it.
+    end links, fixed in the frame of that link's grasp, where :class:`BreakawayPrior` says.
     """
 
     def __init__(self, candidates: tuple[str, ...], prior: BreakawayPrior) -> None:
         self.candidates = candidates
         self.prior = prior
-        self._points = _disk(prior.reach, GRID_STEP)
-        angles = np.arange(DIRECTIONS) * math.pi / DIRECTIONS
-        self._axes = np.column_stack([np.cos(angles), np.sin(angles)])
+        last = tuple((-hi, -lo) for lo, hi in prior.last_grasp)  # where the last joint lies
+        self._points = (_sector(prior.lengths, prior.first_grasp, GRID_STEP),
+                        _sector(prior.lengths, last, GRID_STEP))
+        step = math.pi / DIRECTIONS
+        angles: FloatArray = np.arange(DIRECTIONS, dtype=float) * step
+        slides = (tuple((lo + 0.5 * math.pi, hi + 0.5 * math.pi) for lo, hi in prior.first_grasp),
+                  last)
+        self._axes = tuple(np.column_stack([np.cos(a), np.sin(a)])
+                           for a in (angles[_within(angles, axes, step, math.pi)]
+                                     for axes in slides))
         self._point_slack = GRID_STEP / math.sqrt(2.0)
-        self._axis_slack = math.sin(0.5 * math.pi / DIRECTIONS)
+        self._axis_slack = math.sin(0.5 * step)
         self._extensions = _extensions(candidates)
         self.reset()
 
     def reset(self) -> None:
         """Forget every load."""
-        n = len(self._points)
-        self._moment = np.zeros((2, n))  # per frame: largest |moment| at each grid point
-        self._force = np.zeros((2, DIRECTIONS))  # per frame: largest |force| along each axis
+        # per frame: the largest |moment| at each place, the largest |force| along each axis
+        self._moment = [np.zeros(len(p)) for p in self._points]
+        self._force = [np.zeros(len(a)) for a in self._axes]
         self._largest_force = 0.0
         self._least: FloatArray | None = None
 
@@ -153,7 +208,7 @@ class JointLoads:
         that origin) and the std (N, N m) bounding its noise in any unit direction."""
         fx, fy, moment = (float(v) for v in force)
         ox, oy, phi = (float(v) for v in z)
-        lever = math.hypot(ox, oy) + self.prior.reach
+        lever = math.hypot(ox, oy) + self.prior.lengths[1]
         margin_m = NOISE_SIGMAS * std * math.sqrt(1.0 + lever * lever) + STATIC_LOAD_ERROR[1]
         margin_f = NOISE_SIGMAS * std + STATIC_LOAD_ERROR[0]
         c, s = math.cos(phi), math.sin(phi)
@@ -161,42 +216,71 @@ class JointLoads:
         # The moment about a point p of frame 0: M + (o - p) x F; about a point p' of frame 1:
         # M - p' x F' (F' the force in frame 1's axes).
         base = (moment + ox * fy - oy * fx, moment)
-        px, py = self._points[:, 0], self._points[:, 1]
         for k, ((gx, gy), m0) in enumerate(zip(forces, base, strict=True)):
+            px, py = self._points[k][:, 0], self._points[k][:, 1]
             load = np.abs(m0 - (px * gy - py * gx)) - margin_m
             np.maximum(self._moment[k], load, out=self._moment[k])
-            along = np.abs(self._axes @ np.array([gx, gy])) - margin_f
+            along = np.abs(self._axes[k] @ np.array([gx, gy])) - margin_f
             np.maximum(self._force[k], along, out=self._force[k])
         self._largest_force = max(self._largest_force, math.hypot(fx, fy))
         self._least = None
 
     def least_loads(self) -> FloatArray:
         """(2, 2): the least, over a joint's possible places (revolute, column 0) or axes
-        (sliding, column 1), of the largest load it was seen to hold at rest, per frame (row):
-        a lower bound (N m, N)."""
+        (sliding, column 1), of the largest load it was seen to hold, per frame (row): a lower
+        bound (N m, N)."""
         if self._least is None:
             f = self._largest_force
-            moment = self._moment.min(axis=1) - f * self._point_slack
-            force = self._force.min(axis=1) - f * self._axis_slack
+            moment = [m.min(initial=math.inf) - f * self._point_slack for m in self._moment]
+            force = [a.min(initial=math.inf) - f * self._axis_slack for a in self._force]
             self._least = np.column_stack([moment, force])
         return self._least
 
-    def stuck_probability(self, revolute: bool, frame: int) -> float:
+    def _least_moment_apart(self, frame: int, kept: FloatArray) -> float:
+        """The least load over the places of frame ``frame``'s grid at least the prior's
+        shortest link (less ``SEPARATION_MARGIN``) from a kept revolute joint at ``kept`` (2,)."""
+        radius = self.prior.lengths[0] - SEPARATION_MARGIN
+        apart = np.hypot(*(self._points[frame] - kept).T) >= radius
+        return float(self._moment[frame][apart].min(initial=math.inf) - self._largest_force
+                     * self._point_slack)
+
+    def stuck_probability(self, revolute: bool, frame: int,
+                          kept: FloatArray | None = None) -> float:
         """Prior probability that a joint of that kind on frame ``frame``'s link stayed stuck
-        under every load seen."""
+        under every load seen (a revolute one apart from a kept revolute joint at ``kept``,
+        frame ``frame``'s coordinates, when given)."""
+        if revolute and kept is not None and self.prior.lengths[0] > SEPARATION_MARGIN:
+            return self.prior.stuck_probability(True, self._least_moment_apart(frame, kept))
         least = self.least_loads()[frame, 0 if revolute else 1]
         return self.prior.stuck_probability(revolute, float(least))
 
-    def reweigh(self, probs: FloatArray) -> FloatArray:
+    def reweigh(self, probs: FloatArray, top: int | None = None,
+                x: FloatArray | None = None) -> FloatArray:
         """Probabilities with each candidate's "there, but stuck" share: every simpler
         candidate's probability times the chance that the joints it leaves out held, moved to
-        the candidate with them, then normalized."""
+        the candidate with them, then normalized.  ``top`` and its constants ``x`` (canonical
+        form) place the revolute joints it keeps (:func:`revolute_joints`), around which a
+        left-out one is not looked for nearer than the prior's shortest link."""
         out = probs.copy()
         for simple, richer, ways in self._extensions:
-            stuck = max(min(self.stuck_probability(revolute, frame) for revolute, frame in way)
-                        for way in ways)
+            kept = (revolute_joints(self.candidates[simple], x)
+                    if simple == top and x is not None else {})
+            stuck = max(min(self.stuck_probability(revolute, frame, kept.get(frame))
+                            for revolute, frame in way) for way in ways)
             out[richer] += probs[simple] * stuck
         return out / out.sum()
+
+
+def revolute_joints(structure: str, x: FloatArray) -> dict[int, FloatArray]:
+    """Where a one-joint revolute chain's joint sits, in frame 0's and frame 1's coordinates
+    (m), from its constants ``x`` = (a0, a1, theta0, theta2): a0 along theta0 from frame 0,
+    and (-a1 cos theta2, a1 sin theta2) from frame 1.  Other structures place none (their
+    left-out joints are looked for everywhere: the bound only loosens nothing)."""
+    if structure != "R":
+        return {}
+    a0, a1, theta0, theta2 = (float(v) for v in x)
+    return {0: np.array([a0 * math.cos(theta0), a0 * math.sin(theta0)]),
+            1: np.array([-a1 * math.cos(theta2), a1 * math.sin(theta2)])}
 
 
 Way = tuple[tuple[bool, int], ...]

@@ -173,13 +173,17 @@ class OnlineIdentifier:
         step, chi2, self._settled = bank.settle([bank.leader(chi2)], step, chi2)
         leader = self._form_posterior(step, chi2)
         top = bank.layout.models[leader].structure
-        claims = self._settled and is_confident(float(self._probs[leader]), top, self._std)
+        # Only the best fit may be claimed (a candidate that leads as "there, but stuck" may not).
+        claims = (self._settled and leader == bank.leader(chi2)
+                  and is_confident(float(self._probs[leader]), top, self._std))
         if claims and self.n_samples >= CONFIRM_GROWTH * self._confirmed:
             self._confirmed = self.n_samples
             step, chi2, self._settled = check_rivals(bank, self._restarts, step, chi2)
             self._form_posterior(step, chi2)
-        # Only a posterior whose rivals were checked at this very sample may be confident.
-        self._settled = self._settled and self._confirmed == self.n_samples
+        # Only a posterior whose rivals were checked at this very sample may be confident, and
+        # only for the best fit.
+        self._settled = (self._settled and self._confirmed == self.n_samples
+                         and self._top == bank.leader(chi2))
         self._solved = (step, chi2)
 
     # -- the posterior ------------------------------------------------------------------------
@@ -192,9 +196,12 @@ class OnlineIdentifier:
         bic = bank.bic(chi2)
         weights = np.exp(-0.5 * (bic - bic.min()))
         self._probs = weights / weights.sum()
-        top = int(np.argmax(self._probs))  # the best fit, whose constants are reported
-        if self._loads is not None:
-            self._probs = self._loads.reweigh(self._probs)
+        top = int(np.argmax(self._probs))
+        if self._loads is not None:  # a richer candidate may hold the lead as "there, but stuck"
+            best = (bank.lin[top] + step[top])[lay.param_slots[top]]
+            best = lay.models[top].canonical(best)[0] if lay.models[top].n_params else best
+            self._probs = self._loads.reweigh(self._probs, top, best)
+            top = int(np.argmax(self._probs))
         model = lay.models[top]
         slots = lay.param_slots[top]
         floor = np.where(model.angle_params, self.model_error[1], self.model_error[0])

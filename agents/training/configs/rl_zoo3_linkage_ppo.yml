@@ -32,7 +32,7 @@ kinexplore/Linkage-v0: &linkage_ppo
         shield: false
 kinexplore/Scissors-v0: *linkage_ppo
 kinexplore/Glasses-v0: *linkage_ppo
-kinexplore/LinkageFriction-v0: *linkage_ppo
+kinexplore/LinkageFriction-v1: *linkage_ppo
 kinexplore/LinkageFragile-v0: *linkage_ppo
-kinexplore/LinkageHard-v0: *linkage_ppo
+kinexplore/LinkageHard-v1: *linkage_ppo
 kinexplore/LinkageOOD-v0: *linkage_ppo
