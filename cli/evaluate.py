@@ -9,9 +9,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..agents.evaluation.episode_log import EPISODES_LOG
 from ..agents.names import SHIELD_SUFFIX, resolve_agents
 from ..agents.records import UserError, dump_json, writable_folder
-from .common import Subcommands, parse_json_object
+from .common import Interrupted, Subcommands, parse_json_object
 
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
     from ..agents.evaluation.episode import Episode
@@ -67,7 +68,11 @@ def add_parser(sub: Subcommands) -> None:
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
                    help=f"episodes per agent and environment (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    p.add_argument("--out", metavar="DIR", help="write episodes.csv, results.json and plots here")
+    p.add_argument("--out", metavar="DIR",
+                   help=f"write episodes.csv, results.json and plots here, and each episode "
+                   f"as it finishes to {EPISODES_LOG}: an interrupted run (SIGINT or "
+                   "SIGTERM: exit 130) writes what it finished, and the same command again "
+                   "plays only the rest")
     p.add_argument("--video", metavar="DIR",
                    help="record every episode as an mp4 here (needs the render extra)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
@@ -146,18 +151,68 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"--video: {err}") from None
         writable_folder(args.video, "--video")
     from ..agents.evaluation.harness import evaluate
-    from ..agents.evaluation.summary import format_table
 
     for factory in agents.values():
         assumed = getattr(factory, "assumed", None)  # a model without a training record
         if assumed:
             print(assumed, file=sys.stderr)
-    episodes, summary = evaluate(agents, env_ids, args.episodes, args.seed,
-                                 progress=not args.no_progress and not args.json,
-                                 env_kwargs=env_kwargs, video_dir=args.video,
-                                 workers=workers, backend=args.backend,
-                                 address=args.address)
-    payload = {"episodes": [e.public() for e in episodes], "summary": summary}
+    log = None
+    finished: list[Episode] = []
+    if out_dir is not None:
+        from ..agents.evaluation.episode_log import EpisodeLog, run_header
+
+        log = EpisodeLog(out_dir, run_header(env_kwargs, None))
+        seeds = range(args.seed, args.seed + args.episodes)
+        finished = [e for e in log.finished
+                    if e.agent in agents and e.env in env_ids and e.seed in seeds]
+        if finished:
+            print(f"resuming from {log.path}: {len(finished)} episodes played already",
+                  file=sys.stderr)
+    played: list[Episode] = []
+
+    def keep(episode: Episode) -> None:
+        played.append(episode)
+        if log is not None:
+            log.append(episode)
+
+    total = len(agents) * len(env_ids) * args.episodes
+    try:
+        episodes, _ = evaluate(agents, env_ids, args.episodes, args.seed,
+                               progress=not args.no_progress and not args.json,
+                               env_kwargs=env_kwargs, video_dir=args.video,
+                               workers=workers, backend=args.backend, address=args.address,
+                               finished=finished, on_episode=keep)
+    except KeyboardInterrupt as err:
+        kept = in_play_order([*finished, *played], env_ids, list(agents))
+        if kept:
+            report(args, out_dir, kept, partial=True)
+        where = (f"; partial results in {out_dir}, and the same command again plays the rest"
+                 if out_dir is not None else " (with --out DIR they would be kept)")
+        raise Interrupted(f"{str(err) or 'stopped by SIGINT'} after {len(kept)} of {total} "
+                          f"episodes{where}") from None
+    finally:
+        if log is not None:
+            log.close()
+    report(args, out_dir, episodes, partial=False)
+    return 0
+
+
+def in_play_order(episodes: list[Episode], env_ids: list[str],
+                  agents: list[str]) -> list[Episode]:
+    """``episodes`` in the harness's order: by environment, then agent, then seed."""
+    return sorted(episodes, key=lambda e: (env_ids.index(e.env), agents.index(e.agent),
+                                           e.seed))
+
+
+def report(args: argparse.Namespace, out_dir: Path | None, episodes: list[Episode],
+           partial: bool) -> None:
+    """Print the results (table or JSON) and write them into ``out_dir``; ``partial``: of an
+    interrupted run (the JSON says so)."""
+    from ..agents.evaluation.summary import format_table, summarize
+
+    summary = summarize(episodes)
+    payload = {"episodes": [e.public() for e in episodes], "summary": summary,
+               "partial": partial}
     # the results reach stdout first: a folder that fails while being written loses nothing
     print(dump_json(payload) if args.json else format_table(summary), flush=True)
     if out_dir is not None:
@@ -166,11 +221,9 @@ def run(args: argparse.Namespace) -> int:
         except OSError as err:
             raise UserError(f"--out {out_dir}: writing the results failed "
                            f"({err.strerror or err}); they are printed above") from err
-        if not args.json:
+        if not args.json and not partial:  # a partial run says so in its one line
             print(f"\nwrote {out_dir}/episodes.csv, results.json, success.png, errors.png, "
-                  "forces.png",
-                  file=sys.stderr)
-    return 0
+                  "forces.png", file=sys.stderr)
 
 
 CSV_FIELDS = ("env", "agent", "seed", "true_structure", "found_structure",

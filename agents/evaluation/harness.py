@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 import gymnasium as gym
@@ -185,7 +186,9 @@ def evaluate(agents: dict[str, AgentFactory | PrivilegedAgentFactory], env_ids: 
              episodes: int, seed: int = 0, progress: bool = True,
              env_kwargs: dict | None = None, max_steps: int | None = None,
              video_dir: str | None = None, *, workers: int = 1, backend: str = "local",
-             address: str | None = None) -> tuple[list[Episode], dict[str, Any]]:
+             address: str | None = None, finished: Sequence[Episode] = (),
+             on_episode: Callable[[Episode], None] | None = None
+             ) -> tuple[list[Episode], dict[str, Any]]:
     """Every agent on every environment for ``episodes`` seeds ``seed, seed+1, ...``.
 
     ``agents`` maps a name to a factory ``f(robot, seed=..., candidates=...)`` that receives
@@ -193,8 +196,11 @@ def evaluate(agents: dict[str, AgentFactory | PrivilegedAgentFactory], env_ids: 
     environment by :func:`make_agent`).  With ``video_dir`` every episode is recorded there
     as an mp4.  ``workers``, ``backend`` and ``address`` choose how the episodes run (see
     :func:`~kinexplore.agents.evaluation.parallel.run_jobs`; the parallel backends need picklable
-    factories); every backend gives the same episodes in the same order.  Returns the episodes
-    and their summary (:func:`~kinexplore.agents.evaluation.summary.summarize`).
+    factories); every backend gives the same episodes in the same order.  ``finished``:
+    episodes of an earlier, interrupted run of the same evaluation, kept instead of played
+    again (by agent, environment and seed); ``on_episode`` is called with each episode played
+    as soon as it finishes.  Returns the episodes and their summary
+    (:func:`~kinexplore.agents.evaluation.summary.summarize`).
     """
     from .parallel import run_jobs
     from .summary import summarize
@@ -203,8 +209,12 @@ def evaluate(agents: dict[str, AgentFactory | PrivilegedAgentFactory], env_ids: 
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     jobs = [(name, factory, env_id, seed + k, env_kwargs, max_steps, video_dir)
             for env_id in env_ids for name, factory in agents.items() for k in range(episodes)]
-    results = run_jobs(_run_job, jobs, workers=workers, backend=backend, address=address,
-                       progress=progress, desc="evaluate",
-                       describe=lambda job: f"{job[0]} on {job[2].split('/')[-1]}")
+    kept = {(e.agent, e.env, e.seed): e for e in finished}
+    played = run_jobs(_run_job, [job for job in jobs if (job[0], job[2], job[3]) not in kept],
+                      workers=workers, backend=backend, address=address, progress=progress,
+                      desc="evaluate", on_result=on_episode,
+                      describe=lambda job: f"{job[0]} on {job[2].split('/')[-1]}")
+    kept.update({(e.agent, e.env, e.seed): e for e in played})
+    results = [kept[job[0], job[2], job[3]] for job in jobs]
     return results, summarize(results)
 

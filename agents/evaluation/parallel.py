@@ -22,6 +22,13 @@ numbers, classes or picklable objects) for the two parallel backends.
 Worker processes start with one BLAS thread (:func:`single_threaded_children`), as Ray's tasks
 of one CPU do: every matrix of an episode has a few rows, so threads cannot speed it up, while
 two workers each running OpenBLAS's default pool on 2 cores oversubscribe them.
+
+Local worker processes leave interruption to their parent: they ignore SIGINT (a Ctrl-C at a
+terminal reaches the whole process group; the parent alone decides what to keep), die with the
+parent on Linux even when it is killed, and are terminated by the parent when a run stops on
+an exception or an interruption, so no worker outlives the run.  ``on_result`` sees every job's
+result in the parent as soon as it finishes, which is what lets a caller keep the finished
+jobs of a run that is interrupted.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
@@ -45,6 +53,10 @@ RAY_TASK_RETRIES = 3
 """Times Ray runs a job again whose worker process died (Ray's ``max_retries``, stated here
 rather than left to Ray's default).  A job's own exception is never retried: it would raise
 again."""
+
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal a process receives when the thread that started it ends
+(``<linux/prctl.h>``)."""
 
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables that set the thread count of numpy's BLAS (OpenBLAS, or MKL) and of
@@ -96,20 +108,27 @@ def cpu_count() -> int:
 
 def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
              backend: str = "local", address: str | None = None, progress: bool = True,
-             desc: str = "jobs", describe: Callable[[J], str] | None = None) -> list[R]:
+             desc: str = "jobs", describe: Callable[[J], str] | None = None,
+             on_result: Callable[[R], None] | None = None) -> list[R]:
     """``[fn(job) for job in jobs]``, executed as ``workers`` and ``backend`` say.
 
-    ``progress`` shows a tqdm bar over finished jobs (``desc`` its label; ``describe(job)``, if
-    given, names the job last started in a serial run or last finished in a parallel one).  The
-    first job that raises stops the run and its exception propagates.
+    ``progress`` shows a tqdm bar over finished jobs on stderr when stderr is a terminal (a log
+    file gets no carriage-return updates); ``desc`` is its label and ``describe(job)``, if
+    given, names the job last started in a serial run or last finished in a parallel one.
+    ``on_result(result)`` is called in this process as each job finishes (in finishing order).
+    The first job that raises stops the run and its exception propagates; so does an
+    interruption (``KeyboardInterrupt``), after the worker processes are stopped.
     """
     check_execution(workers, backend, address)
     jobs = list(jobs)
     from tqdm import tqdm
 
-    with tqdm(total=len(jobs), desc=desc, unit="job", disable=not progress,
+    # disable=None: tqdm shows the bar only when its stream (stderr) is a terminal
+    with tqdm(total=len(jobs), desc=desc, unit="job", disable=None if progress else True,
               leave=False) as bar:
-        def advance(job: J) -> None:
+        def advance(job: J, result: R) -> None:
+            if on_result is not None:
+                on_result(result)
             if describe is not None:
                 bar.set_postfix_str(describe(job))
             bar.update()
@@ -122,6 +141,8 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int = 1,
                 if describe is not None:
                     bar.set_postfix_str(describe(job))
                 results.append(fn(job))
+                if on_result is not None:
+                    on_result(results[-1])
                 bar.update()
             return results
         return _processes(fn, jobs, min(workers, len(jobs)), advance)
@@ -143,33 +164,62 @@ def single_threaded_children() -> Iterator[None]:
             os.environ.pop(name, None)
 
 
+def worker_start(parent: int) -> None:
+    """What a local worker process does first: ignore SIGINT (its parent handles interruption)
+    and, on Linux, ask the kernel for SIGKILL when its parent ends, so that a parent killed
+    outright leaves no worker behind (``parent``: the parent's process id, to catch a parent
+    that ended before the request)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def stop_workers(pool: Any) -> None:
+    """Terminate the worker processes of the ProcessPoolExecutor ``pool`` at once (their
+    running jobs are abandoned)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python 3.14 and later
+    if terminate is not None:
+        terminate()
+        return
+    # before 3.14 the pool's processes are only in its private ``_processes`` (pid: Process)
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, ValueError):  # one that has ended already
+            process.terminate()
+
+
 def _processes(fn: Callable[[J], R], jobs: list[J], workers: int,
-               advance: Callable[[J], None]) -> list[R]:
+               advance: Callable[[J, R], None]) -> list[R]:
     import multiprocessing  # here, not at the top: the command line starts without them
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     context = multiprocessing.get_context(START_METHOD)
     results: list[Any] = [None] * len(jobs)
-    with single_threaded_children(), ProcessPoolExecutor(max_workers=workers,
-                                                         mp_context=context) as pool:
-        index = {pool.submit(fn, job): k for k, job in enumerate(jobs)}
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=worker_start, initargs=(os.getpid(),))
+    try:
+        with single_threaded_children():  # the workers start as the jobs are submitted
+            index = {pool.submit(fn, job): k for k, job in enumerate(jobs)}
         pending = set(index)
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    k = index[future]
-                    results[k] = future.result()
-                    advance(jobs[k])
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                k = index[future]
+                results[k] = future.result()
+                advance(jobs[k], results[k])
+    except BaseException:
+        stop_workers(pool)  # an error or an interruption: nothing more is wanted of them
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     return results
 
 
 def _ray(fn: Callable[[J], R], jobs: list[J], address: str | None,
-         advance: Callable[[J], None]) -> list[R]:
+         advance: Callable[[J, R], None]) -> list[R]:
     ray = require_ray()
     started = not ray.is_initialized()
     # Ray prints its cluster's errors (such as a lost worker) on stdout, where a command's
@@ -185,7 +235,7 @@ def _ray(fn: Callable[[J], R], jobs: list[J], address: str | None,
 
 
 def _ray_jobs(ray: Any, fn: Callable[[J], R], jobs: list[J],
-              advance: Callable[[J], None]) -> list[R]:
+              advance: Callable[[J, R], None]) -> list[R]:
     task = ray.remote(num_cpus=RAY_TASK_CPUS, max_retries=RAY_TASK_RETRIES,
                       retry_exceptions=False)(_apply)
     fn_ref = ray.put(fn)  # shipped once, not with every job
@@ -196,8 +246,8 @@ def _ray_jobs(ray: Any, fn: Callable[[J], R], jobs: list[J],
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                ray.get(ref)  # raise the job's own error as soon as it fails
-                advance(jobs[index[ref]])
+                result = ray.get(ref)  # raise the job's own error as soon as it fails
+                advance(jobs[index[ref]], result)
     except BaseException:
         for ref in pending:
             ray.cancel(ref)
