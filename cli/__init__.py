@@ -15,7 +15,7 @@ from types import ModuleType
 from .. import __version__
 from ..agents.optional import MissingExtra
 from ..agents.records import UserError
-from .common import INTERRUPTED_EXIT, Interrupted, Parser, sigterm_interrupts
+from .common import INTERRUPTED_EXIT, Parser, sigterm_interrupts
 
 COMMANDS = ("evaluate", "reproduce", "identify", "train", "sweep")
 """Each command, which is also the name of its module in this package (``add_parser`` and the
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"kinexplore {args.command}: error: {err}\n")
         return 2
     except KeyboardInterrupt as err:  # SIGINT, or SIGTERM (Interrupted): one line, no traceback
-        detail = str(err) if isinstance(err, Interrupted) else "stopped by SIGINT"
+        detail = str(err) or "stopped by SIGINT"  # a bare KeyboardInterrupt is Ctrl-C's
         sys.stderr.write(f"kinexplore {args.command}: interrupted: {detail}\n")
         return INTERRUPTED_EXIT
 

@@ -9,6 +9,9 @@ from ..agents.records import dump_json
 from ..agents.training.train_config import ALGOS, VEC_ENVS, load_config, recipe_names
 from .common import Subcommands
 
+LATEST = "latest"
+"""What a bare ``--resume`` stands for: the checkpoint of the most steps in ``--out``."""
+
 
 def add_parser(sub: Subcommands) -> None:
     p = sub.add_parser(
@@ -19,7 +22,9 @@ def add_parser(sub: Subcommands) -> None:
         "checkpoints in DIR/checkpoints, the periodic harness evaluations in "
         "DIR/evaluations.jsonl and the best model on them in DIR/best_model.zip. "
         "A non-empty DIR is refused unless --resume continues the run in it or --force "
-        "replaces it. Options given here override the --config file.",
+        "replaces it. Stopped by SIGINT or SIGTERM, a run saves a checkpoint of what it has "
+        "trained and exits 130; the same command with --resume continues it. Options given "
+        "here override the --config file.",
     )
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
     p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")
@@ -36,9 +41,11 @@ def add_parser(sub: Subcommands) -> None:
                    help="JSON training recipe: a file, or the name of a shipped recipe "
                    f"({', '.join(recipe_names())})")
     again = p.add_mutually_exclusive_group()
-    again.add_argument("--resume", metavar="PATH", help="continue from a checkpoint .zip up to "
-                       "--timesteps in total (in a non-empty --out: continue its evaluation "
-                       "log and best model)")
+    again.add_argument("--resume", metavar="PATH", nargs="?", const=LATEST,
+                       help="continue from a checkpoint .zip (without PATH: the latest in "
+                       "--out, such as the one an interrupted run saves) up to --timesteps in "
+                       "total (in a non-empty --out: continue its evaluation log and best "
+                       "model)")
     again.add_argument("--force", action="store_true",
                        help="replace the run already in a non-empty --out")
     p.add_argument("--json", action="store_true", help="print the run's summary as JSON")
@@ -59,11 +66,18 @@ def run(args: argparse.Namespace) -> int:
                        f"{', '.join(ENV_IDS)}")
     require_sb3()
     from ..agents.policies import ModelFileError
-    from ..agents.training.train import RunFolderError, read_evaluations, train
+    from ..agents.training.train import (
+        RunFolderError,
+        latest_checkpoint,
+        read_evaluations,
+        train,
+    )
 
     try:
-        path = train(config, args.out, resume=args.resume, force=args.force,
-                     progress=not args.no_progress and not args.json)
+        resume = latest_checkpoint(args.out) if args.resume == LATEST else args.resume
+        # a progress bar only on a terminal: a log file gets no carriage-return updates
+        path = train(config, args.out, resume=resume, force=args.force,
+                     progress=not args.no_progress and not args.json and sys.stderr.isatty())
     except (RunFolderError, ModelFileError) as err:
         raise UserError(str(err)) from err
     evaluations = read_evaluations(args.out)

@@ -164,12 +164,17 @@ def single_threaded_children() -> Iterator[None]:
             os.environ.pop(name, None)
 
 
+def ignore_interrupts() -> None:
+    """A worker process's SIGINT is ignored: its parent decides what an interruption keeps."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def worker_start(parent: int) -> None:
     """What a local worker process does first: ignore SIGINT (its parent handles interruption)
     and, on Linux, ask the kernel for SIGKILL when its parent ends, so that a parent killed
     outright leaves no worker behind (``parent``: the parent's process id, to catch a parent
     that ended before the request)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ignore_interrupts()
     if sys.platform.startswith("linux"):
         import ctypes
 

@@ -1,6 +1,12 @@
 """Train an exploration policy with stable-baselines3: vectorized training environments,
 tensorboard logs, checkpoints, periodic harness evaluation, resuming; the final model and its
-exact configuration are saved side by side."""
+exact configuration are saved side by side.
+
+A run stopped by an interruption (SIGINT, or SIGTERM made one by the command line) saves a
+checkpoint of what it has trained, raises :class:`TrainingInterrupted` naming it, and the run
+resumes from it (``resume=latest_checkpoint(out)``, the command line's bare ``--resume``) with
+SB3's own timestep counter continued.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +14,13 @@ import functools
 import json
 import math
 import platform
+import re
 import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ...envs.wrappers import ObservationScaler
-from ..evaluation.parallel import single_threaded_children
+from ..evaluation.parallel import ignore_interrupts, single_threaded_children
 from ..optional import require_sb3
 from ..policies import check_model_file
 from ..records import dump_json, writable_folder
@@ -40,6 +47,32 @@ RUN_OUTPUTS = (MODEL_NAME, BEST_MODEL_NAME, CONFIG_NAME, EVAL_LOG, SUPERSEDED_EV
 
 class RunFolderError(ValueError):
     """The output folder of a training run cannot be used as asked."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """A run was interrupted; the message names the checkpoint saved and how to resume."""
+
+    def __init__(self, message: str, checkpoint: Path) -> None:
+        super().__init__(message)
+        self.checkpoint = checkpoint
+
+
+CHECKPOINT_STEPS = re.compile(rf"{CHECKPOINT_PREFIX}_(\d+)_steps\.zip")
+"""The name SB3's ``CheckpointCallback`` gives a checkpoint, with its step count."""
+
+
+def checkpoint_path(out: Path, timesteps: int) -> Path:
+    """The checkpoint of ``timesteps`` in the run folder ``out``, named as SB3 names them."""
+    return out / CHECKPOINT_DIR / f"{CHECKPOINT_PREFIX}_{timesteps}_steps.zip"
+
+
+def latest_checkpoint(out: str | Path) -> Path:
+    """The checkpoint of the most steps in the run folder ``out``; RunFolderError if none."""
+    found = [(int(m.group(1)), path) for path in (Path(out) / CHECKPOINT_DIR).glob("*.zip")
+             if (m := CHECKPOINT_STEPS.fullmatch(path.name))]
+    if not found:
+        raise RunFolderError(f"no checkpoint in {Path(out) / CHECKPOINT_DIR} to resume from")
+    return max(found)[1]
 
 
 def prepare_run_folder(out: str | Path, resume: bool = False, force: bool = False) -> Path:
@@ -128,9 +161,18 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     if config.vec_env != "subproc":
         return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
                                 vec_env_cls=DummyVecEnv)
+    # each worker ignores SIGINT (a Ctrl-C reaches the process group): this process stops the
+    # run, saves it and closes the workers
+    make = functools.partial(_make_ignoring_interrupts, make)
     with single_threaded_children():  # the workers' numpy: one BLAS thread each
         return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
                                 vec_env_cls=SubprocVecEnv)
+
+
+def _make_ignoring_interrupts(make: functools.partial) -> Any:
+    """``make()`` in a SubprocVecEnv worker, which first stops listening to SIGINT."""
+    ignore_interrupts()
+    return make()
 
 
 def build_model(config: TrainConfig, venv: VecEnv, tb_dir: Path,
@@ -148,14 +190,20 @@ def build_model(config: TrainConfig, venv: VecEnv, tb_dir: Path,
     return model
 
 
-def replay_buffer_of(checkpoint: Path) -> Path | None:
-    """``checkpoint_replay_buffer_N_steps.pkl`` beside ``checkpoint_N_steps.zip``, if any."""
+def replay_buffer_path(checkpoint: Path) -> Path | None:
+    """Where SB3's ``CheckpointCallback`` puts the replay buffer of ``checkpoint_N_steps.zip``:
+    ``checkpoint_replay_buffer_N_steps.pkl`` beside it (None for another name)."""
     stem = checkpoint.stem
     if not stem.startswith(f"{CHECKPOINT_PREFIX}_"):
         return None
-    candidate = checkpoint.with_name(
+    return checkpoint.with_name(
         f"{CHECKPOINT_PREFIX}_replay_buffer_{stem[len(CHECKPOINT_PREFIX) + 1:]}.pkl")
-    return candidate if candidate.is_file() else None
+
+
+def replay_buffer_of(checkpoint: Path) -> Path | None:
+    """The replay buffer saved beside ``checkpoint`` (:func:`replay_buffer_path`), if any."""
+    candidate = replay_buffer_path(checkpoint)
+    return candidate if candidate is not None and candidate.is_file() else None
 
 
 def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None,
@@ -164,7 +212,8 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
 
     ``out`` must be new or empty, unless the run resumes from the checkpoint ``resume`` (its
     evaluation log and best model are continued, see :func:`continue_log`) or ``force``
-    replaces the run in it (:func:`prepare_run_folder`).
+    replaces the run in it (:func:`prepare_run_folder`).  Interrupted (KeyboardInterrupt), it
+    saves a checkpoint (:func:`save_checkpoint`) and raises :class:`TrainingInterrupted`.
     """
     require_sb3()
     import torch
@@ -195,13 +244,35 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
                                 config.eval_seed, config.env_kwargs, out / EVAL_LOG,
                                 out / BEST_MODEL_NAME, verbose, shield=config.shield, best=best),
         ])
-        model.learn(total_timesteps=config.timesteps - done, callback=callbacks,
-                    progress_bar=progress, reset_num_timesteps=resume is None,
-                    tb_log_name=config.algo)
+        try:
+            model.learn(total_timesteps=config.timesteps - done, callback=callbacks,
+                        progress_bar=progress, reset_num_timesteps=resume is None,
+                        tb_log_name=config.algo)
+        except KeyboardInterrupt as err:
+            steps = int(model.num_timesteps)
+            checkpoint = save_checkpoint(model, checkpoint_path(out, steps),
+                                         config.algo == "sac")
+            raise TrainingInterrupted(
+                f"{str(err) or 'stopped by SIGINT'} at {steps} of {config.timesteps} steps; "
+                f"saved {checkpoint}: the same command with --resume continues from it",
+                checkpoint) from None
         path = out / MODEL_NAME
         model.save(str(path))
     finally:
         venv.close()
+    return path
+
+
+def save_checkpoint(model: BaseAlgorithm, path: Path, replay_buffer: bool) -> Path:
+    """Save ``model`` at ``path`` as SB3's ``CheckpointCallback`` does: its step counter is
+    the steps collected (a resumed run continues it; the steps of a rollout cut short are not
+    trained on), and an off-policy algorithm's replay buffer goes beside it
+    (:func:`replay_buffer_path`)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model.save(str(path))
+    buffer = replay_buffer_path(path)
+    if replay_buffer and buffer is not None and hasattr(model, "save_replay_buffer"):
+        model.save_replay_buffer(str(buffer))  # an OffPolicyAlgorithm's
     return path
 
 
