@@ -17,9 +17,12 @@ from ..agents.optional import MissingExtra
 from ..agents.records import UserError
 from .common import INTERRUPTED_EXIT, Parser, sigterm_interrupts
 
-COMMANDS = ("evaluate", "reproduce", "identify", "train", "sweep")
+COMMANDS = ("evaluate", "list", "reproduce", "identify", "train", "sweep")
 """Each command, which is also the name of its module in this package (``add_parser`` and the
-``run`` it sets), in the order the help lists them."""
+``run`` it sets) but for those of :data:`MODULES`, in the order the help lists them."""
+MODULES = {"list": "listing"}
+"""The modules of the commands whose names are Python builtins: a submodule ``list`` would
+become the package's attribute and hide the builtin here."""
 
 
 def serial_blas(command: str | None) -> None:
@@ -46,7 +49,7 @@ def user_errors() -> tuple[type[Exception], ...]:
 
 
 def command_module(name: str) -> ModuleType:
-    return importlib.import_module(f".{name}", __name__)
+    return importlib.import_module(f".{MODULES.get(name, name)}", __name__)
 
 
 def requested_command(argv: list[str]) -> str | None:

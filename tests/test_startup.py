@@ -18,7 +18,7 @@ from conftest import sample_chain
 HEAVY = ("gymnasium", "pymunk")
 UNUSED_BY_IDENTIFY = ("scipy", "matplotlib", "torch")
 """Packages ``identify`` needs no more than the environments' (it fits with numpy alone)."""
-OTHER_COMMANDS = ("kinexplore.cli.evaluate", "kinexplore.cli.reproduce",
+OTHER_COMMANDS = ("kinexplore.cli.evaluate", "kinexplore.cli.listing", "kinexplore.cli.reproduce",
                   "kinexplore.cli.train", "kinexplore.cli.sweep",
                   "kinexplore.agents.training.train_config",
                   "kinexplore.agents.evaluation.parallel",
