@@ -38,6 +38,8 @@ from kinexplore.agents.evaluation.episode import Episode
 from kinexplore.agents.evaluation.gap import ORACLE, format_gaps, gap_to_limit
 from kinexplore.agents.evaluation.harness import evaluate
 from kinexplore.agents.evaluation.summary import (
+    PRIVILEGED_MARK,
+    column_width,
     compare,
     format_table,
     plot_success,
@@ -180,6 +182,9 @@ with 95 % intervals that do not overlap."""
 HEADROOM_RATIO = 1.5
 REFERENCE = "random+shield"
 """The like-for-like peer of every shielded agent, shown beside the best in the headline."""
+HEADLINE_WIDTH = 24
+"""Fewest characters of the headline's label column (``best: AGENT``, the oracle,
+:data:`REFERENCE`): ``best: `` and an 18-character agent name."""
 
 
 def best_agent(rows: list[dict]) -> dict:
@@ -219,14 +224,14 @@ def headline(rows: list[dict]) -> str:
         here = [r for r in rows if r["env"] == env]
         oracle = next((r for r in here if r["agent"] == ORACLE), None)
         best = best_agent(here)
-        lines.append(f"{env}:")
-        if oracle is not None:
-            lines.append(f"  oracle *        {cell(oracle)}")
         ratio = (f"{best['median_steps_to_success'] / oracle['median_steps_to_success']:.2f}x "
                  f"the oracle's steps; {headroom(oracle, here)}" if oracle is not None else "")
-        lines.append(f"  best: {best['agent']:<18} {cell(best)}"
-                     + (f"  ({ratio})" if ratio else ""))
-        lines += [f"  {REFERENCE:<24} {cell(r)}" for r in here if r["agent"] == REFERENCE]
+        rows_here = ([(f"{ORACLE}{PRIVILEGED_MARK}", oracle, "")] if oracle is not None else [])
+        rows_here.append((f"best: {best['agent']}", best, f"  ({ratio})" if ratio else ""))
+        rows_here += [(REFERENCE, r, "") for r in here if r["agent"] == REFERENCE]
+        width = column_width((label for label, _, _ in rows_here), HEADLINE_WIDTH)
+        lines.append(f"{env}:")
+        lines += [f"  {label:<{width}} {cell(r)}{note}" for label, r, note in rows_here]
     return "\n".join(lines)
 
 

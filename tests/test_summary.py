@@ -84,3 +84,49 @@ def test_the_table_gives_one_episode_in_two_hundred_and_a_half_step_median():
     assert "99.5% [" in rows["random"] and "100.0% [" in rows["info-seeking"]
     assert " 20.5 [" in rows["info-seeking"]
     assert len({len(line) for line in lines[:4]}) == 1
+
+
+LONG_NAME = "kinexplore-LinkageHard-v0"
+"""An agent name as rl-zoo3 names a model: longer than the table's usual agent column."""
+
+
+def column_starts(line: str, cells: list[str]) -> list[int]:
+    """Where each of ``cells`` starts in ``line``, searched left to right."""
+    starts, at = [], 0
+    for cell in cells:
+        at = line.index(cell, at)
+        starts.append(at)
+        at += len(cell)
+    return starts
+
+
+def test_a_long_agent_name_widens_its_column_and_keeps_the_others_aligned():
+    long_env = "kinexplore/LinkageFrictionFlat-v0"
+    episodes = (runs(LONG_NAME, MIN_PAIRED_SEEDS, 30, long_env)
+                + runs("random", MIN_PAIRED_SEEDS, 40, long_env)
+                + runs("random", MIN_PAIRED_SEEDS, 40))
+    lines = format_table(summarize(episodes)).splitlines()
+    head, rows = lines[0], lines[2:5]
+    env_at, n_at = head.index("env"), head.index("  n") + 2
+    for row in rows:
+        agent, env, n = row.split()[:3]
+        assert column_starts(row, [agent, env]) == [0, env_at]
+        assert row.index(f" {n} ", env_at + len(env)) + 1 + len(n) == n_at + 1  # right-aligned
+    pair_head = next(k for k, line in enumerate(lines) if line.startswith("paired"))
+    pair_lines = lines[pair_head:pair_head + 2]
+    seeds_end = [line.index("seeds") + len("seeds") for line in pair_lines[:1]]
+    row_end = pair_lines[1].index(f" {MIN_PAIRED_SEEDS} ") + 1 + len(str(MIN_PAIRED_SEEDS))
+    assert seeds_end == [row_end]
+
+
+def test_the_gap_table_fits_long_names():
+    from kinexplore.agents.evaluation.gap import Gap, format_gaps
+
+    rows = [Gap("kinexplore/LinkageFrictionFlat-v0", LONG_NAME, "R", 5, 30.0, 20.0, 1.5,
+                (1.2, 1.8)),
+            Gap(ENV, "random", "R", 0, float("nan"), float("nan"), float("nan"),
+                (float("nan"), float("nan")))]
+    head, *lines = format_gaps(rows).splitlines()
+    for line, row in zip(lines, rows, strict=True):
+        assert column_starts(line, [row.agent, row.env.split("/")[-1], row.structure]) == [
+            0, head.index("env"), head.index("structure")]

@@ -16,7 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .episode import Episode
-from .summary import CONFIDENCE
+from .summary import AGENT_WIDTH, CONFIDENCE, column_width, short_env
+
+GAP_ENV_WIDTH = 20
+"""Fewest characters of the gap table's environment column (its layout in the records)."""
 
 ORACLE = "oracle"
 """The name of the limit every gap is measured against."""
@@ -91,15 +94,18 @@ def gap_to_limit(episodes: Sequence[Episode], limit: str = ORACLE,
 
 def format_gaps(rows: Sequence[Gap]) -> str:
     """The gaps as a plain-text table (one line per environment, agent and structure)."""
-    lines = [f"{'agent':<22} {'env':<20} {'structure':<9} {'seeds':>5} {'steps':>6} "
-             f"{'limit':>6} {'gap':>6}  95% interval"]
+    agent_width = column_width((g.agent for g in rows), AGENT_WIDTH)
+    env_width = column_width((short_env(g.env) for g in rows), GAP_ENV_WIDTH)
+    lines = [f"{'agent':<{agent_width}} {'env':<{env_width}} {'structure':<9} {'seeds':>5} "
+             f"{'steps':>6} {'limit':>6} {'gap':>6}  95% interval"]
     for g in rows:
-        env = g.env.split("/")[-1]
+        env = short_env(g.env)
         structure = g.structure or "rigid"
         if g.seeds == 0:
-            lines.append(f"{g.agent:<22} {env:<20} {structure:<9} {0:>5}      -      -      -")
+            lines.append(f"{g.agent:<{agent_width}} {env:<{env_width}} {structure:<9} {0:>5}"
+                         "      -      -      -")
             continue
-        lines.append(f"{g.agent:<22} {env:<20} {structure:<9} {g.seeds:>5} "
+        lines.append(f"{g.agent:<{agent_width}} {env:<{env_width}} {structure:<9} {g.seeds:>5} "
                      f"{g.agent_median:>6.0f} {g.limit_median:>6.0f} {g.ratio:>5.2f}x  "
                      f"[{g.interval[0]:.2f}, {g.interval[1]:.2f}]")
     return "\n".join(lines)

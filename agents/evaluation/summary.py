@@ -14,7 +14,7 @@ Every interval here is distribution-free and deterministic, so a record reproduc
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -183,10 +183,28 @@ def summarize(episodes: list[Episode]) -> dict[str, Any]:
 
 
 AGENT_WIDTH = 22
-"""Characters of the table's agent column: the longest agent name, ``info-seeking+shield``,
-with room for the privileged mark."""
+"""Fewest characters of the table's agent column: the longest shipped agent name,
+``info-seeking+shield``, with room for the privileged mark (a longer name widens it)."""
+ENV_WIDTH = 13
+"""Fewest characters of the table's environment column (the id without ``kinexplore/``):
+``LinkageOOD-v0``'s; a longer id widens it."""
+PAIR_WIDTH = 34
+"""Fewest characters of the paired comparisons' first column (``AGENT vs REFERENCE``)."""
 PRIVILEGED_MARK = " *"
 """What marks a privileged agent's rows in the printed table."""
+
+
+def column_width(values: Iterable[str], minimum: int) -> int:
+    """Characters of a text column holding ``values``: the longest of them, at least
+    ``minimum`` (what the usual names take, so that their tables keep one layout).  Every
+    plain-text table of agents and environments sizes its columns with it, so that a long
+    name (a model's file name, say) shifts the columns after it instead of breaking them."""
+    return max([minimum, *(len(v) for v in values)])
+
+
+def short_env(env_id: str) -> str:
+    """An environment id without its namespace, as the tables print it."""
+    return env_id.split("/")[-1]
 
 
 def _pct(value: float, ci: Sequence[float]) -> str:
@@ -196,16 +214,18 @@ def _pct(value: float, ci: Sequence[float]) -> str:
 
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a text table (rates and medians with their 95 % intervals)."""
-    env_width = max([13, *(len(r["env"].split("/")[-1]) for r in summary["rows"])])
-    head = (f"{'agent':<{AGENT_WIDTH}} {'env':<{env_width}} {'n':>4} {'success':>17} "
+    names = [r["agent"] + (PRIVILEGED_MARK if r.get("privileged") else "")
+             for r in summary["rows"]]
+    agent_width = column_width(names, AGENT_WIDTH)
+    env_width = column_width((short_env(r["env"]) for r in summary["rows"]), ENV_WIDTH)
+    head = (f"{'agent':<{agent_width}} {'env':<{env_width}} {'n':>4} {'success':>17} "
             f"{'steps':>15} {'damaged':>17} {'false id':>17} {'peak N':>7}")
     lines = [head, "-" * len(head)]
-    for r in summary["rows"]:
+    for name, r in zip(names, summary["rows"], strict=True):
         lo, hi = r["median_steps_ci"]
         steps = f"{r['median_steps_to_success']:g} [{lo:g},{hi:g}]"
-        name = r["agent"] + (PRIVILEGED_MARK if r.get("privileged") else "")
         lines.append(
-            f"{name:<{AGENT_WIDTH}} {r['env'].split('/')[-1]:<{env_width}} {r['n']:>4} "
+            f"{name:<{agent_width}} {short_env(r['env']):<{env_width}} {r['n']:>4} "
             f"{_pct(r['success_rate'], r['success_ci']):>17} "
             f"{steps:>15} "
             f"{_pct(r['damage_rate'], r['damage_ci']):>17} "
@@ -221,13 +241,15 @@ def format_table(summary: dict[str, Any]) -> str:
         lines.append(f"{PRIVILEGED_MARK.strip()}: privileged (reads the hidden object): the "
                      "benchmark's measured limit, not a baseline.")
     if summary.get("paired"):
+        pairs = [f"{p['agent']} vs {p['versus']}" for p in summary["paired"]]
+        width = column_width(pairs, PAIR_WIDTH)
         lines.append("")
-        lines.append(f"{'paired (steps to success)':<34} {'seeds':>5} {'wins':>5} {'losses':>6} "
-                     f"{'p':>8}")
-        for p in summary["paired"]:
-            lines.append(f"{p['agent'] + ' vs ' + p['versus']:<34} {p['seeds']:>5} "
+        lines.append(f"{'paired (steps to success)':<{width}} {'seeds':>5} {'wins':>5} "
+                     f"{'losses':>6} {'p':>8}")
+        for pair, p in zip(pairs, summary["paired"], strict=True):
+            lines.append(f"{pair:<{width}} {p['seeds']:>5} "
                          f"{p['wins']:>5} {p['losses']:>6} {p['sign_test_p']:8.2g}"
-                         f"  ({p['env'].split('/')[-1]})")
+                         f"  ({short_env(p['env'])})")
     return "\n".join(lines)
 
 
