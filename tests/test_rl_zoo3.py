@@ -21,6 +21,7 @@ from conftest import one_line_error
 yaml = pytest.importorskip("yaml")
 
 ENV_ID = "kinexplore/Linkage-v0"
+FLAT_ID = "kinexplore/LinkageFlat-v0"
 RUN_NAME = ENV_ID.replace("/", "-")  # rl-zoo3's folder and file name for the environment
 TRAIN_STEPS = 128
 """rl-zoo3 training steps in the test: two PPO rollouts of SMALL_PPO's n_steps."""
@@ -30,17 +31,22 @@ EVAL_STEPS = 20
 """Steps of the scored episode (a short budget: the test checks acceptance, not skill)."""
 
 
-def zoo_train(log_folder: Path) -> Path:
+def run_name(env_id: str) -> str:
+    """rl-zoo3's folder and file name for the environment ``env_id``."""
+    return env_id.replace("/", "-")
+
+
+def zoo_train(log_folder: Path, env_id: str = ENV_ID) -> Path:
     """Train with the shipped hyperparameter file through rl-zoo3's command line; the zip."""
     from kinexplore.agents.training.zoo import HYPERPARAMETERS
 
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID,
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id,
            "--gym-packages", "kinexplore", "-conf", str(HYPERPARAMETERS), "-f", str(log_folder),
            "-n", str(TRAIN_STEPS), "-params", *SMALL_PPO, "--eval-freq", "-1",
            "--num-threads", "1", "--seed", "0", "--verbose", "0"]
     proc = subprocess.run(cmd, cwd=log_folder, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return log_folder / "ppo" / f"{RUN_NAME}_1" / f"{RUN_NAME}.zip"
+    return log_folder / "ppo" / f"{run_name(env_id)}_1" / f"{run_name(env_id)}.zip"
 
 
 def evaluate_json(capsys, agent: str) -> dict:
@@ -53,12 +59,13 @@ def evaluate_json(capsys, agent: str) -> dict:
 
 
 @pytest.mark.slow
-def test_a_zip_trained_by_rl_zoo3_with_the_shipped_file_is_scored(tmp_path, capsys):
+@pytest.mark.parametrize("env_id", [ENV_ID, FLAT_ID])
+def test_a_zip_trained_by_rl_zoo3_with_the_shipped_file_is_scored(tmp_path, capsys, env_id):
     pytest.importorskip("rl_zoo3")
-    model = zoo_train(tmp_path)
+    model = zoo_train(tmp_path, env_id)
     assert model.is_file() and not (model.parent / "config.json").exists()
     (episode,) = evaluate_json(capsys, str(model))["episodes"]
-    assert episode["agent"] == RUN_NAME and episode["env"] == ENV_ID
+    assert episode["agent"] == run_name(env_id) and episode["env"] == ENV_ID
     assert episode["steps"] == EVAL_STEPS and episode["physics_failure"] == ""
 
 
@@ -76,17 +83,60 @@ def test_the_shipped_file_holds_the_linkage_recipes_ppo_settings():
     assert zoo == recipe.algo_kwargs()
 
 
-def test_the_shipped_file_has_the_same_settings_for_every_id():
-    """rl-zoo3 finds hyperparameters for every kinexplore id that takes the package's wrappers
-    (the flat variants have Box spaces already)."""
+def test_the_shipped_file_has_the_same_settings_for_every_id_and_flat_id():
+    """rl-zoo3 finds hyperparameters for every registered kinexplore id: the package's wrappers
+    on each, the same values without them on each flat id (Box spaces already)."""
     from kinexplore.agents.training.zoo import HYPERPARAMETERS
     from kinexplore.envs.registration import ENTRY_POINT
 
     zoo = yaml.safe_load(HYPERPARAMETERS.read_text())
-    ids = {i for i, spec in gym.registry.items()
-           if spec.entry_point == ENTRY_POINT and not spec.kwargs.get("flat")}
-    assert len(ids) >= 3 and ids <= set(zoo)
-    assert all(zoo[i] == zoo[ENV_ID] for i in ids)
+    registered = {i: bool(spec.kwargs.get("flat")) for i, spec in gym.registry.items()
+                  if spec.entry_point == ENTRY_POINT}
+    assert set(registered) == set(zoo) and sum(registered.values()) >= 3
+    unwrapped = {k: v for k, v in zoo[ENV_ID].items() if k != "env_wrapper"}
+    for env_id, flat in registered.items():
+        assert zoo[env_id] == (unwrapped if flat else zoo[ENV_ID]), env_id
+
+
+def test_a_flat_id_gives_what_the_training_wrappers_give():
+    """Why a flat-id run needs no env_wrapper to be scored: its spaces and observations are the
+    wrappers' (with the file's shaping, none), step by step."""
+    from kinexplore.agents.training.zoo import training_wrappers
+
+    flat = gym.make(FLAT_ID)
+    wrapped = training_wrappers(gym.make(ENV_ID), shield=False)
+    assert flat.observation_space == wrapped.observation_space
+    assert flat.action_space == wrapped.action_space
+    a, _ = flat.reset(seed=5)
+    b, _ = wrapped.reset(seed=5)
+    np.testing.assert_array_equal(a, b)
+    action = np.full(flat.action_space.shape, 0.3, dtype=flat.action_space.dtype)
+    for _ in range(3):
+        a, ra, *_ = flat.step(action)
+        b, rb, *_ = wrapped.step(action)
+        np.testing.assert_array_equal(a, b)
+        assert ra == rb
+
+
+def test_a_flat_id_model_with_its_rl_zoo3_run_record_is_scored(tmp_path, capsys):
+    """A PPO zip as rl-zoo3 saves it for a flat id (no env_wrapper in its record) is scored."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from kinexplore.agents.training.zoo import HYPERPARAMETERS
+
+    name = run_name(FLAT_ID)
+    record = tmp_path / name
+    record.mkdir()
+    config = yaml.safe_load(HYPERPARAMETERS.read_text())[FLAT_ID]
+    assert "env_wrapper" not in config
+    (record / "config.yml").write_text(yaml.safe_dump(config))
+    (record / "args.yml").write_text(yaml.safe_dump(
+        {"algo": "ppo", "env": FLAT_ID, "env_kwargs": None}))
+    model = tmp_path / f"{name}.zip"
+    sb3.PPO("MlpPolicy", gym.make(FLAT_ID), n_steps=64, batch_size=32, seed=0,
+            device="cpu").save(str(model))
+    (episode,) = evaluate_json(capsys, str(model))["episodes"]
+    assert episode["agent"] == name and episode["steps"] == EVAL_STEPS
+    assert not episode["shielded"]
 
 
 def write_run(folder: Path, config: dict, args: dict | None = None) -> str:
@@ -156,6 +206,7 @@ UNSCORABLE = {
         "loudness"),
     "contrib_algo": (zoo_config(), {"algo": "tqc"}, "tqc"),
     "foreign_env": (zoo_config(), {"env": "CartPole-v1"}, "CartPole-v1"),
+    "flat_with_wrapper": (zoo_config(), {"env": FLAT_ID}, "no env_wrapper"),
 }
 
 

@@ -6,7 +6,9 @@ rl-zoo3 writes a run as ``LOG/ALGO/ENV_N/ENV.zip`` (also ``best_model.zip`` and 
 checkpoints there) with the record ``LOG/ALGO/ENV_N/ENV/args.yml`` (the command line: algorithm,
 environment id, ``--env-kwargs``) and ``config.yml`` (the hyperparameters as used, with
 ``env_wrapper``).  A model is scorable when that record shows it was trained through
-:func:`training_wrappers` alone: then its observation and action are the package's.
+:func:`training_wrappers` alone, or on a flat id (``kinexplore/LinkageFlat-v0``, ...) with no
+``env_wrapper`` at all: then its observation and action are the package's (a flat id gives the
+training wrappers' spaces itself, with the environment's own reward and no shield).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from .train_config import RewardShaping
 from .train_env import wrap_training_env
 
 HYPERPARAMETERS = Path(__file__).resolve().parent / "configs" / "rl_zoo3_linkage_ppo.yml"
-"""The shipped rl-zoo3 hyperparameter file (PPO on ``kinexplore/Linkage-v0``), for ``-conf``."""
+"""The shipped rl-zoo3 hyperparameter file (the PPO recipe of ``kinexplore/Linkage-v0`` for
+every id and flat id), for ``-conf``."""
 
 WRAPPER = f"{__name__}.training_wrappers"
 """The ``env_wrapper`` entry of a scorable rl-zoo3 run, as its hyperparameter file spells it."""
@@ -71,25 +74,40 @@ def read_zoo_run(model_path: str | Path) -> dict[str, Any] | None:
     if algo not in ALGOS:
         raise ZooRunError(f"trained by rl-zoo3 with algorithm {algo!r}; scorable ones: "
                           f"{', '.join(ALGOS)}")
-    shaping = _shaping_of(config, folder / RECORD_FILES[1])
     env_id = args.get("env")
     if not isinstance(env_id, str):
         raise ZooRunError(f"{folder / RECORD_FILES[0]} names no environment")
     # rl-zoo3 trains on config.yml's env_kwargs if it has any (with --env-kwargs already
     # merged in), else on --env-kwargs alone
     env_kwargs = config.get("env_kwargs") or args.get("env_kwargs") or {}
+    flat = is_flat(env_id, env_kwargs)
+    shaping = _shaping_of(config, folder / RECORD_FILES[1], env_id if flat else None)
     return {"algo": algo, "observation": _observation_of(env_id, env_kwargs),
             "shield": shaping.shield, "env": env_id, "env_kwargs": env_kwargs,
             "trained_by": "rl-zoo3"}
 
 
-def _shaping_of(config: dict[str, Any], where: Path) -> RewardShaping:
-    """The reward shaping of the run's one ``env_wrapper``, which must be :data:`WRAPPER`."""
+def is_flat(env_id: str, env_kwargs: dict[str, Any]) -> bool:
+    """Whether ``env_id`` made with ``env_kwargs`` is a flat variant (Box spaces already)."""
+    spec = gym.registry.get(env_id)
+    return bool(env_kwargs.get("flat") or (spec is not None and spec.kwargs.get("flat")))
+
+
+def _shaping_of(config: dict[str, Any], where: Path, flat_id: str | None) -> RewardShaping:
+    """The reward shaping of the run's one ``env_wrapper``, which must be :data:`WRAPPER`; on
+    a flat id (``flat_id``), which has the spaces :data:`WRAPPER` gives, none at all (the
+    environment's own reward, no shield)."""
     used = [name for name in UNSCORABLE_SETTINGS if config.get(name)]
     if used:
         raise ZooRunError(f"trained by rl-zoo3 with {', '.join(used)} ({where}); the policy "
                           f"can be scored only on the observation of {WRAPPER} alone")
     wrappers = config.get("env_wrapper")
+    if flat_id is not None:
+        if wrappers:
+            raise ZooRunError(f"trained by rl-zoo3 on the flat {flat_id} with env_wrapper "
+                              f"{wrappers!r} ({where}); a flat id has the package's Box spaces "
+                              f"already, so scorable runs on one have no env_wrapper")
+        return RewardShaping()
     wrappers = wrappers if isinstance(wrappers, list) else [wrappers]
     if len(wrappers) != 1:
         raise ZooRunError(f"trained by rl-zoo3 with the env_wrapper list {wrappers} ({where}); "

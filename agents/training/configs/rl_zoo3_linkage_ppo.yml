@@ -1,6 +1,8 @@
 # rl-zoo3 hyperparameters: PPO on every kinexplore id through the package's own SB3 wrappers
 # (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's,
-# for every id alike: Linkage-v0's entry, which the others repeat as a YAML alias).
+# for every id alike: Linkage-v0's entry, which the others repeat as a YAML alias), and on every
+# flat id (Box spaces already, the same observation and action) with the same values and no
+# env_wrapper (LinkageFlat-v0's entry, which Linkage-v0's extends with the wrapper).
 #
 #   python -m rl_zoo3.train --algo ppo --env kinexplore/Linkage-v0 --gym-packages kinexplore \
 #       -conf THIS_FILE -f logs --num-threads 1
@@ -11,8 +13,9 @@
 # `kinexplore evaluate` reads the run record rl-zoo3 saves beside the zip; it scores runs whose
 # only env_wrapper is kinexplore.agents.training.zoo.training_wrappers (whose arguments are the
 # RewardShaping fields: information_weight, load_penalty_weight, load_penalty_start,
-# excursion_weight, shield), without normalize or frame_stack.
-kinexplore/Linkage-v0: &linkage_ppo
+# excursion_weight, shield), or runs on a flat id with no env_wrapper, without normalize or
+# frame_stack.
+kinexplore/LinkageFlat-v0: &flat_ppo
   policy: MlpPolicy
   n_timesteps: 300000
   n_envs: 4
@@ -27,6 +30,8 @@ kinexplore/Linkage-v0: &linkage_ppo
   policy_kwargs:
     net_arch: [64, 64]
     log_std_init: -0.5
+kinexplore/Linkage-v0: &linkage_ppo
+  <<: *flat_ppo
   env_wrapper:
     - kinexplore.agents.training.zoo.training_wrappers:
         shield: false
@@ -36,3 +41,9 @@ kinexplore/LinkageFriction-v0: *linkage_ppo
 kinexplore/LinkageFragile-v0: *linkage_ppo
 kinexplore/LinkageHard-v0: *linkage_ppo
 kinexplore/LinkageOOD-v0: *linkage_ppo
+kinexplore/ScissorsFlat-v0: *flat_ppo
+kinexplore/GlassesFlat-v0: *flat_ppo
+kinexplore/LinkageFrictionFlat-v0: *flat_ppo
+kinexplore/LinkageFragileFlat-v0: *flat_ppo
+kinexplore/LinkageHardFlat-v0: *flat_ppo
+kinexplore/LinkageOODFlat-v0: *flat_ppo
