@@ -23,4 +23,9 @@ TEST_SEEDS_FROM = 1_000_000
 selected or probed on them.  The test split is for final records only, each taken once and
 saying which split it used (docs/benchmarks.md, "Seeds")."""
 
-__all__ = ["JOINT_NAMES", "N_JOINTS", "PARAM_SLOTS", "TEST_SEEDS_FROM"]
+RECORD_EPISODES = 200
+"""Seeds per agent and environment of a final record on the test split (the README's table,
+``benchmarks/bench_limit.py``): enough for a 95 % interval of a few points on a rate near the
+ends, and for claims that rest on at least 100 unseen seeds."""
+
+__all__ = ["JOINT_NAMES", "N_JOINTS", "PARAM_SLOTS", "RECORD_EPISODES", "TEST_SEEDS_FROM"]

@@ -47,7 +47,7 @@ from kinexplore.agents.evaluation.summary import (
     wilson_interval,
 )
 from kinexplore.agents.names import resolve_agents
-from kinexplore.constants import TEST_SEEDS_FROM
+from kinexplore.constants import RECORD_EPISODES, TEST_SEEDS_FROM
 from kinexplore.envs.registration import ENV_IDS
 
 BASE_AGENTS = ("random", "random+shield", "paper-pipeline", "paper-circle", "paper-line",
@@ -64,7 +64,7 @@ info-gain explorer (issue 24) and of the shipped policy behind the shield."""
 PLAY_KEYS = ("command", "wall_time_s")
 """What a part's stamp holds beside :func:`common.stamp`'s keys."""
 
-EPISODES = 200
+EPISODES = RECORD_EPISODES
 """Seeds per agent and environment of a final record."""
 
 

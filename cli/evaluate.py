@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 from ..agents.evaluation.episode_log import EPISODES_LOG
 from ..agents.names import SHIELD_SUFFIX, resolve_agents
 from ..agents.records import UserError, dump_json, writable_folder
+from ..constants import RECORD_EPISODES, TEST_SEEDS_FROM
 from .common import Interrupted, Subcommands, parse_json_object
 
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
@@ -49,6 +50,7 @@ def add_parser(sub: Subcommands) -> None:
         "nothing damaged; success rates, median steps to success, damage and false "
         "identifications with 95 % intervals, per-seed comparisons with random exploration "
         "(from 20 seeds), and the success-against-budget figure.",
+        epilog=reproduce_epilog(),
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
                    help="a scripted agent or shipped policy by name, or a trained model .zip, "
@@ -81,6 +83,21 @@ def add_parser(sub: Subcommands) -> None:
 
     add_execution_arguments(p, "episodes", every_cpu=True)
     p.set_defaults(func=run)
+
+
+README_AGENTS = ("oracle", "ppo-linkage", "random+shield")
+"""The agents of the README's results table: the limit, the best agent on ``Linkage-v0``, and
+random exploration behind the shield."""
+
+
+def reproduce_epilog() -> str:
+    """The command that plays again the episodes of a row of the README's results table (the
+    records of ``benchmarks/bench_limit.py``: the test split, :data:`RECORD_EPISODES` seeds)."""
+    agents = " ".join(f"--agent {a}" for a in README_AGENTS)
+    return (f"The README's results table, Linkage-v0's row (long: {RECORD_EPISODES} episodes of "
+            f"each agent on the test split): kinexplore evaluate --env kinexplore/Linkage-v0 "
+            f"--seed {TEST_SEEDS_FROM} --episodes {RECORD_EPISODES} {agents}. Every id and "
+            "agent name, the flat ids too: kinexplore list.")
 
 
 def default_workers(args: argparse.Namespace, jobs: int) -> int:
