@@ -5,7 +5,6 @@ whole being an uninterrupted run's episodes; with worker processes too, which en
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -55,11 +54,12 @@ def children(pid: int) -> set[int]:
 
 
 def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
         return False
-    return True
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def interrupt(out: Path, signum: int, *extra: str) -> tuple[subprocess.CompletedProcess, set]:
@@ -113,10 +113,7 @@ def test_an_interrupted_evaluation_keeps_what_it_finished_and_resumes(tmp_path, 
     assert all(e in uninterrupted for e in episodes_of(out))
     if workers != "1":
         assert workers_then, "the workers had started"
-        deadline = time.monotonic() + WAIT_S
-        while any(alive(pid) for pid in workers_then) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not any(alive(pid) for pid in workers_then), "a worker outlived its parent"
+        assert wait_until_gone(workers_then), "a worker outlived its parent"
 
     again = subprocess.run(command(out, "--workers", workers), capture_output=True, text=True,
                            timeout=2 * WAIT_S)
@@ -125,6 +122,23 @@ def test_an_interrupted_evaluation_keeps_what_it_finished_and_resumes(tmp_path, 
     assert logged(out) == EPISODES  # the rest only: no episode was played twice
     assert not json.loads((out / "results.json").read_text())["partial"]
     assert episodes_of(out) == uninterrupted
+
+
+def wait_until_gone(pids: set[int]) -> bool:
+    deadline = time.monotonic() + WAIT_S
+    while any(alive(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not any(alive(pid) for pid in pids)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_workers_die_with_a_parent_that_is_killed_and_the_log_keeps_their_episodes(tmp_path):
+    out = tmp_path / "run"
+    proc, workers = interrupt(out, signal.SIGKILL, "--workers", "2")
+    assert proc.returncode == -signal.SIGKILL
+    assert workers and wait_until_gone(workers), "a worker outlived its killed parent"
+    assert logged(out) >= SIGNAL_AFTER  # what had finished is on disk
 
 
 def test_a_log_of_another_run_is_refused_with_one_line(tmp_path, capsys):
