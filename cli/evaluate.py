@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..agents.evaluation.episode_log import EPISODES_LOG
+from ..agents.evaluation.episode_log import EPISODES_LOG, EpisodeLog, run_header
 from ..agents.names import SHIELD_SUFFIX, resolve_agents
 from ..agents.records import UserError, dump_json, writable_folder
 from ..constants import RECORD_EPISODES, TEST_SEEDS_FROM
@@ -173,24 +173,23 @@ def run(args: argparse.Namespace) -> int:
         assumed = getattr(factory, "assumed", None)  # a model without a training record
         if assumed:
             print(assumed, file=sys.stderr)
-    log = None
-    finished: list[Episode] = []
-    if out_dir is not None:
-        from ..agents.evaluation.episode_log import EpisodeLog, run_header
-
-        log = EpisodeLog(out_dir, run_header(env_kwargs, None))
-        seeds = range(args.seed, args.seed + args.episodes)
-        finished = [e for e in log.finished
-                    if e.agent in agents and e.env in env_ids and e.seed in seeds]
-        if finished:
-            print(f"resuming from {log.path}: {len(finished)} episodes played already",
-                  file=sys.stderr)
+    log = open_log(out_dir, env_kwargs) if out_dir is not None else None
+    seeds = range(args.seed, args.seed + args.episodes)
+    finished = [e for e in (log.finished if log is not None else [])
+                if e.agent in agents and e.env in env_ids and e.seed in seeds]
+    if log is not None and finished:
+        print(f"resuming from {log.path}: {len(finished)} episodes played already",
+              file=sys.stderr)
     played: list[Episode] = []
 
     def keep(episode: Episode) -> None:
         played.append(episode)
         if log is not None:
-            log.append(episode)
+            try:
+                log.append(episode)
+            except OSError as err:
+                raise UserError(f"--out {out_dir}: writing {log.path.name} failed "
+                                f"({err.strerror or err})") from err
 
     total = len(agents) * len(env_ids) * args.episodes
     try:
@@ -212,6 +211,12 @@ def run(args: argparse.Namespace) -> int:
             log.close()
     report(args, out_dir, episodes, partial=False)
     return 0
+
+
+def open_log(out_dir: Path, env_kwargs: dict | None) -> EpisodeLog:
+    """The episode log of ``out_dir`` for a run with ``env_kwargs`` (with the episodes an
+    interrupted run of the same settings finished there)."""
+    return EpisodeLog(out_dir, run_header(env_kwargs, None))
 
 
 def in_play_order(episodes: list[Episode], env_ids: list[str],
