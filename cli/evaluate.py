@@ -63,7 +63,8 @@ def add_parser(sub: Subcommands) -> None:
                    help="every scripted agent (instead of the default three)")
     p.add_argument("--env", action="append", metavar="ID",
                    help=f"environment id (repeatable; default: all of {', '.join(ENV_IDS)}; "
-                   f"the tiers: {', '.join(TIER_IDS)})")
+                   f"the tiers: {', '.join(TIER_IDS)}; kinexplore list names them all, with "
+                   "the flat variants, which agents play as these ids)")
     p.add_argument("--env-kwargs", metavar="JSON",
                    help=f"keyword arguments of gym.make as a JSON object, e.g. "
                    f"'{ENV_KWARGS_EXAMPLE}'")
