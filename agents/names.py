@@ -35,11 +35,13 @@ def known_names() -> tuple[str, ...]:
     return (*SCRIPTED_AGENTS, *PRETRAINED)
 
 
-def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory]:
+def agent_factory(name: str, allow_pickle: bool = False
+                  ) -> tuple[str, AgentFactory | PrivilegedAgentFactory]:
     """The factory of the agent ``name`` and the name it is scored under (a model path's
     name is its file's stem, or its folder's for ``model.zip``; a shielded agent's ends in
     :data:`SHIELD_SUFFIX`).  The privileged oracle only by its name, never shielded.
-    UserError for an unknown name or an unreadable model."""
+    A model path is read weights-only unless ``allow_pickle`` (the shipped policies always
+    are; :mod:`.weights`).  UserError for an unknown name or an unreadable or unsafe model."""
     from ..baselines.agents import SCRIPTED_AGENTS
     from .policies import ModelFileError, learned_agent_factory
     from .pretrained import PRETRAINED, pretrained_agent_factory
@@ -66,7 +68,7 @@ def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory
         if shipped:
             factory = pretrained_agent_factory(base, shielded=True if shield else None)
         else:
-            factory = learned_agent_factory(base, True if shield else None)
+            factory = learned_agent_factory(base, True if shield else None, allow_pickle)
     except ModelFileError as err:
         raise UserError(str(err)) from err
     path = Path(base)
@@ -74,11 +76,12 @@ def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory
     return label + (SHIELD_SUFFIX if is_shielded(factory) else ""), factory
 
 
-def resolve_agents(names: list[str] | None
+def resolve_agents(names: list[str] | None, allow_pickle: bool = False
                    ) -> dict[str, AgentFactory | PrivilegedAgentFactory]:
-    """Factories by the names they are scored under (:func:`agent_factory`); the default is
-    every scripted agent as it is.  UserError if two different names are scored under one
-    (two ``model.zip`` files in folders of one name)."""
+    """Factories by the names they are scored under (:func:`agent_factory`, model paths
+    unpickled only if ``allow_pickle``); the default is every scripted agent as it is.
+    UserError if two different names are scored under one (two ``model.zip`` files in folders
+    of one name)."""
     from ..baselines.agents import SCRIPTED_AGENTS
 
     if not names:
@@ -86,7 +89,7 @@ def resolve_agents(names: list[str] | None
     out: dict[str, AgentFactory | PrivilegedAgentFactory] = {}
     given: dict[str, str] = {}
     for name in names:
-        label, factory = agent_factory(name)
+        label, factory = agent_factory(name, allow_pickle)
         if given.setdefault(label, name) != name:
             raise UserError(f"agents {given[label]!r} and {name!r} would both be scored as "
                             f"{label!r}")

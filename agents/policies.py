@@ -9,7 +9,6 @@ Like every agent it is scored on the environment's own identification.
 from __future__ import annotations
 
 import functools
-import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -17,6 +16,7 @@ import numpy as np
 
 from ..baselines.contract import Action, Observation
 from ..envs.wrappers import (
+    BOX_ACTION,
     ObservationScaler,
     box_to_dict,  # the training wrapper's own rule, re-exported
 )
@@ -25,11 +25,29 @@ from .optional import require_sb3
 from .shield import ShieldedAgent
 from .training.observation import rebuild_dict_space
 from .training.train_config import read_saved_config
+from .weights import (  # re-exported: the model file's errors and check belong to its reader
+    SB3_ZIP_MEMBER,
+    ModelFileError,
+    UnsafeModelError,
+    WeightsOnlyModel,
+    check_model_file,
+    load_pickled,
+    load_weights_only,
+)
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3
+    from typing import TypeAlias
+
+    from gymnasium import spaces
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-ALGO_CLASSES = ("PPO", "SAC")
+    ScoredModel: TypeAlias = WeightsOnlyModel | BaseAlgorithm
+    """A loaded model as scoring uses it (``predict``, ``observation_space``,
+    ``set_random_seed``): read weights-only, or unpickled by SB3 on request."""
+
+__all__ = ["SB3_ZIP_MEMBER", "LearnedAgentFactory", "ModelFileError", "PolicyAgent",
+           "UnsafeModelError", "assumed_record", "box_to_dict", "check_model_file",
+           "learned_agent_factory", "load_model", "make_policy_agent", "training_record"]
 
 
 class PolicyAgent:
@@ -63,48 +81,24 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
     return ShieldedAgent(agent, robot) if shielded else agent
 
 
-class ModelFileError(ValueError):
-    """A model file that cannot be used: missing, not an SB3 zip, or without the record of its
-    training."""
+def load_model(path: str | Path, observation_space: spaces.Box, algo: str | None = None,
+               allow_pickle: bool = False) -> ScoredModel:
+    """The SB3 model saved at ``path`` (PPO or SAC; ``algo`` from its record, else read from
+    its policy class), taking observations of ``observation_space`` (this package's own, from
+    the model's training record): weights-only (:func:`~.weights.load_weights_only`: nothing is
+    unpickled, a file that would run code is refused with
+    :class:`~.weights.UnsafeModelError`), or with ``allow_pickle`` by SB3's own ``load``, which
+    unpickles and warns (:func:`~.weights.load_pickled`)."""
+    if allow_pickle:
+        return load_pickled(path, observation_space, algo)
+    return load_weights_only(path, observation_space, BOX_ACTION, algo)
 
 
-SB3_ZIP_MEMBER = "data"
-"""The member every stable-baselines3 model zip holds (its JSON-serialized attributes)."""
-
-
-def check_model_file(path: str | Path) -> Path:
-    """``path`` as a readable stable-baselines3 zip, else :class:`ModelFileError`."""
-    path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"no such model file: {path}")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            members = archive.namelist()
-    except (zipfile.BadZipFile, OSError) as err:
-        raise ModelFileError(f"{path} is not a readable zip file ({err})") from err
-    if SB3_ZIP_MEMBER not in members:
-        raise ModelFileError(f"{path} is a zip but not a stable-baselines3 model (no "
-                             f"'{SB3_ZIP_MEMBER}' member)")
-    return path
-
-
-def load_model(path: str | Path, algo: str | None = None) -> BaseAlgorithm:
-    """Load a saved SB3 model (PPO or SAC; ``algo`` from its config, else tried in turn)."""
-    sb3 = require_sb3()
-    path = check_model_file(path)
-    names = [algo.upper()] if algo else list(ALGO_CLASSES)
-    errors = []
-    for name in names:
-        try:
-            return getattr(sb3, name).load(str(path), device="cpu")
-        except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
-            errors.append(f"{name}: {err}")
-    raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
-
-
-def learned_agent_factory(path: str | Path, shielded: bool | None = None) -> LearnedAgentFactory:
+def learned_agent_factory(path: str | Path, shielded: bool | None = None,
+                          allow_pickle: bool = False) -> LearnedAgentFactory:
     """A harness factory ``f(robot, seed=..., candidates=...)`` for the model saved at ``path``
-    (behind the shield if ``shielded``; by default as it was trained).
+    (behind the shield if ``shielded``; by default as it was trained), loaded weights-only
+    unless ``allow_pickle`` (:func:`load_model`).
 
     The model is loaded here, once, so that a bad file is reported before any episode runs
     (:class:`ModelFileError`); the observation layout and the shield come from the record
@@ -112,7 +106,7 @@ def learned_agent_factory(path: str | Path, shielded: bool | None = None) -> Lea
     The factory pickles without its loaded model, so parallel evaluation ships the path and
     every worker process loads the model once.
     """
-    return LearnedAgentFactory(path, shielded)
+    return LearnedAgentFactory(path, shielded, allow_pickle)
 
 
 def training_record(path: Path) -> dict[str, Any]:
@@ -173,7 +167,8 @@ def assumed_record(path: Path) -> dict[str, Any]:
 class LearnedAgentFactory:
     """The factory :func:`learned_agent_factory` returns (a class, so that it pickles)."""
 
-    def __init__(self, path: str | Path, shielded: bool | None = None) -> None:
+    def __init__(self, path: str | Path, shielded: bool | None = None,
+                 allow_pickle: bool = False) -> None:
         require_sb3()
         path = check_model_file(path)
         config = training_record(path)
@@ -184,11 +179,13 @@ class LearnedAgentFactory:
                                  f"'observation' entry ({err})") from err
         self.path = str(path)
         self.config = config
+        self.allow_pickle = allow_pickle
+        """Whether the model is unpickled (SB3's own ``load``) instead of read weights-only."""
         self.shielded = bool(config.get("shield", False)) if shielded is None else shielded
         self.assumed: str | None = config.get("assumed")
         """What was assumed of a model saved without a record of its training (None: it has
         one)."""
-        self._model: BaseAlgorithm | None = None
+        self._model: ScoredModel | None = None
         self.model()  # a bad model is reported now, before any episode
 
     def __getstate__(self) -> dict:
@@ -196,16 +193,10 @@ class LearnedAgentFactory:
         state["_model"] = None  # reloaded from the path where the factory is unpickled
         return state
 
-    def model(self) -> BaseAlgorithm:
+    def model(self) -> ScoredModel:
         """The loaded model (loaded and checked against the config on first use)."""
         if self._model is None:
-            model = _load_cached(self.path, self.config.get("algo"))
-            if model.observation_space.shape != self.scaler.space.shape:
-                source = "the assumed defaults give" if self.assumed else "the config describes"
-                raise ModelFileError(f"{self.path}: the model expects observations of shape "
-                                     f"{model.observation_space.shape}, {source} "
-                                     f"{self.scaler.space.shape}")
-            self._model = model
+            self._model = _load_cached(self.path, self.config, self.allow_pickle)
         return self._model
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
@@ -221,11 +212,16 @@ MODELS_KEPT = 8
 one model reads it once."""
 
 
-def _load_cached(path: str, algo: str | None) -> BaseAlgorithm:
-    return _load_version(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, algo)
+def _load_cached(path: str, config: dict[str, Any], allow_pickle: bool) -> ScoredModel:
+    observation = tuple(sorted(config["observation"].items()))
+    return _load_version(str(Path(path).resolve()), Path(path).stat().st_mtime_ns,
+                         config.get("algo"), observation, allow_pickle)
 
 
 @functools.lru_cache(maxsize=MODELS_KEPT)
-def _load_version(path: str, mtime_ns: int, algo: str | None) -> BaseAlgorithm:
-    """``load_model``, once per file version (``mtime_ns`` keys a rewritten file anew)."""
-    return load_model(path, algo)
+def _load_version(path: str, mtime_ns: int, algo: str | None,
+                  observation: tuple[tuple[str, Any], ...], allow_pickle: bool) -> ScoredModel:
+    """``load_model``, once per file version (``mtime_ns`` keys a rewritten file anew),
+    observation layout and way of loading."""
+    space = ObservationScaler(rebuild_dict_space(dict(observation))).space
+    return load_model(path, space, algo, allow_pickle)

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..agents.names import SHIELD_SUFFIX, resolve_agents
 from ..agents.records import UserError, dump_json, writable_folder
+from ..agents.weights import ALLOW_PICKLE_OPTION, UnsafePickleWarning
 from .common import Subcommands, parse_json_object
 
 if TYPE_CHECKING:  # the harness loads Gymnasium: imported when a command runs
@@ -56,6 +58,10 @@ def add_parser(sub: Subcommands) -> None:
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "
                    f"{', '.join(PRETRAINED)}; the privileged {ORACLE_NAME} (the measured limit; "
                    "only by name)")
+    p.add_argument(ALLOW_PICKLE_OPTION, action="store_true",
+                   help="unpickle the model .zip files given (stable-baselines3's own load), "
+                   "which runs any code a file holds: only for files you trust; by default a "
+                   "model is read weights-only and one that would run code is refused")
     p.add_argument("--all-agents", action="store_true",
                    help="every scripted agent (instead of the default three)")
     p.add_argument("--env", action="append", metavar="ID",
@@ -133,7 +139,17 @@ def run(args: argparse.Namespace) -> int:
     out_dir = writable_folder(args.out) if args.out else None
     env_ids = resolve_envs(args.env)
     env_kwargs = parse_env_kwargs(args.env_kwargs, env_ids)
-    agents = resolve_agents(args.agent or (None if args.all_agents else list(DEFAULT_AGENTS)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnsafePickleWarning)
+        agents = resolve_agents(args.agent or (None if args.all_agents
+                                               else list(DEFAULT_AGENTS)),
+                                allow_pickle=args.allow_pickle)
+    for warning in caught:  # the opt-in's warning as one line, any other as Python shows it
+        if issubclass(warning.category, UnsafePickleWarning):
+            print(f"warning: {warning.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(warning.message, warning.category, warning.filename,
+                                 warning.lineno)
     workers = default_workers(args, len(agents) * len(env_ids) * args.episodes)
     if args.video:
         from gymnasium.error import DependencyNotInstalled

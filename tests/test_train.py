@@ -17,6 +17,7 @@ from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
 from kinexplore.agents.training.train_config import load_config  # noqa: E402
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.agents.weights import WeightsOnlyModel  # noqa: E402
 from kinexplore.envs.wrappers import ObservationScaler  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
@@ -58,6 +59,7 @@ def test_training_writes_model_config_logs_checkpoints(trained):
 @pytest.mark.slow
 def test_loaded_model_is_scored_by_the_harness(trained):
     factory = learned_agent_factory(trained / "model.zip")
+    assert isinstance(factory.model(), WeightsOnlyModel)  # read without unpickling
     episodes, summary = evaluate({"ppo": factory}, [SCISSORS], episodes=1, seed=7,
                                  progress=False)
     (ep,) = episodes
