@@ -3,9 +3,11 @@
 Each lives in ``agents/pretrained/<name>/`` as ``kinexplore train`` left it: ``model.zip`` and
 the ``config.json`` it was trained with (the observation layout and shield that scoring needs),
 with ``provenance.json`` beside them: the commit of the code that trained it, the training seed,
-the training command, and how it was chosen among the sweep's runs.  ``kinexplore evaluate
---agent ppo-linkage`` loads one as it was trained (``ppo-linkage+shield``: behind the safety
-shield, see :mod:`.names`); it needs the ``train`` extra (stable-baselines3 and torch).
+the training command, and how it was chosen among the sweep's runs; and its model card
+(:data:`MODEL_CARD`: recipe, training, scores quoted from the records, intended use, licence).
+``kinexplore evaluate --agent ppo-linkage`` loads one as it was trained (``ppo-linkage+shield``:
+behind the safety shield, see :mod:`.names`), weights-only (:mod:`.weights`: nothing in the
+file is unpickled); it needs the ``train`` extra (stable-baselines3 and torch).
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ SHIPPED: tuple[str, ...] = ("ppo-linkage",)
 PRETRAINED: dict[str, str] = {"ppo-linkage": "ppo-linkage"}
 """Agent names of the shipped policies, each by its folder: the policy as it was trained
 (``ppo-linkage`` was trained without the shield; ``ppo-linkage+shield`` scores it behind it)."""
+
+
+MODEL_CARD = "MODEL_CARD.md"
+"""The model card beside each shipped policy's ``model.zip``."""
 
 
 def pretrained_path(name: str) -> Path:
@@ -51,3 +57,8 @@ def provenance(name: str) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ModelFileError(f"the provenance of {name!r} is not a JSON object")
     return data
+
+
+def model_card(name: str) -> str:
+    """The model card of the shipped policy ``name`` (Markdown)."""
+    return (pretrained_path(name).parent / MODEL_CARD).read_text()
