@@ -9,6 +9,7 @@ Like every agent it is scored on the environment's own identification.
 from __future__ import annotations
 
 import functools
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -29,6 +30,7 @@ from .weights import (  # re-exported: the model file's errors and check belong 
     SB3_ZIP_MEMBER,
     ModelFileError,
     UnsafeModelError,
+    UnsafePickleWarning,
     WeightsOnlyModel,
     check_model_file,
     load_pickled,
@@ -186,17 +188,22 @@ class LearnedAgentFactory:
         """What was assumed of a model saved without a record of its training (None: it has
         one)."""
         self._model: ScoredModel | None = None
+        self._warned = False  # a copy in a worker: the opt-in was warned of where it was made
         self.model()  # a bad model is reported now, before any episode
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_model"] = None  # reloaded from the path where the factory is unpickled
+        state["_warned"] = True
         return state
 
     def model(self) -> ScoredModel:
         """The loaded model (loaded and checked against the config on first use)."""
         if self._model is None:
-            self._model = _load_cached(self.path, self.config, self.allow_pickle)
+            with warnings.catch_warnings():
+                if self._warned:
+                    warnings.simplefilter("ignore", UnsafePickleWarning)
+                self._model = _load_cached(self.path, self.config, self.allow_pickle)
         return self._model
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,

@@ -263,3 +263,17 @@ def test_a_policy_that_is_not_tensors_is_reported_not_refused(tmp_path):
     with pytest.raises(policies.ModelFileError, match="not readable tensors") as err:
         policies.learned_agent_factory(model)
     assert not isinstance(err.value, UnsafeModelError)
+
+
+def test_the_opt_in_warns_where_the_factory_is_made_not_in_each_worker(tmp_path):
+    import warnings
+
+    model = shipped_copy(tmp_path / "trusted")
+    with pytest.warns(UnsafePickleWarning):
+        factory = policies.learned_agent_factory(model, allow_pickle=True)
+    copy = pickle.loads(pickle.dumps(factory))  # as a worker process receives it
+    policies._load_version.cache_clear()  # the worker loads the file anew
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert not isinstance(copy.model(), WeightsOnlyModel)  # unpickled, as asked
+    assert not [w for w in caught if issubclass(w.category, UnsafePickleWarning)]
