@@ -14,7 +14,8 @@ nothing is unpickled:
   package's own environment code and checked against the shapes ``data`` states in JSON;
 * the tensors are read with ``torch.load(..., weights_only=True)``.
 
-Unpickling is an explicit opt-in, named as NumPy names it (``np.load(allow_pickle=True)``):
+Resuming training reads a checkpoint the same way (:func:`resume_objects`).  Unpickling is an
+explicit opt-in, named as NumPy names it (``np.load(allow_pickle=True)``):
 :func:`load_pickled` takes SB3's own ``load`` path and warns with
 :class:`UnsafePickleWarning`.
 """
@@ -24,6 +25,7 @@ from __future__ import annotations
 import base64
 import binascii
 import importlib
+import inspect
 import io
 import json
 import pickletools
@@ -327,6 +329,36 @@ def load_weights_only(path: str | Path, observation_space: spaces.Box,
                              f"({reason})") from err
     policy.set_training_mode(False)
     return WeightsOnlyModel(policy, owner)
+
+
+def resume_objects(path: str | Path, algo: type[BaseAlgorithm], observation_space: spaces.Space,
+                   action_space: spaces.Space, recipe: dict[str, Any]) -> dict[str, Any]:
+    """SB3 ``load``'s ``custom_objects`` for resuming training from the checkpoint at ``path``
+    with nothing unpickled: every serialized entry of its ``data`` (checked as
+    :func:`read_data` does) replaced by a value rebuilt without it.  The policy class is the
+    whitelisted one it names; the spaces are the training env's (``observation_space``,
+    ``action_space``: checked against the shapes the file states); a constructor argument of
+    ``algo`` (``clip_range``, ``train_freq``, a buffer class, ...) is the ``recipe``'s value
+    (the keyword arguments the run builds ``algo`` with), else ``algo``'s default; anything
+    else (the last observation, the episode-info buffers, the schedules SB3 rebuilds from the
+    JSON learning rate) is None, which SB3 fills in afresh when training resumes.  SB3 reads
+    the tensors and optimizer states weights-only itself."""
+    path = check_model_file(path)
+    with zipfile.ZipFile(path) as archive:
+        data = read_data(path, archive)
+    class_name = policy_class_name(path, data)
+    if POLICY_CLASSES[class_name] != algo.__name__.lower():
+        raise ModelFileError(f"{path}: a {POLICY_CLASSES[class_name].upper()} checkpoint, "
+                             f"not {algo.__name__}")
+    check_shape(path, "observation", _saved_shape(data, "observation_space"), observation_space)
+    check_shape(path, "action", _saved_shape(data, "action_space"), action_space)
+    defaults = {name: parameter.default for name, parameter
+                in inspect.signature(algo.__init__).parameters.items()
+                if parameter.default is not inspect.Parameter.empty}
+    rebuilt = {**defaults, **recipe, "policy_class": _policy_class(class_name),
+               "observation_space": observation_space, "action_space": action_space}
+    return {key: rebuilt.get(key) for key, value in data.items()
+            if isinstance(value, dict) and SERIALIZED in value}
 
 
 def load_pickled(path: str | Path, observation_space: spaces.Box,

@@ -1,3 +1,7 @@
+import contextlib
+import pickle
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 
@@ -46,3 +50,48 @@ def local_ray():
     ray.init(num_cpus=RAY_CPUS, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
+
+
+class Unpickled(AssertionError):
+    """Raised by :func:`unpickling_closed` where something would have been unpickled."""
+
+    MESSAGE = "something was unpickled"
+
+
+@contextlib.contextmanager
+def unpickling_closed() -> Iterator[type[Unpickled]]:
+    """Every route to unpickling raises :class:`Unpickled` (pickle's and cloudpickle's
+    ``load``/``loads``, ``pickle.Unpickler`` and ``torch.load`` without ``weights_only=True``),
+    so that torch's weights-only reader is the only one left."""
+    import cloudpickle
+    import torch
+
+    def refuse(*args, **kwargs):
+        raise Unpickled(Unpickled.MESSAGE)
+
+    class GuardedUnpickler(pickle.Unpickler):  # a class still, for code that subclasses it
+        def load(self):
+            refuse()
+
+    load = torch.load
+
+    def weights_only_load(*args, **kwargs):
+        if kwargs.get("weights_only") is not True:
+            refuse()
+        return load(*args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        for module in (pickle, cloudpickle):
+            patch.setattr(module, "loads", refuse)
+            patch.setattr(module, "load", refuse)
+        patch.setattr(pickle, "Unpickler", GuardedUnpickler)
+        patch.setattr(torch, "load", weights_only_load)
+        yield Unpickled
+
+
+@pytest.fixture
+def no_unpickling():
+    """:func:`unpickling_closed` for a whole test."""
+    with unpickling_closed() as error:
+        yield error
+

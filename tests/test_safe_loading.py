@@ -163,38 +163,6 @@ def test_the_opt_in_on_the_command_line_plays_and_says_so_in_one_line(tmp_path, 
     assert json.loads(captured.out)["episodes"][0]["steps"] == SHORT["max_episode_steps"]
 
 
-@pytest.fixture
-def no_unpickling(monkeypatch):
-    """Every route to unpickling raises, except torch's weights-only reader."""
-    import cloudpickle
-    import torch
-
-    class Unpickled(AssertionError):
-        MESSAGE = "something was unpickled"
-
-    def refuse(*args, **kwargs):
-        raise Unpickled(Unpickled.MESSAGE)
-
-    for module in (pickle, cloudpickle):
-        monkeypatch.setattr(module, "loads", refuse)
-        monkeypatch.setattr(module, "load", refuse)
-
-    class GuardedUnpickler(pickle.Unpickler):  # a class still, for code that subclasses it
-        def load(self):
-            refuse()
-
-    monkeypatch.setattr(pickle, "Unpickler", GuardedUnpickler)
-    load = torch.load
-
-    def weights_only_load(*args, **kwargs):
-        if kwargs.get("weights_only") is not True:
-            refuse()
-        return load(*args, **kwargs)
-
-    monkeypatch.setattr(torch, "load", weights_only_load)
-    return Unpickled
-
-
 @pytest.mark.slow
 def test_the_shipped_policy_replays_its_recorded_episodes_with_nothing_unpickled(
         no_unpickling):
@@ -277,3 +245,15 @@ def test_the_opt_in_warns_where_the_factory_is_made_not_in_each_worker(tmp_path)
         warnings.simplefilter("always")
         assert not isinstance(copy.model(), WeightsOnlyModel)  # unpickled, as asked
     assert not [w for w in caught if issubclass(w.category, UnsafePickleWarning)]
+
+
+def test_resuming_training_from_a_crafted_checkpoint_is_refused_before_it_runs(tmp_path,
+                                                                              capsys):
+    model, target = crafted(tmp_path, "lr_schedule")
+    code = main(["train", "--config", str(model.parent / "config.json"), "--resume",
+                 str(model), "--timesteps", "400000", "--out", str(tmp_path / "run"),
+                 "--no-progress"])
+    assert code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert str(model) in line and "'lr_schedule'" in line
+    assert not target.exists()

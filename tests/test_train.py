@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from conftest import unpickling_closed
+
 pytest.importorskip("stable_baselines3")
 
 from kinexplore import cli  # noqa: E402
@@ -123,9 +125,10 @@ def test_evaluate_scores_a_model_trained_by_sb3_alone_and_says_what_it_assumed(t
 @pytest.mark.slow
 def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
-    code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
-                     "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
-                     "--config", str(trained.parent / "tiny.json")])
+    with unpickling_closed():  # the checkpoint is read weights-only
+        code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
+                         "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
+                         "--config", str(trained.parent / "tiny.json")])
     assert code == 0
     from stable_baselines3 import PPO
 

@@ -17,6 +17,7 @@ from ..evaluation.parallel import single_threaded_children
 from ..optional import require_sb3
 from ..policies import check_model_file
 from ..records import dump_json, writable_folder
+from ..weights import resume_objects
 from .observation import dict_space_of, rebuild_dict_space
 from .train_config import RECORD_KEYS, ConfigError, TrainConfig
 from .train_env import make_training_env
@@ -141,7 +142,9 @@ def build_model(config: TrainConfig, venv: VecEnv, tb_dir: Path,
         return algo("MlpPolicy", venv, seed=config.seed, tensorboard_log=str(tb_dir),
                     device="cpu", verbose=0, **config.algo_kwargs())
     resume = check_model_file(resume)
-    model = algo.load(str(resume), env=venv, device="cpu", tensorboard_log=str(tb_dir))
+    model = algo.load(str(resume), env=venv, device="cpu", tensorboard_log=str(tb_dir),
+                      custom_objects=resume_objects(resume, algo, venv.observation_space,
+                                                    venv.action_space, config.algo_kwargs()))
     buffer = replay_buffer_of(resume)
     if buffer is not None and hasattr(model, "load_replay_buffer"):
         model.load_replay_buffer(str(buffer))
