@@ -34,7 +34,7 @@ def test_every_registered_id_is_listed_with_its_tier_and_version(capsys):
             assert rows[row["of"]]["tier"] == row["tier"] and not rows[row["of"]]["flat"]
         else:
             assert rows[row["flat_id"]]["of"] == row["id"]
-    assert rows["kinexplore/LinkageHardFlat-v0"]["tier"] == "hard"
+    assert rows["kinexplore/LinkageHardFlat-v1"]["tier"] == "hard"
 
 
 def test_every_agent_is_listed_with_its_kind_and_resolves_by_that_name(capsys):

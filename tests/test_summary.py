@@ -86,7 +86,7 @@ def test_the_table_gives_one_episode_in_two_hundred_and_a_half_step_median():
     assert len({len(line) for line in lines[:4]}) == 1
 
 
-LONG_NAME = "kinexplore-LinkageHard-v0"
+LONG_NAME = "kinexplore-LinkageHard-v1"
 """An agent name as rl-zoo3 names a model: longer than the table's usual agent column."""
 
 
@@ -101,7 +101,7 @@ def column_starts(line: str, cells: list[str]) -> list[int]:
 
 
 def test_a_long_agent_name_widens_its_column_and_keeps_the_others_aligned():
-    long_env = "kinexplore/LinkageFrictionFlat-v0"
+    long_env = "kinexplore/LinkageFrictionFlat-v1"
     episodes = (runs(LONG_NAME, MIN_PAIRED_SEEDS, 30, long_env)
                 + runs("random", MIN_PAIRED_SEEDS, 40, long_env)
                 + runs("random", MIN_PAIRED_SEEDS, 40))
@@ -122,7 +122,7 @@ def test_a_long_agent_name_widens_its_column_and_keeps_the_others_aligned():
 def test_the_gap_table_fits_long_names():
     from kinexplore.agents.evaluation.gap import Gap, format_gaps
 
-    rows = [Gap("kinexplore/LinkageFrictionFlat-v0", LONG_NAME, "R", 5, 30.0, 20.0, 1.5,
+    rows = [Gap("kinexplore/LinkageFrictionFlat-v1", LONG_NAME, "R", 5, 30.0, 20.0, 1.5,
                 (1.2, 1.8)),
             Gap(ENV, "random", "R", 0, float("nan"), float("nan"), float("nan"),
                 (float("nan"), float("nan")))]

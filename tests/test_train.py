@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from conftest import unpickling_closed
+
 pytest.importorskip("stable_baselines3")
 
 from kinexplore import cli  # noqa: E402
@@ -17,6 +19,7 @@ from kinexplore.agents.optional import MissingTrainExtra, require_sb3  # noqa: E
 from kinexplore.agents.policies import box_to_dict, learned_agent_factory  # noqa: E402
 from kinexplore.agents.training.train_config import load_config  # noqa: E402
 from kinexplore.agents.training.train_env import RewardShaping, make_training_env  # noqa: E402
+from kinexplore.agents.weights import WeightsOnlyModel  # noqa: E402
 from kinexplore.envs.wrappers import ObservationScaler  # noqa: E402
 
 SCISSORS = "kinexplore/Scissors-v0"
@@ -58,6 +61,7 @@ def test_training_writes_model_config_logs_checkpoints(trained):
 @pytest.mark.slow
 def test_loaded_model_is_scored_by_the_harness(trained):
     factory = learned_agent_factory(trained / "model.zip")
+    assert isinstance(factory.model(), WeightsOnlyModel)  # read without unpickling
     episodes, summary = evaluate({"ppo": factory}, [SCISSORS], episodes=1, seed=7,
                                  progress=False)
     (ep,) = episodes
@@ -121,9 +125,10 @@ def test_evaluate_scores_a_model_trained_by_sb3_alone_and_says_what_it_assumed(t
 @pytest.mark.slow
 def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     (checkpoint,) = [p for p in (trained / "checkpoints").glob("*.zip") if "1024" in p.name]
-    code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
-                     "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
-                     "--config", str(trained.parent / "tiny.json")])
+    with unpickling_closed():  # the checkpoint is read weights-only
+        code = cli.main(["train", "--env", SCISSORS, "--timesteps", "1536", "--n-envs", "2",
+                         "--out", str(tmp_path), "--resume", str(checkpoint), "--no-progress",
+                         "--config", str(trained.parent / "tiny.json")])
     assert code == 0
     from stable_baselines3 import PPO
 

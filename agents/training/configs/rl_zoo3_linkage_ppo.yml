@@ -43,7 +43,7 @@ kinexplore/LinkageHard-v1: *linkage_ppo
 kinexplore/LinkageOOD-v0: *linkage_ppo
 kinexplore/ScissorsFlat-v0: *flat_ppo
 kinexplore/GlassesFlat-v0: *flat_ppo
-kinexplore/LinkageFrictionFlat-v0: *flat_ppo
+kinexplore/LinkageFrictionFlat-v1: *flat_ppo
 kinexplore/LinkageFragileFlat-v0: *flat_ppo
-kinexplore/LinkageHardFlat-v0: *flat_ppo
+kinexplore/LinkageHardFlat-v1: *flat_ppo
 kinexplore/LinkageOODFlat-v0: *flat_ppo
