@@ -4,13 +4,14 @@ A joint with dry friction does not move until the load across it exceeds its bre
 (stiction).  Poses alone cannot tell such a joint from no joint at all: while it holds, the
 chain with the joint fits the poses exactly as the chain without it, and the Bayesian
 information criterion then prefers the simpler chain by its complexity penalty alone.  The
-evidence of absence is in the efforts: a chain that was loaded, at rest, past the largest
-breakaway the public prior allows, and did not give, has no joint there.
+evidence of absence is in the efforts: a chain that was loaded past the largest breakaway the
+public prior allows, and did not give, has no joint there.
 
 :class:`BreakawayPrior` is that public prior (the ranges of friction and of the
 breakaway-to-friction ratio an environment documents, never one object's draw).
 :class:`JointLoads` keeps, for every place and direction a missing joint could have, the
-largest load the chain was seen to put across it at rest: from the generalized force dual to
+largest load the chain was seen to put across it while the arms moved steadily (so that the
+efforts read a load, not an acceleration): from the generalized force dual to
 the relative pose z, which the arms' efforts give through the pose's Jacobian (virtual work:
 efforts = J^T Q).  A revolute joint at point c feels the moment of Q about c; a sliding joint
 of axis u the force along u.
@@ -203,9 +204,10 @@ class JointLoads:
         self._least: FloatArray | None = None
 
     def add(self, z: FloatArray, force: FloatArray, std: float) -> None:
-        """Take one reading at rest: the relative pose z (x m, y m, phi rad), the generalized
-        force dual to it (3,) (force N on frame 1's origin in frame 0's axes, moment N m about
-        that origin) and the std (N, N m) bounding its noise in any unit direction."""
+        """Take one reading of a steady step: the relative pose z (x m, y m, phi rad), the
+        generalized force dual to it (3,) (force N on frame 1's origin in frame 0's axes,
+        moment N m about that origin) and the std (N, N m) bounding its noise in any unit
+        direction."""
         fx, fy, moment = (float(v) for v in force)
         ox, oy, phi = (float(v) for v in z)
         lever = math.hypot(ox, oy) + self.prior.lengths[1]

@@ -105,7 +105,7 @@ class OnlineIdentifier:
         :data:`~.samples.MIN_MOTION`).  ``covariance`` (3, 3) is this pose's noise covariance
         (m^2, rad^2), for example the encoder noise carried through the arms' kinematics;
         without it the identifier's ``noise`` is used, uncorrelated.  ``load``, given only
-        while the chain is at rest, is the generalized force dual to z that the arms' efforts
+        while the arms move steadily, is the generalized force dual to z that the arms' efforts
         read (force N on arm 2's end effector in arm 1's axes, moment N m about it) with the
         std (N, N m) bounding its noise: evidence against joints that did not give
         (:class:`~.evidence.JointLoads`; ignored without a ``breakaway`` prior).
