@@ -2,16 +2,24 @@
 the Python API.
 
 A name is a scripted agent (:data:`~kinexplore.baselines.agents.SCRIPTED_AGENTS`), a shipped
-policy (:data:`~.pretrained.PRETRAINED`) or the path of a trained model's ``.zip``; any of them
+policy (:data:`~.pretrained.PRETRAINED`), the path of a trained model's ``.zip`` or an entry
+point ``module:callable`` (a factory of the agent contract); any of them
 takes the suffix :data:`SHIELD_SUFFIX` to be scored behind the safety shield (:mod:`.shield`):
 ``random+shield``, ``info-seeking+shield``, ``ppo-linkage+shield``.  Without it an agent plays as
 it is (a trained model as it was trained: a model trained behind the shield keeps it, and its
 name gets the suffix).  Every shielded agent's name ends in the suffix, so that a record's rows
 say which agents wore the shield.
+
+An agent the package does not ship -- a model path or an entry point -- plays in its own
+process (:mod:`.evaluation.isolated`): :func:`agent_factory` gives an
+:class:`~.evaluation.isolated.isolated_factory` whose process resolves the name with
+:func:`factory_in_process`; an entry point's module is imported there only, never here.
 """
 
 from __future__ import annotations
 
+import importlib
+import re
 from pathlib import Path
 
 from ..baselines.contract import AgentFactory
@@ -20,6 +28,28 @@ from .records import UserError
 
 SHIELD_SUFFIX = "+shield"
 """Name suffix of an agent scored behind the safety shield."""
+ENTRY_POINT = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+"""An entry point ``package.module:callable`` (as in packaging's entry points)."""
+
+
+def is_entry_point(name: str) -> bool:
+    """Whether ``name`` (without the shield suffix) is an entry point ``module:callable``."""
+    return bool(ENTRY_POINT.match(name.removesuffix(SHIELD_SUFFIX)))
+
+
+def load_entry_point(spec: str) -> AgentFactory:
+    """Import ``module:callable`` and return the callable (in an agent's own process only:
+    importing runs the module's code).  UserError if it cannot be imported or called."""
+    module_name, _, attribute = spec.partition(":")
+    try:
+        target: object = importlib.import_module(module_name)
+        for part in attribute.split("."):
+            target = getattr(target, part)
+    except (ImportError, AttributeError) as err:
+        raise UserError(f"entry point {spec!r} cannot be loaded: {err}") from err
+    if not callable(target):
+        raise UserError(f"entry point {spec!r} is not callable")
+    return target  # any callable may be a factory
 
 
 def is_shielded(factory: AgentFactory) -> bool:
@@ -37,10 +67,26 @@ def known_names() -> tuple[str, ...]:
 
 def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory]:
     """The factory of the agent ``name`` and the name it is scored under (a model path's
-    name is its file's stem, or its folder's for ``model.zip``; a shielded agent's ends in
-    :data:`SHIELD_SUFFIX`).  The privileged oracle only by its name, never shielded.
-    UserError for an unknown name or an unreadable model."""
+    name is its file's stem, or its folder's for ``model.zip``; an entry point's, its
+    callable's name; a shielded agent's ends in :data:`SHIELD_SUFFIX`).  A model path or an
+    entry point gives an isolated factory (its agents play in their own process).  The
+    privileged oracle only by its name, never shielded.  UserError for an unknown name or an
+    unreadable model."""
+    return _resolve(name, isolate=True)
+
+
+def factory_in_process(name: str) -> AgentFactory:
+    """The factory of the ordinary agent ``name`` built in this process, whatever its kind: the
+    resolver of an agent's own process (:mod:`.evaluation.isolated`).  UserError for the
+    privileged oracle or an unknown name."""
+    _, factory = _resolve(name, isolate=False)
+    refuse_privileged(factory, "an agent's own process")
+    return factory  # type: ignore[return-value]  # not privileged: refused above
+
+
+def _resolve(name: str, isolate: bool) -> tuple[str, AgentFactory | PrivilegedAgentFactory]:
     from ..baselines.agents import SCRIPTED_AGENTS
+    from .evaluation.isolated import isolated_factory
     from .policies import ModelFileError, learned_agent_factory
     from .pretrained import PRETRAINED, pretrained_agent_factory
     from .shield import shielded_factory
@@ -57,10 +103,18 @@ def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory
     if base in SCRIPTED_AGENTS:
         factory = shielded_factory(SCRIPTED_AGENTS[base]) if shield else SCRIPTED_AGENTS[base]
         return name, factory
+    if is_entry_point(base):
+        label = base.rpartition(":")[2].rpartition(".")[2] + (SHIELD_SUFFIX if shield else "")
+        if isolate:
+            return label, isolated_factory(name, factory_in_process, label=label,
+                                           shielded=shield)
+        entry = load_entry_point(base)
+        return label, shielded_factory(entry) if shield else entry
     shipped = base in PRETRAINED
     if not shipped and Path(base).suffix != ".zip":
         raise UserError(f"unknown agent {name!r}; expected one of {', '.join(known_names())}, "
-                        f"{ORACLE_NAME} (privileged) or a path to a model .zip, each "
+                        f"{ORACLE_NAME} (privileged), a path to a model .zip or an entry point "
+                        "module:callable, each "
                         f"optionally with {SHIELD_SUFFIX!r}")
     try:
         if shipped:
@@ -71,7 +125,11 @@ def agent_factory(name: str) -> tuple[str, AgentFactory | PrivilegedAgentFactory
         raise UserError(str(err)) from err
     path = Path(base)
     label = base if shipped else path.stem if path.stem != "model" else path.parent.name or "model"
-    return label + (SHIELD_SUFFIX if is_shielded(factory) else ""), factory
+    label += SHIELD_SUFFIX if is_shielded(factory) else ""
+    if isolate and not shipped:
+        return label, isolated_factory(name, factory_in_process, label=label,
+                                       shielded=is_shielded(factory))
+    return label, factory
 
 
 def resolve_agents(names: list[str] | None

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ...baselines.contract import Agent, AgentFactory, agent_seed
-from ...envs.linkage_env import linkage_env_of
+from ...envs.linkage_env import LinkageEnv, linkage_env_of
 from ...identification.chain import chain_model
 from ...identification.scoring import (
     POSITION_TOLERANCE,
@@ -34,8 +34,8 @@ from ..shield import ShieldedAgent
 from .episode import Episode
 from .privileged import PrivilegedAgentFactory, is_privileged
 
-__all__ = ["Agent", "AgentFactory", "evaluate", "make_agent", "play_episode",
-           "run_episode", "score"]
+__all__ = ["Agent", "AgentFactory", "evaluate", "make_agent", "observation_copy",
+           "play_episode", "public_factory_arguments", "run_episode", "score"]
 
 
 def score(true_structure: str, truth: ArrayLike, structure: str | None,
@@ -52,18 +52,32 @@ def score(true_structure: str, truth: ArrayLike, structure: str | None,
     return errors, (max(lengths) if lengths else 0.0), (max(angles) if angles else 0.0)
 
 
+def public_factory_arguments(base: LinkageEnv) -> dict[str, Any]:
+    """What the environment ``base`` (unwrapped) makes public to an agent factory, by the
+    factory's keyword: its robot model (kinematics, actuation, timing) and its identifier's
+    candidate structures.  The one list of it: :func:`make_agent` hands it to an in-process
+    factory, the isolated runner (:mod:`.isolated`) pickles it to an agent's own process."""
+    return {"robot": base.robot, "candidates": base.candidates}
+
+
 def make_agent(factory: AgentFactory | PrivilegedAgentFactory, env: gym.Env,
                seed: int) -> Agent:
-    """An agent for the episode ``seed`` built from what the environment makes public: its
-    robot model (kinematics, actuation, timing) and its identifier's candidate structures, with
+    """An agent for the episode ``seed`` built from :func:`public_factory_arguments`, with
     the agent's own seed (:func:`~kinexplore.baselines.contract.agent_seed`), never the
     episode's.  A privileged factory (the oracle's) is handed the unwrapped environment
     instead: here, and only here."""
     base = linkage_env_of(env)
     if is_privileged(factory):
         return factory(base, seed=agent_seed(seed))
-    return cast(AgentFactory, factory)(base.robot, seed=agent_seed(seed),
-                                       candidates=base.candidates)
+    public = public_factory_arguments(base)
+    return cast(AgentFactory, factory)(public.pop("robot"), seed=agent_seed(seed), **public)
+
+
+def observation_copy(obs: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A fresh copy of an observation for an agent: the environment's own dict and arrays stay
+    the environment's, so nothing an agent reaches from what it is handed (its referrers
+    included) leads back to the environment."""
+    return {k: np.array(v, copy=True) for k, v in obs.items()}
 
 
 def run_episode(factory: AgentFactory | PrivilegedAgentFactory, agent_name: str, env_id: str,
@@ -83,8 +97,13 @@ def run_episode(factory: AgentFactory | PrivilegedAgentFactory, agent_name: str,
 
         env = wrap_for_video(env, video_dir, f"{agent_name}-{env_id}-seed{seed}")
     try:
-        return play_episode(env, make_agent(factory, env, seed), agent_name, env_id, seed,
-                            max_steps)
+        agent = make_agent(factory, env, seed)
+        try:
+            return play_episode(env, agent, agent_name, env_id, seed, max_steps)
+        finally:
+            close = getattr(agent, "close", None)  # an isolated agent hands its process back
+            if callable(close):
+                close()
     finally:
         env.close()
 
@@ -102,7 +121,7 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
     episode_start = True
     terminated = truncated = False
     while record.steps < budget and not (terminated or truncated):
-        action, _ = agent.predict(obs, state=None, episode_start=episode_start,
+        action, _ = agent.predict(observation_copy(obs), state=None, episode_start=episode_start,
                                   deterministic=True)
         episode_start = False
         obs, _, terminated, truncated, info = env.step(action)
@@ -129,7 +148,7 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
         steps_to_tolerance=record.first_within, peak_force=record.peak_force,
         peak_torque=record.peak_torque, peak_drift=record.peak_drift,
         physics_failure=record.failure, wall_time=time.perf_counter() - t0,
-        shielded=isinstance(agent, ShieldedAgent),
+        shielded=isinstance(agent, ShieldedAgent) or bool(getattr(agent, "shielded", False)),
         privileged=bool(getattr(agent, "privileged", False)),
         error_trace=record.errors, force_trace=record.forces,
     )

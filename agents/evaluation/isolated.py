@@ -1,0 +1,264 @@
+"""The isolated runner: an agent the package does not ship plays from its own process.
+
+The harness's process keeps the environment, the hidden truth and the harness itself.  A child
+process, started with the ``spawn`` method (a fresh interpreter: nothing of the parent's memory
+is inherited), receives only
+
+* the agent's *spec* -- a string it resolves by itself with the ``resolver`` it is given (an
+  entry point ``module:callable``, a model path, a shipped agent's name), never a live object;
+* the factory's public arguments (:func:`~.harness.public_factory_arguments`: the robot model
+  and the candidate structures, pickled) and the agent's own seed;
+* each step's observation (a pickled copy),
+
+and returns each step's action.  So whatever an agent computes in its process -- the referrers
+of its observation, every object of its interpreter, the globals of the harness's modules --
+holds nothing of the environment.  This is a process boundary, not a sandbox: the child runs as
+the same user, with the same files and network (docs/agents.md, "Isolation").
+
+A child hosts one agent at a time and is kept, idle, between episodes
+(:class:`IsolatedAgent.close` returns it), so an episode pays the start-up of a process (its
+imports, about a second) once per run and per spec, not once per episode.  An agent that raises,
+dies or does not answer within :data:`CALL_TIMEOUT_S` fails its episode with
+:class:`IsolatedAgentError` naming the agent, the call and the cause; the parent never waits
+longer than the timeout.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from ...baselines.contract import Action, Agent, AgentFactory, Observation
+from ...identification.kinematics import DualArmRobot
+from ..records import UserError
+from .parallel import START_METHOD
+
+START_TIMEOUT_S = 300.0
+"""Seconds a child may take to start and build its first agent: a fresh interpreter importing
+numpy, Gymnasium and, for a learned agent, torch (about 5 s alone, several times that on a
+loaded 2-core machine)."""
+CALL_TIMEOUT_S = 120.0
+"""Seconds a child may take to answer one call (``predict``, ``reset``, ...): the slowest
+shipped agent, info-gain, plans one step in well under a second; two minutes is a hang."""
+JOIN_TIMEOUT_S = 5.0
+"""Seconds a child asked to stop may take before it is killed."""
+
+Resolver = Callable[[str], AgentFactory]
+"""Turns a spec into a factory, in the child (a top-level function: it is pickled by name)."""
+
+
+class IsolatedAgentError(UserError):
+    """An agent in its own process raised, died or did not answer: its episode fails (a user
+    error: the agent is the user's; the command line reports it as one line)."""
+
+
+@dataclass(frozen=True)
+class _Reply:
+    ok: bool
+    value: Any
+
+
+def _describe(err: BaseException) -> str:
+    """The exception's type and message, with the agent's own frame where it was raised."""
+    frames = traceback.extract_tb(err.__traceback__)
+    where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    return f"{type(err).__name__}: {err}{where}"
+
+
+def serve(conn: Connection, resolver: Resolver) -> None:
+    """The child's loop: build agents from specs and answer the parent's calls until told to
+    stop or the parent's end of the pipe closes."""
+    factories: dict[str, AgentFactory] = {}
+    agent: Agent | None = None
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        op = message[0]
+        if op == "close":
+            return
+        try:
+            if op == "build":
+                _, spec, public, seed = message
+                if spec not in factories:
+                    factories[spec] = resolver(spec)
+                arguments = dict(public)
+                robot = arguments.pop("robot")
+                agent = factories[spec](robot, seed=seed, **arguments)
+                value: Any = None
+            elif agent is None:
+                raise RuntimeError(f"{op} before any agent was built")
+            elif op == "predict":
+                action, _ = agent.predict(message[1], state=None, episode_start=message[2],
+                                          deterministic=True)
+                value = {k: np.asarray(v) for k, v in action.items()}
+            elif op == "reset":
+                agent.reset()
+                value = None
+            elif op == "found_mobility":
+                mobility = agent.found_mobility()
+                value = None if mobility is None else int(mobility)
+            else:
+                raise RuntimeError(f"unknown call {op!r}")
+            reply = _Reply(True, value)
+        except BaseException as err:  # the agent's error goes to the parent, not to stderr
+            reply = _Reply(False, _describe(err))
+        conn.send(reply)
+
+
+class _Child:
+    """One child process and the parent's end of its pipe."""
+
+    def __init__(self, resolver: Resolver) -> None:
+        context: Any = multiprocessing.get_context(START_METHOD)  # a SpawnContext
+        self.conn, child_end = context.Pipe(duplex=True)
+        self.process = context.Process(target=serve, args=(child_end, resolver), daemon=True,
+                                       name="kinexplore-agent")
+        self.process.start()
+        child_end.close()  # the child's end lives in the child: its death closes the pipe
+        self.fresh = True
+
+    def call(self, what: str, message: tuple, timeout: float) -> Any:
+        """Send ``message`` and wait at most ``timeout`` s for the answer; IsolatedAgentError
+        (and the child stopped) if it raises, dies or does not answer."""
+        try:
+            self.conn.send(message)
+            if not self.conn.poll(timeout):
+                self.stop()
+                raise IsolatedAgentError(f"{what}: no answer in {timeout:g} s (stopped)")
+            reply = self.conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            self.process.join(JOIN_TIMEOUT_S)
+            code = self.process.exitcode
+            self.stop()
+            raise IsolatedAgentError(f"{what}: its process died (exit code {code})") from None
+        if not reply.ok:
+            raise IsolatedAgentError(f"{what} raised {reply.value}")
+        return reply.value
+
+    def alive(self) -> bool:
+        return self.process.is_alive() and not self.conn.closed
+
+    def stop(self) -> None:
+        """Ask the child to stop; kill it if it does not within :data:`JOIN_TIMEOUT_S`."""
+        if not self.conn.closed:
+            try:
+                self.conn.send(("close",))
+            except (OSError, ValueError):
+                pass
+            self.conn.close()
+        self.process.join(JOIN_TIMEOUT_S)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(JOIN_TIMEOUT_S)
+
+
+_IDLE: dict[tuple[str, str], list[_Child]] = {}
+"""Idle children of this process by (resolver, spec): the parent's own bookkeeping."""
+
+
+def _checkout(resolver: Resolver, spec: str) -> _Child:
+    idle = _IDLE.setdefault((f"{resolver.__module__}.{resolver.__qualname__}", spec), [])
+    while idle:
+        child = idle.pop()
+        if child.alive():
+            return child
+    return _Child(resolver)
+
+
+def _checkin(resolver: Resolver, spec: str, child: _Child) -> None:
+    if child.alive():
+        _IDLE.setdefault((f"{resolver.__module__}.{resolver.__qualname__}", spec),
+                         []).append(child)
+
+
+@atexit.register
+def stop_children() -> None:
+    """Stop every idle child of this process (at exit, and for tests)."""
+    for children in _IDLE.values():
+        for child in children:
+            child.stop()
+    _IDLE.clear()
+
+
+class IsolatedAgent:
+    """The parent's side of an agent playing in its own process (the :class:`Agent`
+    protocol).  ``close`` hands the process back for the next episode; the harness calls it
+    when the episode ends."""
+
+    def __init__(self, spec: str, resolver: Resolver, public: dict[str, Any], seed: int | None,
+                 *, label: str, shielded: bool = False,
+                 timeout: float = CALL_TIMEOUT_S) -> None:
+        self.spec, self.label, self.shielded = spec, label, shielded
+        self._resolver, self._timeout = resolver, timeout
+        self._child: _Child | None = None
+        self._child = _checkout(resolver, spec)
+        self._step = 0
+        start = START_TIMEOUT_S if self._child.fresh else timeout
+        self._child.fresh = False
+        self._call("building it", ("build", spec, public, seed), start)
+
+    def _call(self, what: str, message: tuple, timeout: float | None = None) -> Any:
+        if self._child is None:
+            raise IsolatedAgentError(f"agent {self.label!r} is closed")
+        try:
+            return self._child.call(f"agent {self.label!r} {what}", message,
+                                    self._timeout if timeout is None else timeout)
+        except IsolatedAgentError:
+            self._child = None  # a failed child is stopped, never reused
+            raise
+
+    def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Action, Any]:
+        self._step += 1
+        return self._call(f"at step {self._step}",
+                          ("predict", observation, episode_start)), state
+
+    def reset(self) -> None:
+        self._step = 0
+        self._call("in reset", ("reset",))
+
+    def found_mobility(self) -> int | None:
+        value = self._call("in found_mobility", ("found_mobility",))
+        return None if value is None else int(value)
+
+    def close(self) -> None:
+        """Hand the process back to this process's idle children (idempotent)."""
+        if self._child is not None:
+            _checkin(self._resolver, self.spec, self._child)
+            self._child = None
+
+    def __del__(self) -> None:
+        self.close()
+
+
+class isolated_factory:  # noqa: N801  (used like a function, like shielded_factory)
+    """An agent factory whose agents play in their own process: picklable (a spec and a
+    resolver named by its module), so parallel runs take it like any factory.
+
+    ``spec`` is resolved in the child by ``resolver``; ``label`` names the agent in errors;
+    ``shielded`` says whether the resolved agent wears the shield (the records say so)."""
+
+    isolated = True
+
+    def __init__(self, spec: str, resolver: Resolver, *, label: str | None = None,
+                 shielded: bool = False, timeout: float = CALL_TIMEOUT_S) -> None:
+        self.spec, self.resolver = spec, resolver
+        self.label = label or spec
+        self.shielded, self.timeout = shielded, timeout
+
+    def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
+                 **public: Any) -> IsolatedAgent:
+        return IsolatedAgent(self.spec, self.resolver, {"robot": robot, **public}, seed,
+                             label=self.label, shielded=self.shielded, timeout=self.timeout)
+
+    def __repr__(self) -> str:
+        return f"isolated_factory({self.spec!r})"
