@@ -31,14 +31,14 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from ...baselines.contract import Action, Agent, AgentFactory, Observation
 from ...identification.kinematics import DualArmRobot
 from ..records import UserError
-from .parallel import START_METHOD
+from .parallel import START_METHOD, single_threaded_children
 
 START_TIMEOUT_S = 300.0
 """Seconds a child may take to start and build its first agent: a fresh interpreter importing
@@ -122,27 +122,49 @@ class _Child:
         self.conn, child_end = context.Pipe(duplex=True)
         self.process = context.Process(target=serve, args=(child_end, resolver), daemon=True,
                                        name="kinexplore-agent")
-        self.process.start()
+        with single_threaded_children():  # as every worker process: see parallel.py
+            self.process.start()
         child_end.close()  # the child's end lives in the child: its death closes the pipe
         self.fresh = True
+        self.pending: list[str] = []  # what the answers not yet read were for
+
+    def post(self, what: str, message: tuple) -> None:
+        """Send ``message`` without waiting: its answer is read (and its error raised, named
+        ``what``) before the next call's."""
+        self._send(what, message)
+        self.pending.append(what)
 
     def call(self, what: str, message: tuple, timeout: float) -> Any:
         """Send ``message`` and wait at most ``timeout`` s for the answer; IsolatedAgentError
         (and the child stopped) if it raises, dies or does not answer."""
+        self._send(what, message)
+        while self.pending:
+            self._receive(self.pending.pop(0), timeout)
+        return self._receive(what, timeout)
+
+    def _send(self, what: str, message: tuple) -> None:
         try:
             self.conn.send(message)
+        except OSError:
+            self._died(what)
+
+    def _receive(self, what: str, timeout: float) -> Any:
+        try:
             if not self.conn.poll(timeout):
                 self.stop()
                 raise IsolatedAgentError(f"{what}: no answer in {timeout:g} s (stopped)")
             reply = self.conn.recv()
-        except (EOFError, OSError, BrokenPipeError):
-            self.process.join(JOIN_TIMEOUT_S)
-            code = self.process.exitcode
-            self.stop()
-            raise IsolatedAgentError(f"{what}: its process died (exit code {code})") from None
+        except (EOFError, OSError):
+            self._died(what)
         if not reply.ok:
             raise IsolatedAgentError(f"{what} raised {reply.value}")
         return reply.value
+
+    def _died(self, what: str) -> NoReturn:
+        self.process.join(JOIN_TIMEOUT_S)
+        code = self.process.exitcode
+        self.stop()
+        raise IsolatedAgentError(f"{what}: its process died (exit code {code})") from None
 
     def alive(self) -> bool:
         return self.process.is_alive() and not self.conn.closed
@@ -180,6 +202,13 @@ def _checkin(resolver: Resolver, spec: str, child: _Child) -> None:
                          []).append(child)
 
 
+def idle_children() -> list[int]:
+    """The process ids of this process's idle agent processes (for diagnostics and
+    benchmarks)."""
+    return [child.process.pid for children in _IDLE.values() for child in children
+            if child.process.pid is not None]
+
+
 @atexit.register
 def stop_children() -> None:
     """Stop every idle child of this process (at exit, and for tests)."""
@@ -206,14 +235,21 @@ class IsolatedAgent:
         self._child.fresh = False
         self._call("building it", ("build", spec, public, seed), start)
 
-    def _call(self, what: str, message: tuple, timeout: float | None = None) -> Any:
-        if self._child is None:
+    def _call(self, what: str, message: tuple, timeout: float | None = None,
+              wait: bool = True) -> Any:
+        """The child's answer to ``message`` (with ``wait`` False: sent only, the answer read
+        with the next call's)."""
+        child = self._child
+        if child is None:
             raise IsolatedAgentError(f"agent {self.label!r} is closed")
+        what = f"agent {self.label!r} {what}"
         try:
-            return self._child.call(f"agent {self.label!r} {what}", message,
-                                    self._timeout if timeout is None else timeout)
+            if not wait:
+                return child.post(what, message)
+            return child.call(what, message, self._timeout if timeout is None else timeout)
         except IsolatedAgentError:
-            self._child = None  # a failed child is stopped, never reused
+            child.stop()  # a failed child is never reused
+            self._child = None
             raise
 
     def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
@@ -223,8 +259,10 @@ class IsolatedAgent:
                           ("predict", observation, episode_start)), state
 
     def reset(self) -> None:
+        """Reset the agent; its answer (and its error) is read with the next call's, which
+        spares the episode one wait for the child."""
         self._step = 0
-        self._call("in reset", ("reset",))
+        self._call("in reset", ("reset",), wait=False)
 
     def found_mobility(self) -> int | None:
         value = self._call("in found_mobility", ("found_mobility",))
