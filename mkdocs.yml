@@ -5,13 +5,14 @@ site_description: >-
   (Kumar, Yun, Bajcsy 1989)
 docs_dir: docs
 # the hooks (the package's search path for the API pages, each environment's registration, the
-# tested versions) are build code, not pages
+# tested versions, the leaderboard from the committed submissions) are build code, not pages
 exclude_docs: |
   _hooks/
 hooks:
   - docs/_hooks/package_path.py
   - docs/_hooks/registration.py
   - docs/_hooks/tested_versions.py
+  - docs/_hooks/leaderboard.py
 
 theme:
   name: material
@@ -64,6 +65,7 @@ nav:
   - Agents: agents.md
   - Training: training.md
   - Benchmarks and findings: benchmarks.md
+  - Leaderboard: leaderboard.md
   - Reproducing the paper: reproducing.md
   - API reference:
       - kinexplore.identification: api/identification.md

@@ -17,7 +17,7 @@ from ..agents.optional import MissingExtra
 from ..agents.records import UserError
 from .common import Parser
 
-COMMANDS = ("evaluate", "reproduce", "identify", "train", "sweep")
+COMMANDS = ("evaluate", "reproduce", "identify", "train", "sweep", "leaderboard")
 """Each command, which is also the name of its module in this package (``add_parser`` and the
 ``run`` it sets), in the order the help lists them."""
 

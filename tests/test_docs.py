@@ -65,7 +65,7 @@ def site(tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_site_builds_in_strict_mode_with_every_page(site):
     for page in ("index", "getting-started/index", "identification/index", "agents/index",
-                 "training/index", "benchmarks/index", "reproducing/index",
+                 "training/index", "benchmarks/index", "reproducing/index", "leaderboard/index",
                  "api/identification/index", "api/envs/index"):
         assert (site / f"{page}.html").is_file(), page
     # the API reference is rendered from the code, not left as a directive
@@ -100,6 +100,17 @@ def test_mkdocs_serve_serves_the_api_pages(tmp_path):
     finally:
         server.terminate()
         server.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_the_leaderboard_page_is_built_from_the_submissions(site):
+    from kinexplore.envs.registration import ENV_IDS
+
+    text = page_text(site / "leaderboard" / "index.html")
+    assert "<!-- leaderboard -->" not in text and "gap to oracle" in text
+    for env_id in ENV_IDS:
+        assert env_id in text, env_id
+    assert "oracle *" in text and "info-gain" in text and "Left out" not in text
 
 
 @pytest.mark.slow
