@@ -148,3 +148,34 @@ def test_the_docs_hook_renders_the_committed_entries():
     assert "### kinexplore/Linkage-v0" in page and "| - | oracle * |" in page
     assert page.count("### kinexplore/") == 7
     assert markdown_leaderboard(leaderboard(committed())) in page
+
+
+AGENT_MODULE = '''
+from kinexplore.baselines.random_agent import RandomAgent
+
+
+class Mine(RandomAgent):
+    """Random exploration under another name, in a module no installed package holds."""
+'''
+
+
+def test_an_entry_point_brought_by_its_submission_is_found_there(tmp_path, monkeypatch,
+                                                                 capsys):
+    source = tmp_path / "src"
+    source.mkdir()
+    (source / "lb_test_agent.py").write_text(AGENT_MODULE)
+    with monkeypatch.context() as patch:  # evaluate finds it on the search path it was given
+        patch.syspath_prepend(str(source))
+        assert main(["evaluate", "--agent", "lb_test_agent:Mine", "--env",
+                     "kinexplore/Scissors-v0", "--episodes", "2", "--seed",
+                     str(TEST_SEEDS_FROM), "--out", str(tmp_path / "ev"), "--json"]) == 0
+        assert main(["leaderboard", "submit", str(tmp_path / "ev" / "results.json"),
+                     "--agent", "lb_test_agent:Mine", "--path", str(source), "--out",
+                     str(tmp_path / "sub")]) == 0
+        stop_children()  # the replay's process starts afresh, without it on its path
+    submission = read_submission(tmp_path / "sub")
+    assert submission.path == "agent" and (tmp_path / "sub" / "agent" / "lb_test_agent.py"
+                                           ).is_file()
+    capsys.readouterr()
+    assert main(["leaderboard", "verify", str(tmp_path / "sub")]) == 0, capsys.readouterr()
+    assert "Mine: passed, 2 of 2 episodes replayed" in capsys.readouterr().out
