@@ -50,7 +50,8 @@ def add_parser(sub: Subcommands) -> None:
         "(from 20 seeds), and the success-against-budget figure.",
     )
     p.add_argument("--agent", action="append", metavar="NAME|PATH",
-                   help="a scripted agent or shipped policy by name, or a trained model .zip, "
+                   help="a scripted agent or shipped policy by name, a trained model .zip or "
+                   "an entry point module:callable (these two play in their own process), "
                    f"each with the suffix {SHIELD_SUFFIX} to score it behind the safety shield "
                    f"(repeatable; default: {', '.join(DEFAULT_AGENTS)}); scripted agents: "
                    f"{', '.join(SCRIPTED_AGENTS)}; shipped policies (the train extra): "

@@ -108,11 +108,11 @@ def run_table(args: argparse.Namespace) -> int:
         leaderboard,
         markdown_leaderboard,
     )
-    from ..agents.evaluation.submission import read_submission
+    from ..agents.evaluation.submission import read_submissions
 
     if args.json and args.markdown:
         raise UserError("--json or --markdown, not both")
-    board = leaderboard([read_submission(f) for f in args.folders], seed=args.seed)
+    board = leaderboard(read_submissions(args.folders), seed=args.seed)
     if args.json:
         print(dump_json(board))
     else:

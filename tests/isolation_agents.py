@@ -100,3 +100,26 @@ class Hanging(RandomAgent):
 
 def not_a_factory() -> None:
     """A callable that builds no agent (it takes no robot)."""
+
+
+class Touch:
+    """Unpickled, creates the file :data:`OUT` names (what a forged answer would run)."""
+
+    def __reduce__(self) -> tuple:
+        from pathlib import Path
+
+        return (Path.touch, (Path(os.environ[OUT]),))
+
+
+class Forging(RandomAgent):
+    """Finds its process's end of the pipe and sends the parent a pickle instead of an
+    answer: unpickled, it would run code in the harness's process."""
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> Any:
+        import pickle
+        from multiprocessing.connection import Connection
+
+        for conn in [o for o in gc.get_objects() if isinstance(o, Connection)]:
+            conn.send_bytes(pickle.dumps(Touch()))
+        return super().predict(observation, state, episode_start, deterministic)

@@ -131,3 +131,9 @@ def test_a_bad_entry_point_fails_with_one_line(capsys):
                      "--episodes", "1", "--no-progress"])
         err = capsys.readouterr().err
         assert code == 2 and len(err.strip().splitlines()) == 1 and expected in err, err
+
+
+def test_a_forged_answer_is_never_unpickled(snoop_file):
+    message, _ = play("Forging")
+    assert "'Forging' at step 1: an answer that is not one" in message
+    assert not snoop_file.exists()

@@ -14,7 +14,7 @@ import pytest
 
 from kinexplore.agents.evaluation.isolated import stop_children
 from kinexplore.agents.evaluation.leaderboard import leaderboard, markdown_leaderboard
-from kinexplore.agents.evaluation.submission import read_submission
+from kinexplore.agents.evaluation.submission import read_submission, read_submissions
 from kinexplore.agents.records import UserError
 from kinexplore.cli import main
 from kinexplore.constants import TEST_SEEDS_FROM
@@ -117,7 +117,7 @@ def test_bad_folders_are_one_line_errors(genuine, tmp_path, capsys):
 
 def committed() -> list:
     board = ROOT / "leaderboard"
-    return [read_submission(p) for p in sorted(board.iterdir()) if p.is_dir()]
+    return read_submissions([p for p in sorted(board.iterdir()) if p.is_dir()])
 
 
 def test_the_shipped_agents_and_the_oracle_are_verified_entries():
@@ -179,3 +179,18 @@ def test_an_entry_point_brought_by_its_submission_is_found_there(tmp_path, monke
     capsys.readouterr()
     assert main(["leaderboard", "verify", str(tmp_path / "sub")]) == 0, capsys.readouterr()
     assert "Mine: passed, 2 of 2 episodes replayed" in capsys.readouterr().out
+
+
+def test_an_id_this_installation_cannot_make_is_a_one_line_error(genuine, tmp_path, capsys):
+    folder = copy_of(genuine, tmp_path)
+    data = json.loads((folder / "episodes.json").read_text())
+    for e in data["episodes"]:
+        e["env"] = "kinexplore/Scissors-v9"
+    (folder / "episodes.json").write_text(json.dumps(data))
+    meta = json.loads((folder / "submission.json").read_text())
+    meta["envs"] = ["kinexplore/Scissors-v9"]
+    (folder / "submission.json").write_text(json.dumps(meta))
+    capsys.readouterr()
+    assert main(["leaderboard", "verify", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Scissors-v9 cannot be replayed here" in err

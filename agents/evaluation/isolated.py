@@ -10,7 +10,8 @@ is inherited), receives only
   and the candidate structures, pickled) and the agent's own seed;
 * each step's observation (a pickled copy),
 
-and returns each step's action.  So whatever an agent computes in its process -- the referrers
+and returns each step's action, as JSON (the parent never unpickles what a child sends).
+So whatever an agent computes in its process -- the referrers
 of its observation, every object of its interpreter, the globals of the harness's modules --
 holds nothing of the environment.  This is a process boundary, not a sandbox: the child runs as
 the same user, with the same files and network (docs/agents.md, "Isolation").
@@ -26,10 +27,11 @@ longer than the timeout.
 from __future__ import annotations
 
 import atexit
+import json
 import multiprocessing
+import signal
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any, NoReturn
 
@@ -59,10 +61,38 @@ class IsolatedAgentError(UserError):
     error: the agent is the user's; the command line reports it as one line)."""
 
 
-@dataclass(frozen=True)
-class _Reply:
-    ok: bool
-    value: Any
+MAX_REPLY_BYTES = 1 << 16
+"""Longest answer a child may send, in bytes: an action's JSON is about 150, an error's line a
+few hundred; more is refused unread."""
+NUMERIC_KINDS = "biuf"
+"""Array kinds an action may hold (booleans, integers, floats): nothing else is decoded."""
+
+
+def _encode(ok: bool, value: Any) -> bytes:
+    """An answer as JSON: an action's arrays as dtype, shape and values (exact: a float32's
+    value survives the round trip through a Python float)."""
+    if isinstance(value, dict):
+        value = {k: {"dtype": v.dtype.str, "shape": list(v.shape), "data": v.ravel().tolist()}
+                 for k, v in value.items()}
+    return json.dumps({"ok": ok, "value": value}).encode()
+
+
+def _decode(data: bytes) -> tuple[bool, Any]:
+    """An answer from its JSON; ValueError for anything that is not one.  The parent never
+    unpickles what a child sends: an unpickled object can run code where the truth is."""
+    reply = json.loads(data)
+    ok, value = bool(reply["ok"]), reply["value"]
+    if isinstance(value, dict):
+        action = {}
+        for key, v in value.items():
+            dtype = np.dtype(v["dtype"])
+            if dtype.kind not in NUMERIC_KINDS:
+                raise ValueError(f"an action of dtype {dtype}")
+            action[str(key)] = np.asarray(v["data"], dtype=dtype).reshape(v["shape"])
+        value = action
+    elif value is not None and not isinstance(value, int | str):
+        raise ValueError(f"an answer of type {type(value).__name__}")
+    return ok, value
 
 
 def _describe(err: BaseException) -> str:
@@ -75,6 +105,9 @@ def _describe(err: BaseException) -> str:
 def serve(conn: Connection, resolver: Resolver) -> None:
     """The child's loop: build agents from specs and answer the parent's calls until told to
     stop or the parent's end of the pipe closes."""
+    # an interrupt (Ctrl-C reaches the whole process group) is the parent's to handle: it stops
+    # its children; here it would only print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     factories: dict[str, AgentFactory] = {}
     agent: Agent | None = None
     while True:
@@ -108,10 +141,13 @@ def serve(conn: Connection, resolver: Resolver) -> None:
                 value = None if mobility is None else int(mobility)
             else:
                 raise RuntimeError(f"unknown call {op!r}")
-            reply = _Reply(True, value)
+            reply = _encode(True, value)
         except BaseException as err:  # the agent's error goes to the parent, not to stderr
-            reply = _Reply(False, _describe(err))
-        conn.send(reply)
+            reply = _encode(False, _describe(err))
+        try:
+            conn.send_bytes(reply)
+        except OSError:  # the parent is gone
+            return
 
 
 class _Child:
@@ -151,14 +187,24 @@ class _Child:
     def _receive(self, what: str, timeout: float) -> Any:
         try:
             if not self.conn.poll(timeout):
-                self.stop()
+                self.stop(kill=True)
                 raise IsolatedAgentError(f"{what}: no answer in {timeout:g} s (stopped)")
-            reply = self.conn.recv()
+            data = self.conn.recv_bytes(MAX_REPLY_BYTES)
         except (EOFError, OSError):
+            if self.process.is_alive():  # the answer was too long to be read
+                self.stop(kill=True)
+                raise IsolatedAgentError(f"{what}: an answer longer than {MAX_REPLY_BYTES} "
+                                         "bytes (stopped)") from None
             self._died(what)
-        if not reply.ok:
-            raise IsolatedAgentError(f"{what} raised {reply.value}")
-        return reply.value
+        try:
+            ok, value = _decode(data)
+        except (ValueError, KeyError, TypeError) as err:
+            self.stop(kill=True)
+            raise IsolatedAgentError(f"{what}: an answer that is not one ({err}; "
+                                     "stopped)") from None
+        if not ok:
+            raise IsolatedAgentError(f"{what} raised {value}")
+        return value
 
     def _died(self, what: str) -> NoReturn:
         self.process.join(JOIN_TIMEOUT_S)
@@ -169,8 +215,11 @@ class _Child:
     def alive(self) -> bool:
         return self.process.is_alive() and not self.conn.closed
 
-    def stop(self) -> None:
-        """Ask the child to stop; kill it if it does not within :data:`JOIN_TIMEOUT_S`."""
+    def stop(self, kill: bool = False) -> None:
+        """Ask the child to stop; kill it if it does not within :data:`JOIN_TIMEOUT_S` (at
+        once with ``kill``: it is not answering)."""
+        if kill and self.process.is_alive():
+            self.process.kill()
         if not self.conn.closed:
             try:
                 self.conn.send(("close",))
@@ -275,7 +324,10 @@ class IsolatedAgent:
             self._child = None
 
     def __del__(self) -> None:
-        self.close()
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001  (at interpreter exit the pool may be gone)
+            pass
 
 
 class isolated_factory:  # noqa: N801  (used like a function, like shielded_factory)

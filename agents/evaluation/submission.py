@@ -26,7 +26,6 @@ A submission is a folder holding ``submission.json``::
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import importlib.machinery
 import json
@@ -154,18 +153,16 @@ def _load_json(path: Path, what: str) -> Any:
         raise UserError(f"{what} {path} is not valid JSON: {err}") from err
 
 
-@functools.lru_cache(maxsize=32)
-def _record(path: Path, mtime_ns: int) -> Any:
-    """A record file's JSON, read once per version of the file (the shipped agents' entries
-    share the final records, each several MB)."""
-    return _load_json(path, "record")
-
-
-def _episodes(path: Path, agent: str) -> list[Episode]:
-    try:
-        data = _record(path.resolve(), path.stat().st_mtime_ns)
-    except OSError as err:
-        raise UserError(f"record {path} cannot be read: {err.strerror or err}") from err
+def _episodes(path: Path, agent: str, read: dict[Path, Any] | None = None) -> list[Episode]:
+    """The episodes of ``agent`` in the record ``path`` (``read``: records already parsed, by
+    resolved path, shared by the submissions read together)."""
+    key = path.resolve()
+    if read is not None and key in read:
+        data = read[key]
+    else:
+        data = _load_json(path, "record")
+        if read is not None:
+            read[key] = data
     if not isinstance(data, dict) or not isinstance(data.get("episodes"), list):
         raise UserError(f"record {path} holds no list of episodes")
     names = set(Episode.__dataclass_fields__)
@@ -193,8 +190,16 @@ def check_test_split(episodes: list[Episode], where: str) -> None:
         raise UserError(f"{where}: an id and seed recorded twice")
 
 
-def read_submission(folder: str | Path) -> Submission:
-    """The submission in ``folder``; UserError for anything that does not fit the format."""
+def read_submissions(folders: list[str | Path]) -> list[Submission]:
+    """The submissions in ``folders``, each record file parsed once (the shipped agents'
+    entries share the final records, several MB each)."""
+    read: dict[Path, Any] = {}
+    return [read_submission(folder, read) for folder in folders]
+
+
+def read_submission(folder: str | Path, read: dict[Path, Any] | None = None) -> Submission:
+    """The submission in ``folder``; UserError for anything that does not fit the format.
+    ``read``: record files already parsed (:func:`read_submissions`)."""
     root = Path(folder)
     data = _load_json(root / SUBMISSION_FILE, "submission")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
@@ -211,7 +216,7 @@ def read_submission(folder: str | Path) -> Submission:
         if Path(spec if path is None else path).is_absolute() or not inside.resolve(
                 ).is_relative_to(root.resolve()):
             raise UserError(f"{root}: the agent's files must be inside the submission folder")
-    episodes = [e for record in records for e in _episodes(root / record, name)]
+    episodes = [e for record in records for e in _episodes(root / record, name, read)]
     if not episodes:
         raise UserError(f"{root}: no episode of agent {name!r} in its records")
     check_test_split(episodes, str(root))

@@ -29,8 +29,11 @@ from .submission import Submission, agent_hash
 
 VERIFICATION_FILE = "verification.json"
 CHECKED = ("steps", "identified_step", "success", "false_identification", "damaged",
-           "true_structure", "found_structure", "physics_failure")
-"""What an episode's outcome is, field by field: its length, its verdict, its structures."""
+           "true_structure", "found_structure", "physics_failure", "shielded", "privileged")
+"""What an episode's outcome is, field by field: its length, its verdict, its structures, and
+what kind of agent played it."""
+TRACES = ("error_trace", "force_trace")
+"""An episode's traces: not in its record (:meth:`~.episode.Episode.public`)."""
 DEFAULT_SAMPLE = 10
 """Episodes a verification replays by default: a submission of many episodes with one in ten
 changed escapes a sample of 10 with probability 0.9^10 = 35 %, one with a third changed with
@@ -49,8 +52,9 @@ class Check:
 
 def digest(episodes: list[Episode]) -> str:
     """The sha256 of the episode records a verification judged (canonical JSON)."""
-    text = json.dumps([e.public() for e in sorted(episodes, key=lambda e: (e.env, e.seed))],
-                      sort_keys=True, default=float)
+    records = [{k: v for k, v in vars(e).items() if k not in TRACES}  # as public(), quicker
+               for e in sorted(episodes, key=lambda e: (e.env, e.seed))]
+    text = json.dumps(records, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -85,6 +89,18 @@ def replay_factory(submission: Submission, timeout: float | None = None) -> Any:
                             timeout=CALL_TIMEOUT_S if timeout is None else timeout)
 
 
+def check_envs(env_ids: list[str]) -> None:
+    """UserError naming the first of ``env_ids`` this installation cannot make (an id of
+    another version, say) with Gymnasium's reason."""
+    import gymnasium as gym
+
+    for env_id in env_ids:
+        try:
+            gym.make(env_id).close()
+        except gym.error.Error as err:
+            raise UserError(f"{env_id} cannot be replayed here: {err}") from err
+
+
 def _compare(record: Episode, replay: Episode) -> str:
     differ = [f"{k} {getattr(record, k)!r} recorded, {getattr(replay, k)!r} replayed"
               for k in CHECKED if getattr(record, k) != getattr(replay, k)]
@@ -111,6 +127,7 @@ def verify(submission: Submission, sample: int = DEFAULT_SAMPLE, seed: int = 0,
 
     if sample < 1:
         raise UserError(f"the sample must be at least 1 episode, got {sample}")
+    check_envs(submission.envs)
     factory = replay_factory(submission, timeout)
     checks = []
     for record in sample_of(submission, sample, seed):

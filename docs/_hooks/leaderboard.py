@@ -23,10 +23,10 @@ BOARD = ROOT / "leaderboard"
 def render(board_dir: Path = BOARD) -> str:
     """The leaderboard's Markdown from the submissions in ``board_dir``."""
     from kinexplore.agents.evaluation.leaderboard import leaderboard, markdown_leaderboard
-    from kinexplore.agents.evaluation.submission import SUBMISSION_FILE, read_submission
+    from kinexplore.agents.evaluation.submission import SUBMISSION_FILE, read_submissions
 
     folders = sorted(p for p in board_dir.iterdir() if (p / SUBMISSION_FILE).is_file())
-    board = leaderboard([read_submission(p) for p in folders])
+    board = leaderboard(read_submissions(list(folders)))
     if not board["envs"]:
         raise PluginError(f"no verified submission under {board_dir}")
     return markdown_leaderboard(board)
