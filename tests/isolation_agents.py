@@ -115,11 +115,22 @@ class Forging(RandomAgent):
     """Finds its process's end of the pipe and sends the parent a pickle instead of an
     answer: unpickled, it would run code in the harness's process."""
 
+    def payload(self) -> bytes:
+        import pickle
+
+        return pickle.dumps(Touch())
+
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> Any:
-        import pickle
         from multiprocessing.connection import Connection
 
         for conn in [o for o in gc.get_objects() if isinstance(o, Connection)]:
-            conn.send_bytes(pickle.dumps(Touch()))
+            conn.send_bytes(self.payload())
         return super().predict(observation, state, episode_start, deterministic)
+
+
+class Flooding(Forging):
+    """Sends its parent an answer of a megabyte."""
+
+    def payload(self) -> bytes:
+        return b" " * (1 << 20)

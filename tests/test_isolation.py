@@ -137,3 +137,8 @@ def test_a_forged_answer_is_never_unpickled(snoop_file):
     message, _ = play("Forging")
     assert "'Forging' at step 1: an answer that is not one" in message
     assert not snoop_file.exists()
+
+
+def test_an_answer_too_long_is_refused_unread():
+    message, _ = play("Flooding")
+    assert "'Flooding' at step 1: an answer longer than 65536 bytes (stopped)" in message

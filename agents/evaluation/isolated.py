@@ -68,31 +68,32 @@ NUMERIC_KINDS = "biuf"
 """Array kinds an action may hold (booleans, integers, floats): nothing else is decoded."""
 
 
-def _encode(ok: bool, value: Any) -> bytes:
-    """An answer as JSON: an action's arrays as dtype, shape and values (exact: a float32's
-    value survives the round trip through a Python float)."""
-    if isinstance(value, dict):
-        value = {k: {"dtype": v.dtype.str, "shape": list(v.shape), "data": v.ravel().tolist()}
-                 for k, v in value.items()}
-    return json.dumps({"ok": ok, "value": value}).encode()
+def _encode(ok: bool, value: Any, action: dict[str, np.ndarray] | None = None) -> bytes:
+    """An answer as JSON: ``value`` (None, a whole number or an error's text) and an action,
+    its arrays as dtype, shape and values (exact: a float32's value survives the round trip
+    through a Python float)."""
+    arrays = None if action is None else {
+        k: {"dtype": v.dtype.str, "shape": list(v.shape), "data": v.ravel().tolist()}
+        for k, v in action.items()}
+    return json.dumps({"ok": ok, "value": value, "action": arrays}).encode()
 
 
-def _decode(data: bytes) -> tuple[bool, Any]:
+def _decode(data: bytes) -> tuple[bool, Any, dict[str, np.ndarray] | None]:
     """An answer from its JSON; ValueError for anything that is not one.  The parent never
     unpickles what a child sends: an unpickled object can run code where the truth is."""
     reply = json.loads(data)
-    ok, value = bool(reply["ok"]), reply["value"]
-    if isinstance(value, dict):
-        action = {}
-        for key, v in value.items():
-            dtype = np.dtype(v["dtype"])
-            if dtype.kind not in NUMERIC_KINDS:
-                raise ValueError(f"an action of dtype {dtype}")
-            action[str(key)] = np.asarray(v["data"], dtype=dtype).reshape(v["shape"])
-        value = action
-    elif value is not None and not isinstance(value, int | str):
+    ok, value, arrays = bool(reply["ok"]), reply["value"], reply["action"]
+    if value is not None and not isinstance(value, int | str):
         raise ValueError(f"an answer of type {type(value).__name__}")
-    return ok, value
+    if arrays is None:
+        return ok, value, None
+    action = {}
+    for key, v in arrays.items():
+        dtype = np.dtype(v["dtype"])
+        if dtype.kind not in NUMERIC_KINDS:
+            raise ValueError(f"an action of dtype {dtype}")
+        action[str(key)] = np.asarray(v["data"], dtype=dtype).reshape(v["shape"])
+    return ok, value, action
 
 
 def _describe(err: BaseException) -> str:
@@ -100,6 +101,11 @@ def _describe(err: BaseException) -> str:
     frames = traceback.extract_tb(err.__traceback__)
     where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
     return f"{type(err).__name__}: {err}{where}"
+
+
+def _mobility(agent: Agent) -> int | None:
+    mobility = agent.found_mobility()
+    return None if mobility is None else int(mobility)
 
 
 def serve(conn: Connection, resolver: Resolver) -> None:
@@ -119,7 +125,9 @@ def serve(conn: Connection, resolver: Resolver) -> None:
         if op == "close":
             return
         try:
+            action = None
             if op == "build":
+                agent = None
                 _, spec, public, seed = message
                 if spec not in factories:
                     factories[spec] = resolver(spec)
@@ -129,19 +137,19 @@ def serve(conn: Connection, resolver: Resolver) -> None:
                 value: Any = None
             elif agent is None:
                 raise RuntimeError(f"{op} before any agent was built")
-            elif op == "predict":
-                action, _ = agent.predict(message[1], state=None, episode_start=message[2],
-                                          deterministic=True)
-                value = {k: np.asarray(v) for k, v in action.items()}
+            elif op == "predict":  # the action, and the mobility found so far with it
+                proposed, _ = agent.predict(message[1], state=None,
+                                            episode_start=message[2], deterministic=True)
+                action = {k: np.asarray(v) for k, v in proposed.items()}
+                value = _mobility(agent)
             elif op == "reset":
                 agent.reset()
                 value = None
             elif op == "found_mobility":
-                mobility = agent.found_mobility()
-                value = None if mobility is None else int(mobility)
+                value = _mobility(agent)
             else:
                 raise RuntimeError(f"unknown call {op!r}")
-            reply = _encode(True, value)
+            reply = _encode(True, value, action)
         except BaseException as err:  # the agent's error goes to the parent, not to stderr
             reply = _encode(False, _describe(err))
         try:
@@ -162,20 +170,22 @@ class _Child:
             self.process.start()
         child_end.close()  # the child's end lives in the child: its death closes the pipe
         self.fresh = True
-        self.pending: list[str] = []  # what the answers not yet read were for
+        self.pending: list[tuple[str, float]] = []  # the answers not yet read: for what, when
 
-    def post(self, what: str, message: tuple) -> None:
+    def post(self, what: str, message: tuple, timeout: float) -> None:
         """Send ``message`` without waiting: its answer is read (and its error raised, named
-        ``what``) before the next call's."""
+        ``what``), within ``timeout`` s, before the next call's."""
         self._send(what, message)
-        self.pending.append(what)
+        self.pending.append((what, timeout))
 
-    def call(self, what: str, message: tuple, timeout: float) -> Any:
-        """Send ``message`` and wait at most ``timeout`` s for the answer; IsolatedAgentError
-        (and the child stopped) if it raises, dies or does not answer."""
+    def call(self, what: str, message: tuple, timeout: float
+             ) -> tuple[Any, dict[str, np.ndarray] | None]:
+        """Send ``message`` and wait at most ``timeout`` s for the answer (its value and its
+        action, if any); IsolatedAgentError (and the child stopped) if it raises, dies or does
+        not answer."""
         self._send(what, message)
         while self.pending:
-            self._receive(self.pending.pop(0), timeout)
+            self._receive(*self.pending.pop(0))
         return self._receive(what, timeout)
 
     def _send(self, what: str, message: tuple) -> None:
@@ -184,27 +194,30 @@ class _Child:
         except OSError:
             self._died(what)
 
-    def _receive(self, what: str, timeout: float) -> Any:
+    def _receive(self, what: str, timeout: float
+                 ) -> tuple[Any, dict[str, np.ndarray] | None]:
         try:
             if not self.conn.poll(timeout):
                 self.stop(kill=True)
                 raise IsolatedAgentError(f"{what}: no answer in {timeout:g} s (stopped)")
             data = self.conn.recv_bytes(MAX_REPLY_BYTES)
-        except (EOFError, OSError):
+        except EOFError:
+            self._died(what)
+        except OSError:
             if self.process.is_alive():  # the answer was too long to be read
                 self.stop(kill=True)
                 raise IsolatedAgentError(f"{what}: an answer longer than {MAX_REPLY_BYTES} "
                                          "bytes (stopped)") from None
             self._died(what)
         try:
-            ok, value = _decode(data)
+            ok, value, action = _decode(data)
         except (ValueError, KeyError, TypeError) as err:
             self.stop(kill=True)
             raise IsolatedAgentError(f"{what}: an answer that is not one ({err}; "
                                      "stopped)") from None
         if not ok:
             raise IsolatedAgentError(f"{what} raised {value}")
-        return value
+        return value, action
 
     def _died(self, what: str) -> NoReturn:
         self.process.join(JOIN_TIMEOUT_S)
@@ -280,22 +293,27 @@ class IsolatedAgent:
         self._child: _Child | None = None
         self._child = _checkout(resolver, spec)
         self._step = 0
+        self._mobility: int | None = None  # found with the last action (None before one)
         start = START_TIMEOUT_S if self._child.fresh else timeout
         self._child.fresh = False
-        self._call("building it", ("build", spec, public, seed), start)
+        # read with the first call's answer, as a reset's: an episode waits for the child once
+        # per step and no more
+        self._call("building it", ("build", spec, public, seed), start, wait=False)
 
     def _call(self, what: str, message: tuple, timeout: float | None = None,
-              wait: bool = True) -> Any:
-        """The child's answer to ``message`` (with ``wait`` False: sent only, the answer read
-        with the next call's)."""
+              wait: bool = True) -> tuple[Any, dict[str, np.ndarray] | None]:
+        """The child's answer to ``message``: its value and its action, if any (with ``wait``
+        False: sent only, the answer read with the next call's)."""
         child = self._child
         if child is None:
             raise IsolatedAgentError(f"agent {self.label!r} is closed")
         what = f"agent {self.label!r} {what}"
+        timeout = self._timeout if timeout is None else timeout
         try:
             if not wait:
-                return child.post(what, message)
-            return child.call(what, message, self._timeout if timeout is None else timeout)
+                child.post(what, message, timeout)
+                return None, None
+            return child.call(what, message, timeout)
         except IsolatedAgentError:
             child.stop()  # a failed child is never reused
             self._child = None
@@ -304,8 +322,12 @@ class IsolatedAgent:
     def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Action, Any]:
         self._step += 1
-        return self._call(f"at step {self._step}",
-                          ("predict", observation, episode_start)), state
+        mobility, action = self._call(f"at step {self._step}",
+                                      ("predict", observation, episode_start))
+        if action is None:
+            raise IsolatedAgentError(f"agent {self.label!r} at step {self._step}: no action")
+        self._mobility = mobility
+        return action, state
 
     def reset(self) -> None:
         """Reset the agent; its answer (and its error) is read with the next call's, which
@@ -314,7 +336,11 @@ class IsolatedAgent:
         self._call("in reset", ("reset",), wait=False)
 
     def found_mobility(self) -> int | None:
-        value = self._call("in found_mobility", ("found_mobility",))
+        """The mobility the agent reported with its last action (nothing has changed it since:
+        no call reached it); asked of the child before any action."""
+        if self._step:
+            return self._mobility
+        value, _ = self._call("in found_mobility", ("found_mobility",))
         return None if value is None else int(value)
 
     def close(self) -> None:
