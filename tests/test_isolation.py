@@ -142,3 +142,20 @@ def test_a_forged_answer_is_never_unpickled(snoop_file):
 def test_an_answer_too_long_is_refused_unread():
     message, _ = play("Flooding")
     assert "'Flooding' at step 1: an answer longer than 65536 bytes (stopped)" in message
+
+
+def test_arrays_cross_the_pipe_exactly_and_nothing_else_is_decoded():
+    import numpy as np
+
+    from kinexplore.agents.evaluation.isolated import pack, unpack
+
+    action = {"pas": np.array([1, 0, 1, 1], dtype=np.int8),
+              "move": np.array([0.1, -1.0, 1e-7, 0.3], dtype=np.float32)}
+    layout, data = pack(action)
+    back = unpack(json.loads(json.dumps(layout)), data)  # the head travels as JSON
+    assert all(back[k].dtype == v.dtype and np.array_equal(back[k], v) for k, v in action.items())
+    back["move"][0] = 5.0  # a fresh, writable copy
+    for bad_layout, bad_data in ((layout, data + b"\0"), ([["x", "|O", [1]]], b"\0" * 8),
+                                 ([["x", "<f4", [-1]]], data)):
+        with pytest.raises(ValueError):
+            unpack(bad_layout, bad_data)

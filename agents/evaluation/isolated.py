@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import atexit
 import json
+import math
 import multiprocessing
 import signal
 import traceback
@@ -66,34 +67,69 @@ MAX_REPLY_BYTES = 1 << 16
 few hundred; more is refused unread."""
 NUMERIC_KINDS = "biuf"
 """Array kinds an action may hold (booleans, integers, floats): nothing else is decoded."""
+MAX_HEADS = 64
+"""Answer heads a parent keeps parsed (a run's steps repeat a few)."""
+
+
+Layout = tuple[tuple[str, str, tuple[int, ...]], ...]
+"""The arrays of an observation or action: each one's key, dtype and shape."""
+
+
+def pack(arrays: dict[str, Any]) -> tuple[Layout, bytes]:
+    """Numeric arrays as their layout and their bytes, one after another."""
+    contiguous = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+    layout = tuple((k, v.dtype.str, v.shape) for k, v in contiguous.items())
+    return layout, b"".join(v.tobytes() for v in contiguous.values())
+
+
+def unpack(layout: Any, data: bytes) -> dict[str, np.ndarray]:
+    """The arrays :func:`pack` gave (fresh, writable copies); ValueError for a layout that is
+    not numeric arrays or bytes that do not fill it exactly."""
+    arrays, offset = {}, 0
+    for key, dtype, shape in layout:
+        kind = np.dtype(dtype)
+        if kind.kind not in NUMERIC_KINDS:
+            raise ValueError(f"an array of dtype {kind}")
+        count = math.prod(shape)
+        if count < 0:
+            raise ValueError(f"an array of shape {shape}")
+        arrays[str(key)] = np.frombuffer(data, kind, count, offset).reshape(shape).copy()
+        offset += count * kind.itemsize
+    if offset != len(data):
+        raise ValueError(f"{len(data) - offset} bytes beyond the arrays")
+    return arrays
+
+
+HEAD_END = b"\0"
+"""Ends an answer's JSON head (JSON never holds a raw NUL); the action's bytes follow it."""
 
 
 def _encode(ok: bool, value: Any, action: dict[str, np.ndarray] | None = None) -> bytes:
-    """An answer as JSON: ``value`` (None, a whole number or an error's text) and an action,
-    its arrays as dtype, shape and values (exact: a float32's value survives the round trip
-    through a Python float)."""
-    arrays = None if action is None else {
-        k: {"dtype": v.dtype.str, "shape": list(v.shape), "data": v.ravel().tolist()}
-        for k, v in action.items()}
-    return json.dumps({"ok": ok, "value": value, "action": arrays}).encode()
+    """An answer: a JSON head -- ``value`` (None, a whole number or an error's text) and the
+    action's layout -- then the action's bytes (:func:`pack`)."""
+    layout, data = pack(action) if action is not None else (None, b"")
+    head = json.dumps({"ok": ok, "value": value, "action": layout})
+    return head.encode() + HEAD_END + data
 
 
-def _decode(data: bytes) -> tuple[bool, Any, dict[str, np.ndarray] | None]:
-    """An answer from its JSON; ValueError for anything that is not one.  The parent never
-    unpickles what a child sends: an unpickled object can run code where the truth is."""
-    reply = json.loads(data)
-    ok, value, arrays = bool(reply["ok"]), reply["value"], reply["action"]
+def _decode(data: bytes, heads: dict[bytes, Any]) -> tuple[bool, Any,
+                                                         dict[str, np.ndarray] | None]:
+    """An answer from its bytes; ValueError for anything that is not one.  The parent never
+    unpickles what a child sends (an unpickled object can run code where the truth is): the
+    head is JSON, parsed once for each head seen (``heads``: a step's is its previous one's),
+    the action numbers of the dtypes its head gives."""
+    head, end, body = data.partition(HEAD_END)
+    if not end:
+        raise ValueError("no head")
+    if head not in heads:
+        if len(heads) >= MAX_HEADS:
+            heads.clear()
+        reply = json.loads(head)
+        heads[head] = (bool(reply["ok"]), reply["value"], reply["action"])
+    ok, value, layout = heads[head]
     if value is not None and not isinstance(value, int | str):
         raise ValueError(f"an answer of type {type(value).__name__}")
-    if arrays is None:
-        return ok, value, None
-    action = {}
-    for key, v in arrays.items():
-        dtype = np.dtype(v["dtype"])
-        if dtype.kind not in NUMERIC_KINDS:
-            raise ValueError(f"an action of dtype {dtype}")
-        action[str(key)] = np.asarray(v["data"], dtype=dtype).reshape(v["shape"])
-    return ok, value, action
+    return ok, value, None if layout is None else unpack(layout, body)
 
 
 def _describe(err: BaseException) -> str:
@@ -138,8 +174,8 @@ def serve(conn: Connection, resolver: Resolver) -> None:
             elif agent is None:
                 raise RuntimeError(f"{op} before any agent was built")
             elif op == "predict":  # the action, and the mobility found so far with it
-                proposed, _ = agent.predict(message[1], state=None,
-                                            episode_start=message[2], deterministic=True)
+                proposed, _ = agent.predict(unpack(message[1], message[2]), state=None,
+                                            episode_start=message[3], deterministic=True)
                 action = {k: np.asarray(v) for k, v in proposed.items()}
                 value = _mobility(agent)
             elif op == "reset":
@@ -170,6 +206,7 @@ class _Child:
             self.process.start()
         child_end.close()  # the child's end lives in the child: its death closes the pipe
         self.fresh = True
+        self.heads: dict[bytes, Any] = {}  # the answers' heads parsed (see _decode)
         self.pending: list[tuple[str, float]] = []  # the answers not yet read: for what, when
 
     def post(self, what: str, message: tuple, timeout: float) -> None:
@@ -210,7 +247,7 @@ class _Child:
                                          "bytes (stopped)") from None
             self._died(what)
         try:
-            ok, value, action = _decode(data)
+            ok, value, action = _decode(data, self.heads)
         except (ValueError, KeyError, TypeError) as err:
             self.stop(kill=True)
             raise IsolatedAgentError(f"{what}: an answer that is not one ({err}; "
@@ -323,7 +360,7 @@ class IsolatedAgent:
                 deterministic: bool = True) -> tuple[Action, Any]:
         self._step += 1
         mobility, action = self._call(f"at step {self._step}",
-                                      ("predict", observation, episode_start))
+                                      ("predict", *pack(observation), episode_start))
         if action is None:
             raise IsolatedAgentError(f"agent {self.label!r} at step {self._step}: no action")
         self._mobility = mobility
