@@ -159,3 +159,15 @@ def test_arrays_cross_the_pipe_exactly_and_nothing_else_is_decoded():
                                  ([["x", "<f4", [-1]]], data)):
         with pytest.raises(ValueError):
             unpack(bad_layout, bad_data)
+
+
+def test_the_recorded_overhead_is_within_the_goal():
+    """benchmarks/results/isolation.json: the same episodes in-process and isolated, in one
+    run, with equal outcomes and the isolated runner's cost within issue 33's goal."""
+    from pathlib import Path
+
+    record = json.loads((Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+                         / "isolation.json").read_text())
+    assert record["mismatches"] == []
+    assert sum(r["episodes"] for r in record["rows"]) >= 40
+    assert record["overhead"] <= record["goal"] == 0.20
