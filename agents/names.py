@@ -128,7 +128,8 @@ def _resolve(name: str, isolate: bool) -> tuple[str, AgentFactory | PrivilegedAg
     label += SHIELD_SUFFIX if is_shielded(factory) else ""
     if isolate and not shipped:
         return label, isolated_factory(name, factory_in_process, label=label,
-                                       shielded=is_shielded(factory))
+                                       shielded=is_shielded(factory),
+                                       assumed=getattr(factory, "assumed", None))
     return label, factory
 
 

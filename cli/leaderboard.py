@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ..agents.records import UserError, dump_json
+from ..constants import TEST_SEEDS_FROM
 from .common import Parser, Subcommands
 
 
@@ -15,7 +16,8 @@ def add_parser(sub: Subcommands) -> None:
         help="submit an agent's test-split records, verify them by replay, rank them",
         description="A submission is a folder: an agent (an entry point module:callable, a "
         "model .zip or a shipped agent's name) with its records on the test split (seeds from "
-        "1000000) of one or more ids, stamped with the package's and Gymnasium's versions and "
+        f"{TEST_SEEDS_FROM}) of one or more ids, stamped with the package's and Gymnasium's "
+        "versions and "
         "the agent's sha256.  'submit' makes one from 'kinexplore evaluate --out' results; "
         "'verify' replays a random sample of its episodes, the agent in its own process, and "
         "checks each outcome against its record; 'table' ranks the verified submissions per "
@@ -26,8 +28,8 @@ def add_parser(sub: Subcommands) -> None:
     submit = commands.add_parser(
         "submit", help="make a submission folder from evaluate's results",
         description="Write a submission folder from the results.json files of "
-        "'kinexplore evaluate --seed 1000000 ... --out DIR' (test-split seeds only): the "
-        "episodes of one agent, its model file if it is one, and the stamp.")
+        f"'kinexplore evaluate --seed {TEST_SEEDS_FROM} ... --out DIR' (test-split seeds only): "
+        "the episodes of one agent, its model file if it is one, and the stamp.")
     submit.add_argument("results", nargs="+", metavar="RESULTS.json",
                         help="evaluate's results.json (repeatable: several ids or runs)")
     submit.add_argument("--agent", required=True, metavar="SPEC",

@@ -398,15 +398,18 @@ class isolated_factory:  # noqa: N801  (used like a function, like shielded_fact
     resolver named by its module), so parallel runs take it like any factory.
 
     ``spec`` is resolved in the child by ``resolver``; ``label`` names the agent in errors;
-    ``shielded`` says whether the resolved agent wears the shield (the records say so)."""
+    ``shielded`` says whether the resolved agent wears the shield (the records say so);
+    ``assumed``, what a model scored without its training record is assumed to be (the
+    command line says it before the run)."""
 
     isolated = True
 
     def __init__(self, spec: str, resolver: Resolver, *, label: str | None = None,
-                 shielded: bool = False, timeout: float = CALL_TIMEOUT_S) -> None:
+                 shielded: bool = False, timeout: float = CALL_TIMEOUT_S,
+                 assumed: str | None = None) -> None:
         self.spec, self.resolver = spec, resolver
         self.label = label or spec
-        self.shielded, self.timeout = shielded, timeout
+        self.shielded, self.timeout, self.assumed = shielded, timeout, assumed
 
     def __call__(self, robot: DualArmRobot, *, seed: int | None = None,
                  **public: Any) -> IsolatedAgent:
