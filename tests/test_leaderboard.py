@@ -194,3 +194,27 @@ def test_an_id_this_installation_cannot_make_is_a_one_line_error(genuine, tmp_pa
     assert main(["leaderboard", "verify", str(folder)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Scissors-v9 cannot be replayed here" in err
+
+
+@pytest.mark.slow
+def test_a_model_submission_carries_its_model_and_passes(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3", reason="a learned agent needs the train extra")
+    from kinexplore.agents.pretrained import pretrained_path
+
+    shipped = pretrained_path("ppo-linkage").parent
+    model = tmp_path / "mine" / "model.zip"
+    model.parent.mkdir()
+    for name in ("model.zip", "config.json"):
+        shutil.copy2(shipped / name, model.parent / name)
+    assert main(["evaluate", "--agent", str(model), "--env", "kinexplore/Scissors-v0",
+                 "--episodes", "1", "--seed", str(TEST_SEEDS_FROM), "--out",
+                 str(tmp_path / "ev"), "--json"]) == 0
+    assert main(["leaderboard", "submit", str(tmp_path / "ev" / "results.json"), "--agent",
+                 str(model), "--out", str(tmp_path / "sub")]) == 0
+    shutil.rmtree(model.parent)  # the submission holds its own copy
+    submission = read_submission(tmp_path / "sub")
+    assert submission.name == "mine" and submission.spec == "model.zip"
+    capsys.readouterr()
+    assert main(["leaderboard", "verify", str(tmp_path / "sub")]) == 0
+    assert "mine: passed, 1 of 1 episodes replayed" in capsys.readouterr().out
+    stop_children()
