@@ -147,7 +147,7 @@ def test_an_answer_too_long_is_refused_unread():
 def test_arrays_cross_the_pipe_exactly_and_nothing_else_is_decoded():
     import numpy as np
 
-    from kinexplore.agents.evaluation.isolated import pack, unpack
+    from kinexplore.agents.evaluation.wire import pack, unpack
 
     action = {"pas": np.array([1, 0, 1, 1], dtype=np.int8),
               "move": np.array([0.1, -1.0, 1e-7, 0.3], dtype=np.float32)}

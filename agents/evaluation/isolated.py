@@ -10,7 +10,7 @@ is inherited), receives only
   and the candidate structures, pickled) and the agent's own seed;
 * each step's observation (a pickled copy),
 
-and returns each step's action, as JSON (the parent never unpickles what a child sends).
+and returns each step's action (:mod:`.wire`: the parent never unpickles what a child sends).
 So whatever an agent computes in its process -- the referrers
 of its observation, every object of its interpreter, the globals of the harness's modules --
 holds nothing of the environment.  This is a process boundary, not a sandbox: the child runs as
@@ -27,8 +27,6 @@ longer than the timeout.
 from __future__ import annotations
 
 import atexit
-import json
-import math
 import multiprocessing
 import signal
 import traceback
@@ -42,6 +40,7 @@ from ...baselines.contract import Action, Agent, AgentFactory, Observation
 from ...identification.kinematics import DualArmRobot
 from ..records import UserError
 from .parallel import START_METHOD, single_threaded_children
+from .wire import decode_answer, encode_answer, pack, unpack
 
 START_TIMEOUT_S = 300.0
 """Seconds a child may take to start and build its first agent: a fresh interpreter importing
@@ -65,73 +64,6 @@ class IsolatedAgentError(UserError):
 MAX_REPLY_BYTES = 1 << 16
 """Longest answer a child may send, in bytes: an action's JSON is about 150, an error's line a
 few hundred; more is refused unread."""
-NUMERIC_KINDS = "biuf"
-"""Array kinds an action may hold (booleans, integers, floats): nothing else is decoded."""
-MAX_HEADS = 64
-"""Answer heads a parent keeps parsed (a run's steps repeat a few)."""
-
-
-Layout = tuple[tuple[str, str, tuple[int, ...]], ...]
-"""The arrays of an observation or action: each one's key, dtype and shape."""
-
-
-def pack(arrays: dict[str, Any]) -> tuple[Layout, bytes]:
-    """Numeric arrays as their layout and their bytes, one after another."""
-    contiguous = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
-    layout = tuple((k, v.dtype.str, v.shape) for k, v in contiguous.items())
-    return layout, b"".join(v.tobytes() for v in contiguous.values())
-
-
-def unpack(layout: Any, data: bytes) -> dict[str, np.ndarray]:
-    """The arrays :func:`pack` gave (fresh, writable copies); ValueError for a layout that is
-    not numeric arrays or bytes that do not fill it exactly."""
-    arrays, offset = {}, 0
-    for key, dtype, shape in layout:
-        kind = np.dtype(dtype)
-        if kind.kind not in NUMERIC_KINDS:
-            raise ValueError(f"an array of dtype {kind}")
-        count = math.prod(shape)
-        if count < 0:
-            raise ValueError(f"an array of shape {shape}")
-        arrays[str(key)] = np.frombuffer(data, kind, count, offset).reshape(shape).copy()
-        offset += count * kind.itemsize
-    if offset != len(data):
-        raise ValueError(f"{len(data) - offset} bytes beyond the arrays")
-    return arrays
-
-
-HEAD_END = b"\0"
-"""Ends an answer's JSON head (JSON never holds a raw NUL); the action's bytes follow it."""
-
-
-def _encode(ok: bool, value: Any, action: dict[str, np.ndarray] | None = None) -> bytes:
-    """An answer: a JSON head -- ``value`` (None, a whole number or an error's text) and the
-    action's layout -- then the action's bytes (:func:`pack`)."""
-    layout, data = pack(action) if action is not None else (None, b"")
-    head = json.dumps({"ok": ok, "value": value, "action": layout})
-    return head.encode() + HEAD_END + data
-
-
-def _decode(data: bytes, heads: dict[bytes, Any]) -> tuple[bool, Any,
-                                                         dict[str, np.ndarray] | None]:
-    """An answer from its bytes; ValueError for anything that is not one.  The parent never
-    unpickles what a child sends (an unpickled object can run code where the truth is): the
-    head is JSON, parsed once for each head seen (``heads``: a step's is its previous one's),
-    the action numbers of the dtypes its head gives."""
-    head, end, body = data.partition(HEAD_END)
-    if not end:
-        raise ValueError("no head")
-    if head not in heads:
-        if len(heads) >= MAX_HEADS:
-            heads.clear()
-        reply = json.loads(head)
-        heads[head] = (bool(reply["ok"]), reply["value"], reply["action"])
-    ok, value, layout = heads[head]
-    if value is not None and not isinstance(value, int | str):
-        raise ValueError(f"an answer of type {type(value).__name__}")
-    return ok, value, None if layout is None else unpack(layout, body)
-
-
 def _describe(err: BaseException) -> str:
     """The exception's type and message, with the agent's own frame where it was raised."""
     frames = traceback.extract_tb(err.__traceback__)
@@ -185,9 +117,9 @@ def serve(conn: Connection, resolver: Resolver) -> None:
                 value = _mobility(agent)
             else:
                 raise RuntimeError(f"unknown call {op!r}")
-            reply = _encode(True, value, action)
+            reply = encode_answer(True, value, action)
         except BaseException as err:  # the agent's error goes to the parent, not to stderr
-            reply = _encode(False, _describe(err))
+            reply = encode_answer(False, _describe(err))
         try:
             conn.send_bytes(reply)
         except OSError:  # the parent is gone
@@ -206,7 +138,7 @@ class _Child:
             self.process.start()
         child_end.close()  # the child's end lives in the child: its death closes the pipe
         self.fresh = True
-        self.heads: dict[bytes, Any] = {}  # the answers' heads parsed (see _decode)
+        self.heads: dict[bytes, Any] = {}  # the answers' heads parsed (see decode_answer)
         self.pending: list[tuple[str, float]] = []  # the answers not yet read: for what, when
 
     def post(self, what: str, message: tuple, timeout: float) -> None:
@@ -247,7 +179,7 @@ class _Child:
                                          "bytes (stopped)") from None
             self._died(what)
         try:
-            ok, value, action = _decode(data, self.heads)
+            ok, value, action = decode_answer(data, self.heads)
         except (ValueError, KeyError, TypeError) as err:
             self.stop(kill=True)
             raise IsolatedAgentError(f"{what}: an answer that is not one ({err}; "
