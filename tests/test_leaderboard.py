@@ -218,3 +218,11 @@ def test_a_model_submission_carries_its_model_and_passes(tmp_path, capsys):
     assert main(["leaderboard", "verify", str(tmp_path / "sub")]) == 0
     assert "mine: passed, 1 of 1 episodes replayed" in capsys.readouterr().out
     stop_children()
+
+
+def test_two_submissions_of_one_name_are_refused(genuine, tmp_path, capsys):
+    other = tmp_path / "other"
+    shutil.copytree(genuine, other)
+    assert main(["leaderboard", "table", str(genuine), str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "two submissions name their agent 'RandomAgent'" in err

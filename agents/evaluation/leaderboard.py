@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..records import UserError
 from .gap import ALL_STRUCTURES, gap_to_limit
 from .submission import Submission
 from .summary import PRIVILEGED_MARK, summary_row
@@ -37,7 +38,13 @@ def _rank_key(row: dict[str, Any]) -> tuple[float, float]:
 
 def leaderboard(submissions: list[Submission], seed: int = 0) -> dict[str, Any]:
     """Per id, the verified submissions' rows, ranked; and the submissions left out.
-    ``seed`` seeds the gap's bootstrap (reproducible intervals)."""
+    ``seed`` seeds the gap's bootstrap (reproducible intervals).  UserError if two
+    submissions name their agent alike (their rows and gaps would mix)."""
+    names = [s.name for s in submissions]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise UserError(f"two submissions name their agent {twice[0]!r}: each agent is ranked "
+                        "under a name of its own")
     verified, excluded = [], []
     for s in submissions:
         ok, why = is_verified(s)
