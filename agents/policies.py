@@ -18,8 +18,8 @@ import numpy as np
 from ..baselines.contract import Action, Observation
 from ..envs.prior import PublicPrior
 from ..envs.wrappers import (
-    BOX_ACTION,
     ObservationScaler,
+    box_action_space,
     box_to_dict,  # the training wrapper's own rule, re-exported
 )
 from ..identification.kinematics import DualArmRobot
@@ -94,7 +94,7 @@ def load_model(path: str | Path, observation_space: spaces.Box, algo: str | None
     unpickles and warns (:func:`~.weights.load_pickled`)."""
     if allow_pickle:
         return load_pickled(path, observation_space, algo)
-    return load_weights_only(path, observation_space, BOX_ACTION, algo)
+    return load_weights_only(path, observation_space, box_action_space(), algo)
 
 
 def learned_agent_factory(path: str | Path, shielded: bool | None = None,

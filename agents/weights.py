@@ -259,12 +259,13 @@ class WeightsOnlyModel:
         return self.policy.predict(observation, state, episode_start, deterministic)
 
     def set_random_seed(self, seed: int) -> None:
-        """Seed as SB3's ``BaseAlgorithm.set_random_seed`` does (Python, NumPy and torch's
-        global generators and the action space), so that a model plays the same either way."""
+        """Seed Python's, NumPy's and torch's global generators as SB3's
+        ``BaseAlgorithm.set_random_seed`` does.  Not the action space: ``predict`` never samples
+        it, and a seeded space would keep a generator in the loaded-model cache, where an
+        in-process agent could reach it."""
         from stable_baselines3.common.utils import set_random_seed
 
         set_random_seed(seed)
-        self.policy.action_space.seed(seed)
 
 
 def _saved_shape(data: dict[str, Any], key: str) -> tuple[int, ...] | None:

@@ -19,7 +19,7 @@ from gymnasium.wrappers.vector import TransformAction, TransformObservation
 from .linkage_env import LinkageEnv
 from .spaces import dict_space
 from .vector import LinkageVectorEnv
-from .wrappers import BOX_ACTION, ObservationScaler, boxes_to_dict, flat_spaces
+from .wrappers import ObservationScaler, box_action_space, boxes_to_dict, flat_spaces
 
 
 def make_env(*, flat: bool = False, **kwargs: Any) -> gym.Env:
@@ -41,5 +41,5 @@ def make_vector_env(num_envs: int = 1, *, flat: bool = False, **kwargs: Any) -> 
 def flat_vector_spaces(venv: VectorEnv) -> VectorEnv:
     """A vector env of Dict spaces with the single envs' flat spaces, batched."""
     scaler = ObservationScaler(dict_space(venv.single_observation_space))
-    actions = TransformAction(venv, boxes_to_dict, single_action_space=BOX_ACTION)
+    actions = TransformAction(venv, boxes_to_dict, single_action_space=box_action_space())
     return TransformObservation(actions, scaler.batch, single_observation_space=scaler.space)

@@ -22,7 +22,15 @@ BOX_SIZE = 2 * N_JOINTS
 """Values of the Box action: a PAS flag, then a move, for every joint."""
 
 BOX_ACTION = spaces.Box(-1.0, 1.0, (BOX_SIZE,), np.float32)
-"""The Box action space: ``Box(-1, 1, (8,))``."""
+"""The Box action space: ``Box(-1, 1, (8,))`` (to compare with; an environment or a model
+takes its own, :func:`box_action_space`)."""
+
+
+def box_action_space() -> spaces.Box:
+    """A Box action space of its own: seeding or sampling it (as SB3's ``set_random_seed``
+    and ``action_space.sample()`` do) leaves every other one, and :data:`BOX_ACTION`, as it
+    was."""
+    return spaces.Box(-1.0, 1.0, (BOX_SIZE,), np.float32)
 
 
 class BoxActionWrapper(gym.ActionWrapper):
@@ -31,7 +39,7 @@ class BoxActionWrapper(gym.ActionWrapper):
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        self.action_space = BOX_ACTION
+        self.action_space = box_action_space()
 
     def action(self, action: ArrayLike) -> dict[str, np.ndarray]:
         return box_to_dict(action)
