@@ -38,10 +38,11 @@ class CircleAgent:
 
     The agent contract (:class:`kinexplore.baselines.contract.Agent`): ``predict``, ``reset``
     and ``found_mobility``; the harness builds it with ``CircleAgent(robot, seed=...,
-    candidates=...)`` from what the environment makes public.
+    candidates=..., prior=...)`` from what the environment makes public (``prior``: the
+    environment's distribution of objects, never the draw).
     """
 
-    def __init__(self, robot, seed: int | None = None, candidates=()) -> None:
+    def __init__(self, robot, seed: int | None = None, candidates=(), prior=None) -> None:
         self.robot = robot  # the public model: kinematics, actuation, timing (unused here)
         self.t = 0
 

@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> None:
     scaler = ObservationScaler(env.unwrapped.observation_space)  # the Dict space it flattens
     env.close()
 
-    def ppo_agent(robot, seed=None, candidates=()):
+    def ppo_agent(robot, seed=None, candidates=(), prior=None):
         """A harness factory: the trained policy (scored, like every agent, on the env's own
         identification)."""
         return make_policy_agent(model, scaler, robot)
