@@ -20,7 +20,8 @@ import subprocess
 from collections import Counter
 from pathlib import Path
 
-from common import RESULTS, save, stamp_line
+from bench_limit import part_stamp_line
+from common import RESULTS, save
 
 from kinexplore.agents.evaluation.summary import sign_test, wilson_interval
 
@@ -29,8 +30,6 @@ OLD_COMMIT = "59ee8d4"
 PAIRS = (("kinexplore/LinkageFriction-v0", "kinexplore/LinkageFriction-v1"),
          ("kinexplore/LinkageHard-v0", "kinexplore/LinkageHard-v1"))
 PARTS = ("base", "info-gain", "oracle")
-PLAY_KEYS = ("command", "wall_time_s")
-"""What a part's stamp holds beside the common stamp's keys."""
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -74,8 +73,7 @@ def main() -> None:
         old = {(e["agent"], e["seed"]): e for e in old_episodes(old_id)}
         new, stamps = new_episodes(new_id)
         lines += [f"{old_id} (records at {OLD_COMMIT}) -> {new_id}",
-                  *(f"  v1 part: {stamp_line({k: v for k, v in s.items() if k not in PLAY_KEYS})}"
-                    for s in stamps),
+                  *(f"  v1 part: {part_stamp_line(s)}" for s in stamps),
                   f"{'agent':20}{'n':>5}  {'success v0':>17}  {'success v1':>17}  "
                   f"{'false v0':>16}  {'false v1':>16}  {'gained':>6} {'lost':>5} {'p':>8}"]
         rows = {}

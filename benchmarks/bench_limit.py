@@ -68,6 +68,11 @@ EPISODES = RECORD_EPISODES
 """Seeds per agent and environment of a final record."""
 
 
+def part_stamp_line(stamp: dict) -> str:
+    """One line of text for a part's stamp (its :data:`PLAY_KEYS` left out)."""
+    return stamp_line({k: v for k, v in stamp.items() if k not in PLAY_KEYS})
+
+
 def folder(env_id: str, development: bool) -> Path:
     return RESULTS / ("limit-dev" if development else "limit") / env_id.split("/")[-1]
 
@@ -147,8 +152,7 @@ def report(env_id: str, development: bool) -> None:
     seeds = sorted({e.seed for e in episodes})
     lines = [f"{env_id}: {len(seeds)} {seed_split(seeds)} seeds {seeds[0]}..{seeds[-1]}, "
              f"{len(episodes)} episodes",
-             *(f"part {name} ({s['wall_time_s'] / 60:.1f} min): "
-               f"{stamp_line({k: v for k, v in s.items() if k not in PLAY_KEYS})}"
+             *(f"part {name} ({s['wall_time_s'] / 60:.1f} min): {part_stamp_line(s)}"
                for name, s in stamps.items()),
              "", format_table(summary)]
     if contrasts:

@@ -197,23 +197,27 @@ class OnlineIdentifier:
         weights = np.exp(-0.5 * (bic - bic.min()))
         self._probs = weights / weights.sum()
         top = int(np.argmax(self._probs))
+        x = self._estimate(top, step)
         if self._loads is not None:  # a richer candidate may hold the lead as "there, but stuck"
-            best = (bank.lin[top] + step[top])[lay.param_slots[top]]
-            best = lay.models[top].canonical(best)[0] if lay.models[top].n_params else best
-            self._probs = self._loads.reweigh(self._probs, top, best)
-            top = int(np.argmax(self._probs))
+            self._probs = self._loads.reweigh(self._probs, top, x)
+            best, top = top, int(np.argmax(self._probs))
+            x = x if top == best else self._estimate(top, step)
         model = lay.models[top]
-        slots = lay.param_slots[top]
         floor = np.where(model.angle_params, self.model_error[1], self.model_error[0])
         dof = n_eq - model.n_params - model.p * self.n_samples
         std = reported_std(bank.constant_std(top), float(chi2[top]), dof, floor)
-        x = (bank.lin[top] + step[top])[slots]
         self._top = top
-        self._x = model.canonical(x)[0] if model.n_params else x
+        self._x = x
         self._std = std
         self._residual = self.noise[0] * math.sqrt(float(chi2[top]) / n_eq)
         self._posterior = None
         return top
+
+    def _estimate(self, c: int, step: FloatArray) -> FloatArray:
+        """Candidate c's constants (canonical form) at its linearization point plus ``step``."""
+        lay = self._bank.layout
+        x = (self._bank.lin[c] + step[c])[lay.param_slots[c]]
+        return lay.models[c].canonical(x)[0] if lay.models[c].n_params else x
 
     @property
     def posterior(self) -> Posterior:
