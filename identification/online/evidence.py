@@ -136,15 +136,15 @@ class BreakawayPrior:
         return float(1.0 - np.mean(below))
 
 
-def _within(angles: FloatArray, intervals: Intervals, pad: float, period: float) -> BoolArray:
-    """Which ``angles`` lie within ``pad`` of one of ``intervals``, modulo ``period``."""
+def _within(angles: FloatArray, intervals: Intervals, pad: float | FloatArray,
+            period: float) -> BoolArray:
+    """Which ``angles`` lie within ``pad`` (one for all, or one each) of one of
+    ``intervals``, modulo ``period``."""
     inside = np.zeros(angles.shape, dtype=bool)
     for lo, hi in intervals:
-        if hi - lo + 2.0 * pad >= period:
-            return np.ones(angles.shape, dtype=bool)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) + pad
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         off = (angles - centre + 0.5 * period) % period - 0.5 * period
-        inside |= np.abs(off) <= half
+        inside |= np.abs(off) <= half + pad
     return inside
 
 
@@ -159,12 +159,7 @@ def _sector(lengths: tuple[float, float], directions: Intervals, step: float) ->
     near = (radius >= lengths[0] - step) & (radius <= reach)
     pad = np.arcsin(np.clip(step / np.maximum(radius, step), 0.0, 1.0))  # a cell's half-width
     angle = np.arctan2(points[:, 1], points[:, 0])
-    inside = np.zeros(len(points), dtype=bool)
-    for lo, hi in directions:
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        off = np.abs((angle - centre + math.pi) % (2 * math.pi) - math.pi)
-        inside |= off <= half + pad
-    return points[near & inside]
+    return points[near & _within(angle, directions, pad, 2.0 * math.pi)]
 
 
 class JointLoads:
