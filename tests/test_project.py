@@ -64,6 +64,16 @@ def test_generic_names_are_not_top_level_packages():
     assert not (ROOT / "tests" / "__init__.py").exists()
 
 
+def test_every_subpackage_is_installed():
+    # an installed (not editable) copy has only the packages listed in pyproject.toml
+    text = (ROOT / "pyproject.toml").read_text()
+    listed = set(re.findall(r'"([^"]+)"', re.search(r"packages = \[(.*?)\]", text, re.S)[1]))
+    found = {".".join(("kinexplore", *p.parent.relative_to(ROOT).parts))
+             for p in ROOT.rglob("__init__.py")
+             if not {"tests", "build", ".venv", "site"} & set(p.relative_to(ROOT).parts)}
+    assert found == listed
+
+
 def test_ruff_is_clean():
     import shutil
 

@@ -1,7 +1,9 @@
 """The recorded test-split episodes of the ids whose episodes did not change replay as recorded:
 a sample of every frictionless id's final records (benchmarks/results/limit/<env>/base.json),
 played again by the same agents on the same seeds, gives the same outcome, steps, structures
-and errors (the belief follows the machine's BLAS in its last bits: floats agree to 1e-9)."""
+and errors.  The belief follows the summation order of the machine's BLAS and of the
+identifier's compiled kernels in its last bits, so floats agree to 1e-9 (relative, or absolute
+in their own units: m, rad, N, probability) rather than exactly."""
 
 from __future__ import annotations
 
@@ -24,6 +26,8 @@ PER_AGENT = 2
 """Recorded episodes replayed per agent and id (the first seeds of the record)."""
 EXACT = ("success", "false_identification", "damaged", "steps", "identified_step",
          "found_structure", "true_structure", "steps_to_tolerance", "physics_failure")
+FLOAT_AGREEMENT = 1e-9
+"""How closely the replayed floats agree with the record (see the module docstring)."""
 CLOSE = ("structure_probability", "worst_length_error", "worst_angle_error", "peak_force")
 
 
@@ -49,4 +53,5 @@ def test_a_recorded_episode_replays(env, record):
         mine, theirs = getattr(episode, key), record[key]
         assert (mine is None) == (theirs is None), key
         if mine is not None:
-            assert math.isclose(mine, theirs, rel_tol=1e-9, abs_tol=1e-12), key
+            assert math.isclose(mine, theirs, rel_tol=FLOAT_AGREEMENT,
+                                abs_tol=FLOAT_AGREEMENT), key

@@ -67,6 +67,7 @@ def test_identify_loads_neither_gymnasium_nor_pymunk(rr_csv):
     names = imported_modules(["-m", "kinexplore.cli", "identify", rr_csv, "--structure",
                               "RR", "--json"])
     assert not top_level(names) & {*HEAVY, *UNUSED_BY_IDENTIFY}
+    assert "kinexplore.identification.online.kernels" not in names  # the online filter's C
 
 
 def test_identify_loads_no_other_command(rr_csv):

@@ -25,12 +25,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..block_solver import batched_inverse
-from ..chain import ChainModel
 from ..initial import blind_guess, initial_joints
-from ..padded import PAD, padded_evaluate
+from ..padded import PAD
 from ..scoring import POSITION_TOLERANCE
-from ..se2 import FloatArray, wrap_angle
+from ..se2 import FloatArray
+from . import kernels
 from .layout import Layout
 from .samples import Rows
 
@@ -91,6 +90,8 @@ class FilterBank:
         self.chi0 = np.zeros(n)
         self.lin_samples = np.zeros(n)
         self.relinearizations = 0
+        self._penalty_at = -1  # samples the cached BIC penalty was computed for
+        self._penalty = np.zeros(n)
 
     @property
     def n_samples(self) -> int:
@@ -122,57 +123,30 @@ class FilterBank:
         qs = self.q.view()
         last = qs[-1]
         prev = qs[-2] if len(qs) >= 2 else last
-        values = self.lin.copy()
-        w = self.w.view()[-1]
-        q = (2.0 * last - prev) * lay.has_var
-        for _ in range(2):  # at the prediction, then at the corrected joints
-            values[lay.var_index] = q[lay.has_var]
-            r, d, b, inv = self._sample_planes(values, z, w)
-            bt = b.transpose(0, 2, 1)
-            q = q + (inv @ (bt @ r[..., None]))[..., 0]
-            q = np.where(lay.revolute, (q + math.pi) % (2 * math.pi) - math.pi, q)
+        q = np.empty_like(last)
+        kernels.fold_sample(self.lin, lay.const, lay.var_slot, lay.p, lay.revolute, last, prev,
+                            z, self.w.view()[-1], RIDGE, self.info, self.grad, self.chi0, q)
         self.q.append(q)
-        proj = lay.eye3 - b @ inv @ bt  # I - B (B^T B)^-1 B^T at the corrected joints
-        a = d * lay.const[:, None, :]
-        pa = proj @ a
-        pr = (proj @ r[..., None])[..., 0]
-        self.info += a.transpose(0, 2, 1) @ pa
-        self.grad += (pa.transpose(0, 2, 1) @ r[..., None])[..., 0]
-        self.chi0 += np.sum(r * pr, axis=1)
-
-    def _sample_planes(self, values: FloatArray, z: FloatArray, w: FloatArray
-                       ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """For one sample z (3,) with whitening w (3, 3) and every candidate's padded values
-        (n, 7): the whitened residuals (n, 3), dz/d(symbol) (n, 3, 7), dz/dq (n, 3, 2) and
-        (B^T B)^-1 (n, 2, 2)."""
-        lay = self.layout
-        z_hat, d = padded_evaluate(values)
-        r = z[None, :] - z_hat
-        r[:, 2] = (r[:, 2] + math.pi) % (2 * math.pi) - math.pi
-        r = r @ w.T
-        d = w @ d
-        b = np.take_along_axis(d, lay.var_slot[:, None, :], axis=2) * lay.has_var[:, None, :]
-        btb = b.transpose(0, 2, 1) @ b
-        ridge = RIDGE * (np.trace(btb, axis1=1, axis2=2) + RIDGE)[:, None, None] * lay.eye2
-        return r, d, b, np.linalg.inv(btb + lay.missing_var + ridge)
 
     def solve(self) -> tuple[FloatArray, FloatArray]:
         """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
         lay = self.layout
-        h = self.info + lay.prior_matrix
-        step = np.asarray(np.linalg.solve(h, self.grad[..., None])[..., 0] * lay.const, float)
-        chi2 = (self.chi0 - 2.0 * np.einsum("ci,ci->c", self.grad, step)
-                + np.einsum("ci,cij,cj->c", step, self.info, step))
-        return step, np.asarray(np.maximum(chi2, 0.0), dtype=float)
+        step = np.empty_like(self.grad)
+        chi2 = np.empty_like(self.chi0)
+        kernels.solve_bank(self.info, lay.prior, self.grad, self.chi0, lay.const, step, chi2)
+        return step, chi2
 
     # -- the model selection's view -----------------------------------------------------------
 
     def bic(self, chi2: FloatArray) -> FloatArray:
         """Bayesian information criterion of each candidate with the known noise:
         chi^2 + (k + p l) ln(3 l)."""
-        lay = self.layout
         n = self.n_samples
-        return chi2 + (lay.n_params + lay.p * n) * math.log(3 * n)
+        if self._penalty_at != n:
+            lay = self.layout
+            self._penalty = (lay.n_params + lay.p * n) * math.log(3 * n)
+            self._penalty_at = n
+        return chi2 + self._penalty
 
     def leader(self, chi2: FloatArray) -> int:
         return int(np.argmin(self.bic(chi2)))
@@ -183,11 +157,10 @@ class FilterBank:
         inverted."""
         lay = self.layout
         slots = lay.param_slots[c]
-        h = self.info[c][lay.param_grid[c]] + np.diag(lay.prior[c][slots])
-        try:
-            return np.sqrt(np.clip(np.diag(np.linalg.inv(h)), 0.0, None))
-        except np.linalg.LinAlgError:
+        variances = np.empty(PAD)
+        if not kernels.constant_variances(self.info[c], lay.prior[c], variances):
             return np.full(len(slots), np.inf)
+        return np.sqrt(variances[slots])
 
     def distances(self, step: FloatArray) -> FloatArray:
         """How far each candidate's estimate is from its linearization point (m, angles
@@ -261,37 +234,22 @@ class FilterBank:
         values = np.where(lay.const[c], values, lay.fixed[c])
         x = values[lay.param_slots[c]]
         z = self.samples()
-        if model.p:
-            if fresh or len(self.q) < len(z):
-                with np.errstate(all="ignore"):
-                    q = np.nan_to_num(initial_joints(model, x, z))
-                for _ in range(FRESH_JOINT_ITERATIONS - 1):
-                    q = self._newton_joints(model, x, q, z)
-            else:
-                q = self.q.view()[:, c, : model.p]
-            q = self._newton_joints(model, x, q, z)
+        if fresh or len(self.q) < len(z):
+            with np.errstate(all="ignore"):
+                q = np.nan_to_num(initial_joints(model, x, z)) if model.p else np.zeros((len(z), 0))
+            newton = FRESH_JOINT_ITERATIONS
         else:
-            q = np.zeros((len(z), 0))
-        r, a, b = self._whitened(model, x, q, z)
-        k = model.n_params
-        info_x = np.einsum("iml,jml->ij", a, a)
-        grad_x = np.einsum("iml,ml->i", a, r)
-        chi0 = float(np.sum(r * r))
-        if model.p:
-            v_inv = batched_inverse(np.einsum("iml,jml->ijl", b, b))
-            wb = np.einsum("kml,jml->kjl", a, b)  # A^T B per sample (k, p, l)
-            wv = np.einsum("kil,ijl->kjl", wb, v_inv)
-            gb = np.einsum("jml,ml->jl", b, r)
-            info_x -= np.einsum("kjl,ijl->ki", wv, wb)
-            grad_x -= np.einsum("kjl,jl->k", wv, gb)
-            chi0 -= float(np.einsum("il,ijl,jl->", gb, v_inv, gb))
-        slots = lay.param_slots[c]
+            q = self.q.view()[:, c, : model.p]
+            newton = 1
+        joints = np.zeros((len(z), 2))
+        joints[:, : model.p] = q
+        info, grad = np.empty((PAD, PAD)), np.empty(PAD)
+        chi0 = kernels.relinearize_samples(values, lay.const[c], lay.var_slot[c], int(model.p),
+                                           z, self.w.view(), joints, newton, RIDGE, info, grad)
+        q = joints[:, : model.p]
         self.lin[c] = values
-        self.info[c] = 0.0
-        self.grad[c] = 0.0
-        if k:
-            self.info[c][np.ix_(slots, slots)] = info_x
-            self.grad[c][slots] = grad_x
+        self.info[c] = info
+        self.grad[c] = grad
         self.chi0[c] = chi0
         self.lin_samples[c] = len(z)
         while len(self.q) < len(z):  # the first fit: make room for every sample's joints
@@ -308,21 +266,3 @@ class FilterBank:
         """Put back candidate c's filter state from :meth:`save`."""
         self.lin[c], self.info[c], self.grad[c], self.chi0[c], qs = saved
         self.q.view()[:, c] = qs
-
-    def _whitened(self, model: ChainModel, x: FloatArray, q: FloatArray,
-                  z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Whitened residuals (3, l), dz/dx (k, 3, l) and dz/dq (p, 3, l) of every sample."""
-        z_hat, a, b = model.evaluate_planes(x, np.ascontiguousarray(q.T))
-        r = z.T - z_hat
-        r[2] = wrap_angle(r[2])
-        w = self.w.view()  # (l, 3, 3)
-        return (np.einsum("lmn,nl->ml", w, r), np.einsum("lmn,knl->kml", w, a),
-                np.einsum("lmn,knl->kml", w, b))
-
-    def _newton_joints(self, model: ChainModel, x: FloatArray, q: FloatArray,
-                       z: FloatArray) -> FloatArray:
-        """One Gauss-Newton step on every sample's joint variables from ``q`` (l, p)."""
-        r, _, b = self._whitened(model, x, q, z)
-        v_inv = batched_inverse(np.einsum("iml,jml->ijl", b, b))
-        gb = np.einsum("jml,ml->jl", b, r)
-        return q + np.einsum("ijl,jl->il", v_inv, gb).T

@@ -111,7 +111,7 @@ class OnlineIdentifier:
         (:class:`~.evidence.JointLoads`; ignored without a ``breakaway`` prior).
         """
         bank = self._bank
-        z = np.asarray(z, dtype=float).reshape(3)
+        z = np.ascontiguousarray(z, dtype=float).reshape(3)
         if not np.all(np.isfinite(z)):
             raise ValueError(f"relative pose must be finite, got {z}")
         if joints is not None:

@@ -44,9 +44,6 @@ class Layout:
             self.obs_slots.append(np.array([PARAM_SLOTS.index(n) for n in model.param_names],
                                            int))
         self.chains = PaddedChains(self.const, self.var_slot, self.has_var)
-        self.missing_var = self.chains.absent  # keeps B^T B regular where a joint is absent
-        self.eye3 = np.eye(3)
-        self.eye2 = np.eye(2)
         self.revolute = self.chains.revolute  # angle joint variables
         self.lever = np.where(np.arange(PAD) % 2 == 0, ANGLE_LEVER, 1.0)
         self.angle = np.zeros(PAD, dtype=bool)
@@ -55,7 +52,3 @@ class Layout:
         # the lever; slots that are no constant get 1 so that the padded matrix stays regular.
         prior = np.where(self.angle, (ANGLE_LEVER / PRIOR_STD) ** 2, PRIOR_STD**-2)
         self.prior = np.where(self.const, prior[None, :], 1.0)
-        self.prior_matrix = self.prior[:, :, None] * np.eye(PAD)  # (n, 7, 7)
-        rows = np.repeat(np.arange(n)[:, None], 2, axis=1)
-        self.var_index = (rows[self.has_var], self.var_slot[self.has_var])  # joint slots
-        self.param_grid = [np.ix_(sl, sl) for sl in self.param_slots]
