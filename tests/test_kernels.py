@@ -117,3 +117,23 @@ def test_a_singular_matrix_is_reported():
     out = np.full(PAD, -1.0)
     assert not kernels.constant_variances(np.zeros((PAD, PAD)), np.zeros(PAD), out)
     assert np.all(out == -1.0)  # untouched
+
+
+def test_arrays_of_the_wrong_kind_are_refused(layout):
+    info, prior = np.zeros((PAD, PAD)), np.ones(PAD)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        kernels.constant_variances(np.zeros((PAD, 2 * PAD))[:, ::2], prior, np.empty(PAD))
+    with pytest.raises(ValueError, match="writable"):
+        out = np.empty(PAD)
+        out.flags.writeable = False
+        kernels.constant_variances(info, prior, out)
+    with pytest.raises(TypeError, match="float64"):
+        kernels.constant_variances(info.astype(np.int64), prior, np.empty(PAD))
+    with pytest.raises(TypeError, match="int64"):
+        kernels.relinearize_samples(np.zeros(PAD), layout.const[0], layout.var_slot[0] * 1.0,
+                                    0, np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros((1, 2)),
+                                    0, RIDGE, np.empty((PAD, PAD)), np.empty(PAD))
+    with pytest.raises(ValueError, match="grad has 6 items, expected 7"):
+        kernels.relinearize_samples(np.zeros(PAD), layout.const[0], layout.var_slot[0], 0,
+                                    np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros((1, 2)), 0,
+                                    RIDGE, np.empty((PAD, PAD)), np.empty(PAD - 1))

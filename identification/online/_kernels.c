@@ -1,5 +1,5 @@
-/* The filter bank's hot paths as compiled loops (see kernels.py, which loads this library and
- * documents each function).  Arrays are C-contiguous float64, bool (one byte) and int64; the
+/* The filter bank's hot paths as compiled loops (see kernels.py, which documents each
+ * function).  Arrays are C-contiguous float64, bool (one byte) and int64; the
  * padded chain has PAD = 7 symbols and at most two joint variables. */
 
 #define PY_SSIZE_T_CLEAN
@@ -79,7 +79,7 @@ static void joint_gradient(double d[3][PAD], const double *r, const int64_t *slo
     }
 }
 
-void fold_sample(int64_t n, const double *lin, const flag *cst, const int64_t *var_slot,
+static void fold_sample_c(int64_t n, const double *lin, const flag *cst, const int64_t *var_slot,
                  const int64_t *p, const flag *revolute, const double *q_last,
                  const double *q_prev, const double *z, const double *w, double ridge,
                  double *info, double *grad, double *chi0, double *q_out) {
@@ -132,6 +132,12 @@ void fold_sample(int64_t n, const double *lin, const flag *cst, const int64_t *v
     }
 }
 
+static void swap(double *a, double *b) {
+    double t = *a;
+    *a = *b;
+    *b = t;
+}
+
 /* out = h^-1 rhs (k, k) x (k, m) by Gaussian elimination with partial pivoting (as LAPACK's
  * gesv); h and rhs are overwritten.  0 where a pivot is exactly zero. */
 static int lu_solve(int k, int m, double h[PAD][PAD], double rhs[PAD][PAD],
@@ -142,8 +148,8 @@ static int lu_solve(int k, int m, double h[PAD][PAD], double rhs[PAD][PAD],
             if (fabs(h[i][col]) > fabs(h[pivot][col])) pivot = i;
         if (h[pivot][col] == 0.0) return 0;
         if (pivot != col) {
-            for (int j = 0; j < k; j++) { double t = h[col][j]; h[col][j] = h[pivot][j]; h[pivot][j] = t; }
-            for (int j = 0; j < m; j++) { double t = rhs[col][j]; rhs[col][j] = rhs[pivot][j]; rhs[pivot][j] = t; }
+            for (int j = 0; j < k; j++) swap(&h[col][j], &h[pivot][j]);
+            for (int j = 0; j < m; j++) swap(&rhs[col][j], &rhs[pivot][j]);
         }
         for (int i = col + 1; i < k; i++) {
             double f = h[i][col] / h[col][col];
@@ -160,7 +166,7 @@ static int lu_solve(int k, int m, double h[PAD][PAD], double rhs[PAD][PAD],
     return 1;
 }
 
-void solve_bank(int64_t n, const double *info, const double *prior, const double *grad,
+static void solve_bank_c(int64_t n, const double *info, const double *prior, const double *grad,
                 const double *chi0, const flag *cst, double *step, double *chi2) {
     for (int64_t c = 0; c < n; c++) {
         double h[PAD][PAD], rhs[PAD][PAD], x[PAD][PAD];
@@ -184,7 +190,7 @@ void solve_bank(int64_t n, const double *info, const double *prior, const double
     }
 }
 
-int constant_variances(const double *info, const double *prior, double *out) {
+static int constant_variances_c(const double *info, const double *prior, double *out) {
     double h[PAD][PAD], eye[PAD][PAD], inverse[PAD][PAD];
     for (int i = 0; i < PAD; i++)
         for (int j = 0; j < PAD; j++) {
@@ -196,7 +202,7 @@ int constant_variances(const double *info, const double *prior, double *out) {
     return 1;
 }
 
-double relinearize_samples(const double *values, const flag *cst, const int64_t *slots,
+static double relinearize_samples_c(const double *values, const flag *cst, const int64_t *slots,
                            int64_t p, int64_t l, const double *z, const double *w, double *q,
                            int64_t newton, double ridge, double *info, double *grad) {
     double x[PAD], r[3], d[3][PAD], inv[2][2], g[2], chi0 = 0.0;
@@ -238,9 +244,194 @@ double relinearize_samples(const double *values, const flag *cst, const int64_t 
     return chi0;
 }
 
-/* An importable module, so that the build and the package find this library; its functions
- * are called through ctypes (kinexplore.identification.online.kernels). */
+/* -- the Python interface: every array argument through the buffer protocol, checked for
+ * C-contiguity and item size -------------------------------------------------------------- */
+
+#define F64 ((Py_ssize_t)sizeof(double))
+#define I64 ((Py_ssize_t)sizeof(int64_t))
+#define B8 ((Py_ssize_t)sizeof(flag))
+
+/* A buffer of float64 (itemsize F64, float_item), int64 (F64 bytes, not float_item) or bool
+ * (B8) items. */
+static int take(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, int float_item,
+                int writable, const char *what) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) {
+        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s array", what,
+                     writable ? " writable" : "");
+        return -1;
+    }
+    const char *format = view->format ? view->format : "B";
+    if (*format == '<' || *format == '=' || *format == '@') format++;
+    char kind = *format;
+    int ok = view->itemsize == itemsize
+             && (itemsize == F64 ? (kind == 'd' || kind == 'l' || kind == 'q')
+                                 : (kind == '?' || kind == 'B' || kind == 'b'));
+    if (ok && itemsize == F64) ok = (kind == 'd') == float_item;
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "%s must be an array of %s", what,
+                     itemsize != F64 ? "bool" : float_item ? "float64" : "int64");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+typedef struct {
+    const char *what;
+    Py_ssize_t itemsize;
+    int float_item;
+    int writable;
+} spec;
+
+/* Take nargs buffers by spec; on failure release those taken and return -1. */
+static int take_all(PyObject *const *args, const spec *specs, int nargs, Py_buffer *views) {
+    for (int i = 0; i < nargs; i++)
+        if (take(args[i], &views[i], specs[i].itemsize, specs[i].float_item, specs[i].writable,
+                 specs[i].what) < 0) {
+            for (int j = 0; j < i; j++) PyBuffer_Release(&views[j]);
+            return -1;
+        }
+    return 0;
+}
+
+static void release_all(Py_buffer *views, int nargs) {
+    for (int i = 0; i < nargs; i++) PyBuffer_Release(&views[i]);
+}
+
+/* Whether each buffer holds the number of items given; a ValueError naming the first that does
+ * not otherwise. */
+static int sized(const Py_buffer *views, const spec *specs, const int64_t *items, int nargs) {
+    for (int i = 0; i < nargs; i++)
+        if (views[i].len != items[i] * specs[i].itemsize) {
+            PyErr_Format(PyExc_ValueError, "%s has %zd items, expected %lld", specs[i].what,
+                         views[i].len / specs[i].itemsize, (long long)items[i]);
+            return -1;
+        }
+    return 0;
+}
+
+static int arity(Py_ssize_t nargs, Py_ssize_t want, const char *name) {
+    if (nargs == want) return 0;
+    PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", name, want, nargs);
+    return -1;
+}
+
+static PyObject *py_fold_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const spec specs[] = {
+        {"lin", F64, 1, 0}, {"const", B8, 0, 0}, {"var_slot", I64, 0, 0}, {"p", I64, 0, 0},
+        {"revolute", B8, 0, 0}, {"q_last", F64, 1, 0}, {"q_prev", F64, 1, 0}, {"z", F64, 1, 0},
+        {"w", F64, 1, 0}};
+    static const spec outs[] = {{"info", F64, 1, 1}, {"grad", F64, 1, 1}, {"chi0", F64, 1, 1},
+                                {"q_out", F64, 1, 1}};
+    if (arity(nargs, 14, "fold_sample") < 0) return NULL;
+    double ridge = PyFloat_AsDouble(args[9]);
+    if (ridge == -1.0 && PyErr_Occurred()) return NULL;
+    Py_buffer in[9], out[4];
+    if (take_all(args, specs, 9, in) < 0) return NULL;
+    if (take_all(args + 10, outs, 4, out) < 0) { release_all(in, 9); return NULL; }
+    int64_t n = (int64_t)(in[0].len / (PAD * F64));
+    const int64_t in_items[] = {PAD * n, PAD * n, 2 * n, n, 2 * n, 2 * n, 2 * n, 3, 9};
+    const int64_t out_items[] = {PAD * PAD * n, PAD * n, n, 2 * n};
+    if (sized(in, specs, in_items, 9) < 0 || sized(out, outs, out_items, 4) < 0) {
+        release_all(in, 9);
+        release_all(out, 4);
+        return NULL;
+    }
+    fold_sample_c(n, in[0].buf, in[1].buf, in[2].buf, in[3].buf, in[4].buf, in[5].buf,
+                  in[6].buf, in[7].buf, in[8].buf, ridge, out[0].buf, out[1].buf, out[2].buf,
+                  out[3].buf);
+    release_all(in, 9);
+    release_all(out, 4);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_solve_bank(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const spec specs[] = {{"info", F64, 1, 0}, {"prior", F64, 1, 0}, {"grad", F64, 1, 0},
+                                 {"chi0", F64, 1, 0}, {"const", B8, 0, 0}, {"step", F64, 1, 1},
+                                 {"chi2", F64, 1, 1}};
+    if (arity(nargs, 7, "solve_bank") < 0) return NULL;
+    Py_buffer v[7];
+    if (take_all(args, specs, 7, v) < 0) return NULL;
+    int64_t n = (int64_t)(v[2].len / (PAD * F64));
+    const int64_t items[] = {PAD * PAD * n, PAD * n, PAD * n, n, PAD * n, PAD * n, n};
+    if (sized(v, specs, items, 7) < 0) {
+        release_all(v, 7);
+        return NULL;
+    }
+    solve_bank_c(n, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf, v[6].buf);
+    release_all(v, 7);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_constant_variances(PyObject *self, PyObject *const *args,
+                                       Py_ssize_t nargs) {
+    static const spec specs[] = {{"info", F64, 1, 0}, {"prior", F64, 1, 0}, {"out", F64, 1, 1}};
+    if (arity(nargs, 3, "constant_variances") < 0) return NULL;
+    Py_buffer v[3];
+    if (take_all(args, specs, 3, v) < 0) return NULL;
+    const int64_t items[] = {PAD * PAD, PAD, PAD};
+    if (sized(v, specs, items, 3) < 0) {
+        release_all(v, 3);
+        return NULL;
+    }
+    int ok = constant_variances_c(v[0].buf, v[1].buf, v[2].buf);
+    release_all(v, 3);
+    return PyBool_FromLong(ok);
+}
+
+static PyObject *py_relinearize_samples(PyObject *self, PyObject *const *args,
+                                        Py_ssize_t nargs) {
+    /* values, const, slots, p, z, w, q, newton, ridge, info, grad */
+    static const spec ins[] = {{"values", F64, 1, 0}, {"const", B8, 0, 0},
+                               {"slots", I64, 0, 0}};
+    static const spec mid[] = {{"z", F64, 1, 0}, {"w", F64, 1, 0}, {"q", F64, 1, 1}};
+    static const spec outs[] = {{"info", F64, 1, 1}, {"grad", F64, 1, 1}};
+    if (arity(nargs, 11, "relinearize_samples") < 0) return NULL;
+    long long p = PyLong_AsLongLong(args[3]);
+    long long newton = PyLong_AsLongLong(args[7]);
+    double ridge = PyFloat_AsDouble(args[8]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer a[3], b[3], c[2];
+    if (take_all(args, ins, 3, a) < 0) return NULL;
+    if (take_all(args + 4, mid, 3, b) < 0) { release_all(a, 3); return NULL; }
+    if (take_all(args + 9, outs, 2, c) < 0) {
+        release_all(a, 3);
+        release_all(b, 3);
+        return NULL;
+    }
+    int64_t l = (int64_t)(b[0].len / (3 * F64));
+    const int64_t a_items[] = {PAD, PAD, 2}, b_items[] = {3 * l, 9 * l, 2 * l};
+    const int64_t c_items[] = {PAD * PAD, PAD};
+    if (p < 0 || p > 2 || newton < 0 || sized(a, ins, a_items, 3) < 0
+        || sized(b, mid, b_items, 3) < 0 || sized(c, outs, c_items, 2) < 0) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "p must be 0, 1 or 2 and newton >= 0");
+        release_all(a, 3);
+        release_all(b, 3);
+        release_all(c, 2);
+        return NULL;
+    }
+    double chi0 = relinearize_samples_c(a[0].buf, a[1].buf, a[2].buf, p, l, b[0].buf,
+                                        b[1].buf, b[2].buf, newton, ridge, c[0].buf, c[1].buf);
+    release_all(a, 3);
+    release_all(b, 3);
+    release_all(c, 2);
+    return PyFloat_FromDouble(chi0);
+}
+
+static PyMethodDef methods[] = {
+    {"fold_sample", (PyCFunction)(void (*)(void))py_fold_sample, METH_FASTCALL, NULL},
+    {"solve_bank", (PyCFunction)(void (*)(void))py_solve_bank, METH_FASTCALL, NULL},
+    {"constant_variances", (PyCFunction)(void (*)(void))py_constant_variances, METH_FASTCALL,
+     NULL},
+    {"relinearize_samples", (PyCFunction)(void (*)(void))py_relinearize_samples,
+     METH_FASTCALL, NULL},
+    {NULL, NULL, 0, NULL}};
+
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",
-                                    "The online identifier's compiled kernels.", -1, NULL};
+                                    "The online identifier's compiled kernels (documented in "
+                                    "kinexplore.identification.online.kernels).",
+                                    -1, methods};
 
 PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -8,43 +8,18 @@ chain has, so that a sample costs microseconds instead of the tens of small arra
 numpy would spend on it.  Only the summation order differs from the array form, so results
 agree with it to the last bits (``tests/test_kernels.py`` compares the two).
 
-The loops are C (``_kernels.c``), built with the package and called through ctypes: nothing
-is compiled at run time, and ``kinexplore identify`` never loads them.  Arrays passed in must
-be C-contiguous float64, bool or int64 as each function states; outputs are written in place.
+The loops are C (``_kernels.c``), a small extension module built with the package: nothing is
+compiled at run time, and ``kinexplore identify`` never loads it.  Arrays passed in must be
+C-contiguous float64, bool or int64 as each function states (checked: a ValueError or
+TypeError otherwise); outputs are written in place.
 """
 
 from __future__ import annotations
 
-import ctypes
-import importlib.util
-
 import numpy as np
 
 from ..se2 import FloatArray
-
-_SPEC = importlib.util.find_spec("kinexplore.identification.online._kernels")
-if _SPEC is None or _SPEC.origin is None:  # pragma: no cover - a broken install
-    raise ImportError("kinexplore's compiled kernels are missing: reinstall the package "
-                      "(pip install -e . builds them; it needs a C compiler)")
-_LIB = ctypes.CDLL(_SPEC.origin)
-_P = ctypes.c_void_p
-_I = ctypes.c_int64
-_D = ctypes.c_double
-_LIB.fold_sample.argtypes = [_I, _P, _P, _P, _P, _P, _P, _P, _P, _P, _D, _P, _P, _P, _P]
-_LIB.fold_sample.restype = None
-_LIB.solve_bank.argtypes = [_I, _P, _P, _P, _P, _P, _P, _P]
-_LIB.solve_bank.restype = None
-_LIB.constant_variances.argtypes = [_P, _P, _P]
-_LIB.constant_variances.restype = ctypes.c_int
-_LIB.relinearize_samples.argtypes = [_P, _P, _P, _I, _I, _P, _P, _P, _I, _D, _P, _P]
-_LIB.relinearize_samples.restype = _D
-
-
-def _at(array: np.ndarray) -> int:
-    """The address of a C-contiguous array's data."""
-    if not array.flags.c_contiguous:
-        raise ValueError("the online identifier's kernels take C-contiguous arrays only")
-    return array.__array_interface__["data"][0]
+from . import _kernels  # type: ignore[attr-defined]
 
 
 def fold_sample(lin: FloatArray, const: np.ndarray, var_slot: np.ndarray, p: np.ndarray,
@@ -59,9 +34,8 @@ def fold_sample(lin: FloatArray, const: np.ndarray, var_slot: np.ndarray, p: np.
     Gauss-Newton on this sample, the sample's projected information is added to ``info``
     (n, 7, 7), ``grad`` (n, 7) and ``chi0`` (n,) at the once-corrected joints, and the
     twice-corrected joints are written to ``q_out`` (n, 2)."""
-    _LIB.fold_sample(len(lin), _at(lin), _at(const), _at(var_slot), _at(p), _at(revolute),
-                     _at(q_last), _at(q_prev), _at(z), _at(w), ridge, _at(info), _at(grad),
-                     _at(chi0), _at(q_out))
+    _kernels.fold_sample(lin, const, var_slot, p, revolute, q_last, q_prev, z, w, ridge, info,
+                         grad, chi0, q_out)
 
 
 def solve_bank(info: FloatArray, prior: FloatArray, grad: FloatArray, chi0: FloatArray,
@@ -70,14 +44,13 @@ def solve_bank(info: FloatArray, prior: FloatArray, grad: FloatArray, chi0: Floa
     its constants, into ``step`` (n, 7), and its linearized chi-square, clipped at 0, into
     ``chi2`` (n,) (the loop form of :meth:`~.bank.FilterBank.solve`); NaN where the matrix is
     singular."""
-    _LIB.solve_bank(len(grad), _at(info), _at(prior), _at(grad), _at(chi0), _at(const),
-                    _at(step), _at(chi2))
+    _kernels.solve_bank(info, prior, grad, chi0, const, step, chi2)
 
 
 def constant_variances(info: FloatArray, prior: FloatArray, out: FloatArray) -> bool:
     """The diagonal of (info + diag(prior))^-1 (7, 7), clipped at 0, into ``out`` (7,); False
     (and ``out`` untouched) where the matrix is singular."""
-    return bool(_LIB.constant_variances(_at(info), _at(prior), _at(out)))
+    return bool(_kernels.constant_variances(info, prior, out))
 
 
 def relinearize_samples(values: FloatArray, const: np.ndarray, slots: np.ndarray, p: int,
@@ -89,6 +62,5 @@ def relinearize_samples(values: FloatArray, const: np.ndarray, slots: np.ndarray
     information with its joint variables eliminated is summed into ``info`` (7, 7) and
     ``grad`` (7,), zeroed first; the chi-square is returned (the loop form of
     :meth:`~.bank.FilterBank.relinearize`)."""
-    return float(_LIB.relinearize_samples(_at(values), _at(const), _at(slots), p, len(z),
-                                          _at(z), _at(w), _at(q), newton, ridge, _at(info),
-                                          _at(grad)))
+    return float(_kernels.relinearize_samples(values, const, slots, p, z, w, q, newton, ridge,
+                                              info, grad))
