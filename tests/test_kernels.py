@@ -137,3 +137,36 @@ def test_arrays_of_the_wrong_kind_are_refused(layout):
         kernels.relinearize_samples(np.zeros(PAD), layout.const[0], layout.var_slot[0], 0,
                                     np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros((1, 2)), 0,
                                     RIDGE, np.empty((PAD, PAD)), np.empty(PAD - 1))
+
+
+def poses(values, slots, p, q):
+    per_sample = np.repeat(values[None], len(q), axis=0)
+    per_sample[:, slots[:p]] = q[:, :p]
+    return padded_evaluate(per_sample)[0]
+
+
+@pytest.mark.parametrize("c", [1, 3, 4, 5])
+def test_the_restarts_fit_finds_a_chain_from_near_its_truth(layout, rng, c):
+    # noiseless poses of a known chain: Levenberg-Marquardt from a start near the truth lands
+    # on it, and a second start far off is fitted in the same call without disturbing it
+    truth = np.where(layout.const[c], [0.3, 0.25, 0.4, 0.2, -0.5, 0.15, 0.8], layout.fixed[c])
+    p = int(layout.p[c])
+    q = rng.uniform(-0.6, 0.6, (30, 2)) * layout.has_var[c]
+    z = poses(truth, layout.var_slot[c], p, q)
+    start = np.where(layout.const[c], truth + rng.normal(0.0, 0.02, PAD), truth)
+    far = np.where(layout.const[c], rng.normal(0.0, 1.0, PAD), truth)
+    chains = layout.chains.take(np.array([c, c]))
+    fit = kernels.fit_chains(chains, z, np.full(3, 1e3), np.stack([start, far]),
+                             np.stack([q + rng.normal(0.0, 0.02, q.shape)] * 2), 40)
+    assert fit.cost[0] < 1e-12
+    np.testing.assert_allclose(fit.values[0], truth, atol=1e-6)
+    np.testing.assert_allclose(poses(fit.values[0], layout.var_slot[c], p, fit.q[0]), z,
+                               atol=1e-8)
+    assert np.isfinite(fit.cost[1])
+
+
+def test_the_restarts_fit_refuses_mismatched_shapes(layout):
+    chains = layout.chains.take(np.array([1]))
+    with pytest.raises(ValueError, match="do not match"):
+        kernels.fit_chains(chains, np.zeros((5, 3)), np.ones(3), np.zeros((1, PAD)),
+                           np.zeros((1, 4, 2)), 3)

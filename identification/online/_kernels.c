@@ -244,6 +244,177 @@ static double relinearize_samples_c(const double *values, const flag *cst, const
     return chi0;
 }
 
+/* Whitened residuals r (l, 3), dz/d(constant) a (l, 3, 7) and dz/d(joint) jq (l, 3, 2) of one
+ * padded chain at values and joints q (l, 2) over the samples z (l, 3), with the diagonal
+ * whitening whiten (3,). */
+static void chain_residuals(const double *values, const flag *k, const int64_t *slots,
+                            int64_t p, int64_t l, const double *z, const double *whiten,
+                            const double *q, double *r, double *a, double *jq) {
+    double v[PAD], z_hat[3], d[3][PAD];
+    for (int s = 0; s < PAD; s++) v[s] = values[s];
+    for (int64_t i = 0; i < l; i++) {
+        for (int j = 0; j < p; j++) v[slots[j]] = q[2 * i + j];
+        evaluate(v, z_hat, d);
+        const double *zi = z + 3 * i;
+        double e[3] = {zi[0] - z_hat[0], zi[1] - z_hat[1], wrap(zi[2] - z_hat[2])};
+        for (int m = 0; m < 3; m++) {
+            r[3 * i + m] = e[m] * whiten[m];
+            for (int s = 0; s < PAD; s++)
+                a[(3 * i + m) * PAD + s] = k[s] ? d[m][s] * whiten[m] : 0.0;
+            for (int j = 0; j < 2; j++)
+                jq[(3 * i + m) * 2 + j] = j < p ? d[m][slots[j]] * whiten[m] : 0.0;
+        }
+    }
+}
+
+static double half_squares(const double *r, int64_t n) {
+    double total = 0.0;
+    for (int64_t i = 0; i < n; i++) total += r[i] * r[i];
+    return 0.5 * total;
+}
+
+/* Levenberg-Marquardt on one padded chain (see fit_chains in kernels.py); values (7,) and q
+ * (l, 2) are updated in place, the cost returned.  scratch holds FIT_SCRATCH l doubles. */
+#define FIT_SCRATCH 86
+
+typedef struct {
+    int64_t max_iter;
+    double ftol, initial_damping, max_damping, tiny;
+} lm_settings;
+
+static double fit_chain(const flag *k, const int64_t *slots, int64_t p, const flag *revolute,
+                        int64_t l, const double *z, const double *whiten, double *values,
+                        double *q, const lm_settings *lm, double *scratch) {
+    double *r = scratch, *a = r + 3 * l, *jq = a + 21 * l;
+    double *r_new = jq + 6 * l, *a_new = r_new + 3 * l, *jq_new = a_new + 21 * l;
+    double *v_inv = jq_new + 6 * l, *w = v_inv + 4 * l, *gb = w + 14 * l;
+    double *dv = gb + 2 * l, *dq = dv + 2 * l, *new_q = dq + 2 * l;
+    chain_residuals(values, k, slots, p, l, z, whiten, q, r, a, jq);
+    double cost = half_squares(r, 3 * l);
+    double damping = lm->initial_damping, nu = 2.0;
+    int active = isfinite(cost);
+    for (int64_t it = 0; it < lm->max_iter && active; it++) {
+        double u[PAD][PAD] = {{0}}, ga[PAD] = {0};
+        double max_u = 0.0, max_v = 0.0;
+        for (int64_t i = 0; i < l; i++) {
+            double v2[2][2] = {{0}};
+            for (int m = 0; m < 3; m++) {
+                const double *am = a + (3 * i + m) * PAD, *jm = jq + (3 * i + m) * 2;
+                double rm = r[3 * i + m];
+                for (int s = 0; s < PAD; s++) {
+                    ga[s] += am[s] * rm;
+                    for (int t = 0; t < PAD; t++) u[s][t] += am[s] * am[t];
+                }
+                for (int x = 0; x < 2; x++)
+                    for (int y = 0; y < 2; y++) v2[x][y] += jm[x] * jm[y];
+            }
+            for (int s = 0; s < PAD; s++)
+                for (int x = 0; x < 2; x++) {
+                    double acc = 0.0;
+                    for (int m = 0; m < 3; m++)
+                        acc += a[(3 * i + m) * PAD + s] * jq[(3 * i + m) * 2 + x];
+                    w[(i * PAD + s) * 2 + x] = acc;
+                }
+            for (int x = 0; x < 2; x++) {
+                double acc = 0.0;
+                for (int m = 0; m < 3; m++) acc += jq[(3 * i + m) * 2 + x] * r[3 * i + m];
+                gb[2 * i + x] = acc;
+            }
+            v_inv[4 * i] = v2[0][0];
+            v_inv[4 * i + 1] = v2[0][1];
+            v_inv[4 * i + 2] = v2[1][0];
+            v_inv[4 * i + 3] = v2[1][1];
+            if (v2[0][0] > max_v) max_v = v2[0][0];
+            if (v2[1][1] > max_v) max_v = v2[1][1];
+        }
+        for (int s = 0; s < PAD; s++)
+            if (u[s][s] > max_u) max_u = u[s][s];
+        double floor = max_u > max_v ? max_u : max_v;
+        floor = lm->tiny * (floor > 1.0 ? floor : 1.0);
+        double du[PAD];
+        for (int s = 0; s < PAD; s++) du[s] = damping * (u[s][s] > floor ? u[s][s] : floor);
+        double sm[PAD][PAD], rhs[PAD][PAD], dx[PAD][PAD];
+        for (int s = 0; s < PAD; s++) {
+            for (int t = 0; t < PAD; t++) sm[s][t] = u[s][t];
+            sm[s][s] += du[s] + (k[s] ? 0.0 : 1.0);
+            rhs[s][0] = ga[s];
+        }
+        for (int64_t i = 0; i < l; i++) {
+            double *vi = v_inv + 4 * i;
+            double d0 = damping * (vi[0] > floor ? vi[0] : floor);
+            double d1 = damping * (vi[3] > floor ? vi[3] : floor);
+            dv[2 * i] = d0;
+            dv[2 * i + 1] = d1;
+            double m00 = vi[0] + d0 + (p >= 1 ? 0.0 : 1.0);
+            double m11 = vi[3] + d1 + (p >= 2 ? 0.0 : 1.0);
+            double m01 = vi[1], m10 = vi[2];
+            double det = m00 * m11 - m01 * m10;
+            vi[0] = m11 / det;
+            vi[1] = -m01 / det;
+            vi[2] = -m10 / det;
+            vi[3] = m00 / det;
+            const double *wi = w + i * PAD * 2, *gi = gb + 2 * i;
+            for (int s = 0; s < PAD; s++) {
+                double wv0 = wi[2 * s] * vi[0] + wi[2 * s + 1] * vi[2];
+                double wv1 = wi[2 * s] * vi[1] + wi[2 * s + 1] * vi[3];
+                for (int t = 0; t < PAD; t++) sm[s][t] -= wv0 * wi[2 * t] + wv1 * wi[2 * t + 1];
+                rhs[s][0] -= wv0 * gi[0] + wv1 * gi[1];
+            }
+        }
+        if (!lu_solve(PAD, 1, sm, rhs, dx))
+            for (int s = 0; s < PAD; s++) dx[s][0] = NAN;
+        double step[PAD], new_values[PAD];
+        for (int s = 0; s < PAD; s++) {
+            step[s] = k[s] ? dx[s][0] : 0.0;
+            new_values[s] = values[s] + step[s];
+        }
+        double predicted = 0.0;
+        for (int s = 0; s < PAD; s++) predicted += step[s] * (du[s] * step[s] + ga[s]);
+        for (int64_t i = 0; i < l; i++) {
+            const double *wi = w + i * PAD * 2, *vi = v_inv + 4 * i, *gi = gb + 2 * i;
+            double rq0 = gi[0], rq1 = gi[1];
+            for (int s = 0; s < PAD; s++) {
+                rq0 -= wi[2 * s] * step[s];
+                rq1 -= wi[2 * s + 1] * step[s];
+            }
+            double q0 = p >= 1 ? vi[0] * rq0 + vi[1] * rq1 : 0.0;
+            double q1 = p >= 2 ? vi[2] * rq0 + vi[3] * rq1 : 0.0;
+            dq[2 * i] = q0;
+            dq[2 * i + 1] = q1;
+            new_q[2 * i] = q[2 * i] + q0;
+            new_q[2 * i + 1] = q[2 * i + 1] + q1;
+            predicted += q0 * (dv[2 * i] * q0 + gi[0]) + q1 * (dv[2 * i + 1] * q1 + gi[1]);
+        }
+        predicted *= 0.5;
+        chain_residuals(new_values, k, slots, p, l, z, whiten, new_q, r_new, a_new, jq_new);
+        double cost_new = half_squares(r_new, 3 * l);
+        double rho = predicted > 0.0 ? (cost - cost_new) / predicted : -1.0;
+        int better = isfinite(cost_new) && cost_new < cost;
+        int converged = better && (cost - cost_new <= lm->ftol * cost);
+        if (better) {
+            double f = 2.0 * rho - 1.0;
+            f = 1.0 - f * f * f;
+            damping *= f > 1.0 / 3.0 ? f : 1.0 / 3.0;
+            nu = 2.0;
+            for (int s = 0; s < PAD; s++) values[s] = new_values[s];
+            for (int64_t i = 0; i < 2 * l; i++) q[i] = new_q[i];
+            double *t;
+            t = r; r = r_new; r_new = t;
+            t = a; a = a_new; a_new = t;
+            t = jq; jq = jq_new; jq_new = t;
+            cost = cost_new;
+        } else {
+            damping *= nu;
+            nu *= 2.0;
+        }
+        active = !converged && damping <= lm->max_damping;
+    }
+    for (int64_t i = 0; i < l; i++)
+        for (int j = 0; j < p; j++)
+            if (revolute[j]) q[2 * i + j] = wrap(q[2 * i + j]);
+    return cost;
+}
+
 /* -- the Python interface: every array argument through the buffer protocol, checked for
  * C-contiguity and item size -------------------------------------------------------------- */
 
@@ -420,6 +591,51 @@ static PyObject *py_relinearize_samples(PyObject *self, PyObject *const *args,
     return PyFloat_FromDouble(chi0);
 }
 
+static PyObject *py_fit_chains(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    /* const, var_slot, p, revolute, z, whiten, values, q, cost, max_iter, ftol,
+     * initial_damping, max_damping, tiny */
+    static const spec specs[] = {
+        {"const", B8, 0, 0}, {"var_slot", I64, 0, 0}, {"p", I64, 0, 0}, {"revolute", B8, 0, 0},
+        {"z", F64, 1, 0}, {"whiten", F64, 1, 0}, {"values", F64, 1, 1}, {"q", F64, 1, 1},
+        {"cost", F64, 1, 1}};
+    if (arity(nargs, 14, "fit_chains") < 0) return NULL;
+    lm_settings lm = {PyLong_AsLongLong(args[9]), PyFloat_AsDouble(args[10]),
+                      PyFloat_AsDouble(args[11]), PyFloat_AsDouble(args[12]),
+                      PyFloat_AsDouble(args[13])};
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer v[9];
+    if (take_all(args, specs, 9, v) < 0) return NULL;
+    int64_t b = (int64_t)(v[2].len / I64), l = (int64_t)(v[4].len / (3 * F64));
+    const int64_t items[] = {PAD * b, 2 * b, b, 2 * b, 3 * l, 3, PAD * b, 2 * l * b, b};
+    if (sized(v, specs, items, 9) < 0) {
+        release_all(v, 9);
+        return NULL;
+    }
+    const int64_t *p = v[2].buf;
+    for (int64_t c = 0; c < b; c++)
+        if (p[c] < 0 || p[c] > 2) {
+            release_all(v, 9);
+            PyErr_SetString(PyExc_ValueError, "p must be 0, 1 or 2");
+            return NULL;
+        }
+    double *scratch = PyMem_Malloc((size_t)(FIT_SCRATCH * (l > 0 ? l : 1)) * sizeof(double));
+    if (scratch == NULL) {
+        release_all(v, 9);
+        return PyErr_NoMemory();
+    }
+    const flag *k = v[0].buf, *revolute = v[3].buf;
+    const int64_t *slots = v[1].buf;
+    double *values = v[6].buf, *q = v[7].buf, *cost = v[8].buf;
+    Py_BEGIN_ALLOW_THREADS
+    for (int64_t c = 0; c < b; c++)
+        cost[c] = fit_chain(k + PAD * c, slots + 2 * c, p[c], revolute + 2 * c, l, v[4].buf,
+                            v[5].buf, values + PAD * c, q + 2 * l * c, &lm, scratch);
+    Py_END_ALLOW_THREADS
+    PyMem_Free(scratch);
+    release_all(v, 9);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"fold_sample", (PyCFunction)(void (*)(void))py_fold_sample, METH_FASTCALL, NULL},
     {"solve_bank", (PyCFunction)(void (*)(void))py_solve_bank, METH_FASTCALL, NULL},
@@ -427,6 +643,7 @@ static PyMethodDef methods[] = {
      NULL},
     {"relinearize_samples", (PyCFunction)(void (*)(void))py_relinearize_samples,
      METH_FASTCALL, NULL},
+    {"fit_chains", (PyCFunction)(void (*)(void))py_fit_chains, METH_FASTCALL, NULL},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",

@@ -16,10 +16,27 @@ TypeError otherwise); outputs are written in place.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from ..padded import PaddedChains
 from ..se2 import FloatArray
 from . import _kernels  # type: ignore[attr-defined]
+
+INITIAL_DAMPING = 1e-3
+"""Levenberg-Marquardt's first damping in :func:`fit_chains`, relative to the normal matrix's
+diagonal (as in :func:`~kinexplore.identification.block_solver.solve_block_least_squares`)."""
+
+MAX_DAMPING = 1e16
+"""Relative damping at which a chain's steps are too small to lower its cost: it has stopped."""
+
+FTOL = 1e-8
+"""A chain has converged once an accepted step lowers its cost by less than this fraction."""
+
+FLOOR = 1e-12
+"""Relative floor (dimensionless) of the damped diagonals, which keeps the normal blocks
+regular where a constant or joint variable has no information yet."""
 
 
 def fold_sample(lin: FloatArray, const: np.ndarray, var_slot: np.ndarray, p: np.ndarray,
@@ -64,3 +81,42 @@ def relinearize_samples(values: FloatArray, const: np.ndarray, slots: np.ndarray
     :meth:`~.bank.FilterBank.relinearize`)."""
     return float(_kernels.relinearize_samples(values, const, slots, p, z, w, q, newton, ridge,
                                               info, grad))
+
+
+@dataclass
+class ChainFit:
+    """Result of :func:`fit_chains`: symbol values (b, 7), joint variables (b, l, 2) and each
+    chain's cost, half its whitened sum of squares (b,)."""
+
+    values: FloatArray
+    q: FloatArray
+    cost: FloatArray
+
+
+def fit_chains(chains: PaddedChains, z: FloatArray, whiten: FloatArray, values: FloatArray,
+               q: FloatArray, max_iter: int, ftol: float = FTOL) -> ChainFit:
+    """Levenberg-Marquardt on b padded chains, each with its own damping: Method II (every
+    sample's joint variables eliminated, as in :mod:`~kinexplore.identification.block_solver`)
+    for each chain.
+
+    ``z`` (l, 3) are the poses every chain is fitted to, ``whiten`` (3,) the residual weights
+    (1 / noise std), ``values`` (b, 7) the starting symbol values (fixed slots at their fixed
+    values), ``q`` (b, l, 2) the starting joint variables.  Each iteration tries one step per
+    chain (Marquardt's diagonal scaling, Nielsen's damping update) and keeps it where it lowers
+    that chain's cost; ``max_iter`` bounds the iterations, which end early once a chain has
+    converged (an accepted step lowering its cost by less than ``ftol`` of it) or stopped
+    (damping beyond :data:`MAX_DAMPING`).  The restarts fit every suspect candidate from every
+    start in one call.
+    """
+    values = np.array(values, dtype=float)
+    q = np.array(q, dtype=float) * chains.has_var[:, None, :]
+    if values.ndim != 2 or q.shape[:1] != values.shape[:1] or q.shape[1:] != (len(z), 2):
+        raise ValueError(f"values (b, 7) and q (b, l, 2) do not match: {values.shape}, "
+                         f"{q.shape} for {len(z)} samples")
+    cost = np.empty(len(values))
+    _kernels.fit_chains(np.ascontiguousarray(chains.const), np.ascontiguousarray(
+        chains.var_slot, dtype=np.int64), chains.has_var.sum(axis=1).astype(np.int64),
+        np.ascontiguousarray(chains.revolute), np.ascontiguousarray(z, dtype=float),
+        np.ascontiguousarray(whiten, dtype=float), values, q, cost, int(max_iter), float(ftol),
+        INITIAL_DAMPING, MAX_DAMPING, FLOOR)
+    return ChainFit(values, q, cost)

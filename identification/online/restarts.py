@@ -3,7 +3,7 @@
 A suspect candidate is fitted afresh by Levenberg-Marquardt on a thinned subset, from the
 library's blind guess and from random starts, keeping the better of the old and the new fit;
 every suspect candidate and every start is one chain of a single batched solve
-(:func:`~kinexplore.identification.padded.fit_padded`).  Which candidates are suspect: at a few
+(:func:`~.kernels.fit_chains`).  Which candidates are suspect: at a few
 sample counts, the more flexible rivals that fit worse than the leader; whenever the leader
 itself fits worse than the noise explains or leaves a constant undetermined, every rival that
 fits worse (and the leader); and before every claim of an identification, every rival that fits
@@ -19,10 +19,10 @@ import numpy as np
 
 from ..api import random_start
 from ..initial import initial_joints
-from ..padded import fit_padded
 from ..scoring import PRIOR_STD
 from ..se2 import FloatArray
 from .bank import FilterBank
+from .kernels import fit_chains
 from .samples import MIN_SAMPLES
 
 RESTART_SIGMAS = 4.0
@@ -175,7 +175,7 @@ class Restarts:
                 joints.append(np.nan_to_num(q))
                 owner.append(c)
         rows = np.array(owner)
-        fit = fit_padded(lay.chains.take(rows), thin, bank.whiten, np.array(starts),
+        fit = fit_chains(lay.chains.take(rows), thin, bank.whiten, np.array(starts),
                          np.array(joints), RESTART_ITERATIONS, ftol=RESTART_FTOL)
         finite = np.isfinite(fit.cost) & np.all(np.isfinite(fit.values), axis=1)
         cost = np.where(finite, fit.cost, np.inf)
