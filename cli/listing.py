@@ -37,14 +37,11 @@ def environments() -> list[dict[str, Any]]:
     id a flat variant flattens, else its own flat variant's id as ``flat_id``)."""
     import gymnasium as gym
 
-    from ..envs.registration import ENTRY_POINT, ENV_IDS, TIER_IDS, flat_id
+    from ..envs.registration import ENV_IDS, TIER_IDS, dict_id, flat_id, kinexplore_specs
 
-    specs = [s for s in gym.registry.values() if s.entry_point == ENTRY_POINT]
-    dict_ids = [s.id for s in specs if not s.kwargs.get("flat")]
-    flattens = {flat_id(i): i for i in dict_ids}
     rows = []
-    for spec in specs:
-        base = flattens.get(spec.id, spec.id)
+    for spec in kinexplore_specs():
+        base = dict_id(spec.id)
         name = gym.registry[base].name
         tier = (name.removeprefix("Linkage").lower() if base in TIER_IDS
                 else BASE_TIER if base in ENV_IDS else name)

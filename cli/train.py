@@ -27,7 +27,9 @@ def add_parser(sub: Subcommands) -> None:
         "here override the --config file.",
     )
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
-    p.add_argument("--env", metavar="ID", help="environment id (default kinexplore/Scissors-v0)")
+    p.add_argument("--env", metavar="ID",
+                   help="environment id: any kinexplore id, the tiers and flat variants too "
+                   "(kinexplore list names them; default kinexplore/Scissors-v0)")
     p.add_argument("--timesteps", type=int, metavar="N", help="total environment steps")
     p.add_argument("--seed", type=int, metavar="S", help="seed of the model and environments")
     p.add_argument("--n-envs", type=int, metavar="K",
@@ -56,14 +58,10 @@ def add_parser(sub: Subcommands) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..agents.optional import require_sb3
     from ..agents.records import UserError
-    from ..envs.registration import ENV_IDS
 
-    config = load_config(args.config, {
+    config = load_config(args.config, {  # every registered id, checked with the config
         "algo": args.algo, "env": args.env, "timesteps": args.timesteps, "seed": args.seed,
         "n_envs": args.n_envs, "vec_env": vec_env_choice(args.n_envs, args.vec_env)})
-    if config.env not in ENV_IDS:
-        raise UserError(f"unknown environment {config.env!r}; expected one of "
-                       f"{', '.join(ENV_IDS)}")
     require_sb3()
     from ..agents.policies import ModelFileError
     from ..agents.training.train import (

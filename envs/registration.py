@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # importlib.abc loads importlib.resources, tempfile and more at start-up
     import importlib.abc
 
+    from gymnasium.envs.registration import EnvSpec
+
 ENTRY_POINT = "kinexplore.envs.flat:make_env"
 """A ``LinkageEnv``, or with ``flat=True`` the same in flat Box spaces (:mod:`.flat`)."""
 VECTOR_ENTRY_POINT = "kinexplore.envs.flat:make_vector_env"
@@ -71,6 +73,44 @@ FLAT_ENV_IDS = tuple(flat_id(env_id) for env_id in ENV_IDS)
 """The flat variants of :data:`ENV_IDS`, for tools that pass only an id."""
 
 
+def kinexplore_specs() -> list[EnvSpec]:
+    """Every kinexplore environment in Gymnasium's registry, in the order registered: the base
+    ids, the tiers, their flat variants and any registered since with this package's entry
+    point.  The one source of the ids the tools accept."""
+    from gymnasium.envs.registration import registry
+
+    return [spec for spec in registry.values() if spec.entry_point == ENTRY_POINT]
+
+
+def dict_id(env_id: str) -> str:
+    """The id of the Dict-space environment of the registered ``env_id``: the id a flat variant
+    flattens (``kinexplore/LinkageFlat-v0`` -> ``kinexplore/Linkage-v0``), else ``env_id``."""
+    from gymnasium.envs.registration import registry
+
+    if not registry[env_id].kwargs.get("flat"):
+        return env_id
+    name, _, version = env_id.rpartition("-v")
+    return f"{name.removesuffix(FLAT)}-v{version}"
+
+
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if it is a registered kinexplore id (:func:`kinexplore_specs`), else a
+    ValueError of one line: Gymnasium's own for a deprecated version (it names the successor),
+    otherwise the ids there are."""
+    import gymnasium as gym
+
+    ids = [spec.id for spec in kinexplore_specs()]
+    if env_id in ids:
+        return env_id
+    try:
+        gym.spec(env_id)
+    except gym.error.DeprecatedEnv as err:
+        raise ValueError(str(err)) from err
+    except gym.error.Error:
+        pass
+    raise ValueError(f"unknown environment {env_id!r}; expected one of {', '.join(ids)}")
+
+
 def tier_kwargs(env_id: str) -> dict[str, object]:
     """The registration kwargs of tier ``env_id``: the hidden-dynamics parts at their
     documented ranges (:mod:`kinexplore.envs.dynamics`), the sensors, the linkage ranges."""
@@ -115,7 +155,7 @@ def register_flat_variants() -> None:
     environment with ``flat=True``."""
     from gymnasium.envs.registration import register, registry
 
-    for spec in [s for s in registry.values() if s.entry_point == ENTRY_POINT]:
+    for spec in kinexplore_specs():
         if spec.kwargs.get("flat") or flat_id(spec.id) in registry:
             continue
         register(id=flat_id(spec.id), entry_point=spec.entry_point,

@@ -103,12 +103,24 @@ def test_sweep_refuses_to_mix_settings_in_one_folder(swept, capsys):
     ({"configs": {"a": {}}, "train_seeds": [1, 1]}, "must differ"),
     ({"configs": {"a": {}}, "episodes": 0}, "episodes must be"),
     ({"configs": {"a": {}}, "budget": 3}, "unknown sweep keys: budget"),
+    ({"configs": {"a": {"env": "kinexplore/Nope-v0"}}}, "unknown environment .* expected one "
+     "of .*kinexplore/LinkageHard-v1"),
+    ({"configs": {"a": {"env": "kinexplore/LinkageHard-v0"}}}, "Please use "
+     "`kinexplore/LinkageHard-v1`"),
 ])
 def test_bad_sweep_files_are_one_line_errors(tmp_path, content, message):
     path = tmp_path / "sweep.json"
     path.write_text(json.dumps(content))
     with pytest.raises(ValueError, match=message):  # UserError and ConfigError alike
         read_sweep(path)
+
+
+def test_a_sweep_takes_the_tiers_and_the_flat_variants(tmp_path):
+    path = tmp_path / "sweep.json"
+    tiers = {"hard": {"env": "kinexplore/LinkageHard-v1"},
+             "fragile-flat": {"env": "kinexplore/LinkageFragileFlat-v0"}}
+    path.write_text(json.dumps({"configs": tiers}))
+    assert read_sweep(path).configs == tiers
 
 
 def test_shipped_recipes_are_found_by_name(tmp_path):

@@ -340,6 +340,31 @@ def test_bad_config_is_a_one_line_error(tmp_path, capsys):
         load_config(None, {"algo": "dqn"})
 
 
+def test_train_refuses_an_unknown_id_in_one_line_naming_the_tiers(tmp_path, capsys):
+    assert cli.main(["train", "--env", "kinexplore/Linkage-v9", "--out",
+                     str(tmp_path / "o")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "unknown environment 'kinexplore/Linkage-v9'" in line
+    assert "kinexplore/LinkageHard-v1" in line and "kinexplore/LinkageFragileFlat-v0" in line
+
+
+def test_train_takes_a_flat_tier_and_scores_on_what_it_flattens(tmp_path):
+    """A few PPO steps on a tier's flat variant: trained and evaluated by the harness on the
+    tier itself, the id recorded as given."""
+    config = tmp_path / "tiny.json"
+    config.write_text(json.dumps({
+        "eval_every": 64, "eval_episodes": 1, "env_kwargs": {"max_episode_steps": 8},
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}}))
+    out = tmp_path / "run"
+    assert cli.main(["train", "--env", "kinexplore/LinkageFragileFlat-v0", "--timesteps", "64",
+                     "--n-envs", "1", "--out", str(out), "--config", str(config),
+                     "--no-progress"]) == 0
+    assert json.loads((out / "config.json").read_text())["env"] == \
+        "kinexplore/LinkageFragileFlat-v0"
+    evaluations = [json.loads(line) for line in (out / "evaluations.jsonl").open()]
+    assert [e["timesteps"] for e in evaluations] == [0, 64]
+
+
 @pytest.mark.slow
 def test_sac_trains_saves_and_loads(tmp_path):
     config = tmp_path / "sac.json"

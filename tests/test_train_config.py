@@ -12,6 +12,7 @@ import pytest
 
 from kinexplore.agents.training.train_config import (
     DEFAULT_HYPERPARAMETERS,
+    ConfigError,
     HYPERPARAMETERS,
     POLICY_KWARGS,
     TrainConfig,
@@ -19,6 +20,7 @@ from kinexplore.agents.training.train_config import (
     load_config,
     update_config,
 )
+from kinexplore.envs.registration import TIER_IDS, kinexplore_specs
 
 RECIPES = Path(__file__).resolve().parent.parent / "agents" / "training" / "configs"
 
@@ -155,3 +157,25 @@ def test_more_than_one_env_on_the_command_line_runs_in_subprocesses():
     assert vec_env_choice(2, None) == "subproc"
     assert vec_env_choice(2, "dummy") == "dummy"
     assert vec_env_choice(1, None) is None and vec_env_choice(None, None) is None
+
+
+def test_every_registered_id_is_a_training_env_and_a_flat_one_trains_on_what_it_flattens():
+    ids = [spec.id for spec in kinexplore_specs()]
+    assert set(TIER_IDS) < set(ids) and "kinexplore/LinkageHardFlat-v1" in ids
+    for env_id in ids:
+        config = load_config(None, {"env": env_id})
+        assert config.env == env_id
+        assert config.dict_env == env_id.replace("Flat-", "-")
+
+
+def test_an_unknown_id_is_refused_in_one_line_naming_every_id():
+    with pytest.raises(ConfigError) as err:
+        load_config(None, {"env": "kinexplore/LinkageHarder-v1"})
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("unknown environment")
+    assert all(spec.id in message for spec in kinexplore_specs())
+
+
+def test_a_deprecated_id_is_refused_with_gymnasiums_message_naming_its_successor():
+    with pytest.raises(ConfigError, match="deprecated. Please use `kinexplore/LinkageHard-v1`"):
+        load_config(None, {"env": "kinexplore/LinkageHard-v0"})

@@ -181,7 +181,7 @@ def train_and_score(job: tuple) -> dict[str, Any]:
         check_model_file(model)
     except ModelFileError:  # not trained, or interrupted while training or saving: start over
         train(config, folder, progress=False, force=True)
-    played, _ = evaluate({name: learned_agent_factory(model)}, [config.env], episodes,
+    played, _ = evaluate({name: learned_agent_factory(model)}, [config.dict_env], episodes,
                          eval_seed, progress=False,
                          env_kwargs={**config.env_kwargs, **(eval_env_kwargs or {})})
     score = {"setup": run_setup(job), "steps_to_success": [e.steps_to_success for e in played],

@@ -130,7 +130,7 @@ def run_record(config: TrainConfig) -> dict[str, Any]:
     import stable_baselines3
     import torch
 
-    probe = make_training_env(config.env, config.env_kwargs)
+    probe = make_training_env(config.dict_env, config.env_kwargs)
     try:
         observation = dict_space_of(probe)
     finally:
@@ -153,11 +153,11 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     if config.vec_env == "native":
         from .vec_env import NativeVecEnv
 
-        native = NativeVecEnv.from_id(config.env, config.n_envs, config.env_kwargs,
+        native = NativeVecEnv.from_id(config.dict_env, config.n_envs, config.env_kwargs,
                                       shaping=config.shaping())
         native.seed(config.seed)
         return VecMonitor(native)
-    make = functools.partial(make_training_env, config.env, config.env_kwargs,
+    make = functools.partial(make_training_env, config.dict_env, config.env_kwargs,
                              shaping=config.shaping())
     if config.vec_env != "subproc":
         return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
@@ -243,7 +243,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
             CheckpointCallback(max(1, config.checkpoint_every // config.n_envs),
                                str(out / CHECKPOINT_DIR), name_prefix=CHECKPOINT_PREFIX,
                                save_replay_buffer=config.algo == "sac"),
-            HarnessEvalCallback(config.env, scaler, config.eval_every, config.eval_episodes,
+            HarnessEvalCallback(config.dict_env, scaler, config.eval_every, config.eval_episodes,
                                 config.eval_seed, config.env_kwargs, out / EVAL_LOG,
                                 out / BEST_MODEL_NAME, verbose, shield=config.shield, best=best),
         ])

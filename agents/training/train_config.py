@@ -138,8 +138,14 @@ class TrainConfig:
                 "hyperparameters": copy.deepcopy(DEFAULT_HYPERPARAMETERS[algo])}
 
     def validate(self) -> TrainConfig:
+        from ...envs.registration import check_env_id
+
         check_choice("algo", self.algo, ALGOS)
         check_choice("vec_env", self.vec_env, VEC_ENVS)
+        try:
+            check_env_id(self.env)
+        except ValueError as err:
+            raise ConfigError(str(err)) from err
         self.algo_kwargs()  # the hyperparameters' keys and kinds
         for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
@@ -151,6 +157,14 @@ class TrainConfig:
         if self.eval_episodes < 0 or self.seed < 0 or self.eval_seed < 0:
             raise ConfigError("seeds and eval_episodes must be non-negative")
         return self
+
+    @property
+    def dict_env(self) -> str:
+        """The id the run makes: ``env``, or for a flat variant the id it flattens (the
+        training environment flattens it as the variant does; the harness plays it)."""
+        from ...envs.registration import dict_id
+
+        return dict_id(self.env)
 
     def shaping(self) -> RewardShaping:
         """The training-only reward terms and the shield, passed whole to the env builder."""
