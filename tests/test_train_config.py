@@ -12,9 +12,9 @@ import pytest
 
 from kinexplore.agents.training.train_config import (
     DEFAULT_HYPERPARAMETERS,
-    ConfigError,
     HYPERPARAMETERS,
     POLICY_KWARGS,
+    ConfigError,
     TrainConfig,
     config_from_values,
     load_config,
