@@ -61,7 +61,8 @@ class PolicyAgent:
         self.scaler = scaler
 
     def reset(self) -> None:
-        """Nothing to forget: the policies are feed-forward."""
+        """Nothing to forget here: a recurrent policy's memory is the ``state`` its caller
+        hands back to :meth:`predict`."""
 
     def found_mobility(self) -> int | None:
         """A policy does not search for the mobility on its own."""
@@ -69,10 +70,12 @@ class PolicyAgent:
 
     def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Action, Any]:
-        if episode_start is not None and bool(np.any(episode_start)):
-            self.reset()
+        """The policy's action and next ``state``; ``state`` and ``episode_start`` reach the
+        policy as SB3's ``evaluate_policy`` passes them for one environment (a recurrent
+        policy starts its memory afresh where ``episode_start`` is true)."""
+        starts = None if episode_start is None else np.array([bool(np.any(episode_start))])
         action, state = self.policy.predict(self.scaler(observation), state=state,
-                                            deterministic=deterministic)
+                                            episode_start=starts, deterministic=deterministic)
         return box_to_dict(np.asarray(action).reshape(-1)), state
 
 

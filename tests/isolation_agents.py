@@ -89,6 +89,29 @@ class Dying(FailingAt):
         os._exit(3)
 
 
+class Remembering(RandomAgent):
+    """Random exploration with a memory in ``predict``'s state (the steps it has taken): raises
+    unless it is handed back the state it returned, as a recurrent policy needs (None, with
+    ``episode_start`` true, on an episode's first step)."""
+
+    returned: int | None = None
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> Any:
+        first = bool(np.any(episode_start))
+        expected = None if first else self.returned
+        if state != expected or first != (self.returned is None):
+            raise AssertionError(f"handed state {state!r} (episode_start {episode_start!r}) "
+                                 f"after returning {self.returned!r}")
+        action, _ = super().predict(observation, state, episode_start, deterministic)
+        self.returned = 0 if state is None else state + 1
+        return action, self.returned
+
+    def reset(self) -> None:
+        super().reset()
+        self.returned = None
+
+
 class Hanging(RandomAgent):
     """Never answers its first step."""
 

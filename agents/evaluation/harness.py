@@ -112,7 +112,9 @@ def run_episode(factory: AgentFactory | PrivilegedAgentFactory, agent_name: str,
 
 def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed: int,
                  max_steps: int | None = None) -> Episode:
-    """Play one episode on an environment that has been made (not yet reset)."""
+    """Play one episode on an environment that has been made (not yet reset).  The agent's
+    ``predict`` gets back the state it returned the step before (None, with ``episode_start``
+    True, on the first step), so a recurrent policy plays with its memory."""
     t0 = time.perf_counter()
     obs, _ = env.reset(seed=seed)
     base = linkage_env_of(env)
@@ -120,11 +122,12 @@ def play_episode(env: gym.Env, agent: Agent, agent_name: str, env_id: str, seed:
     agent.reset()
     budget = int(max_steps or (env.spec.max_episode_steps if env.spec else None) or 500)
     record = _Record()
+    state: Any = None  # a recurrent policy's memory, threaded as SB3's evaluate_policy does
     episode_start = True
     terminated = truncated = False
     while record.steps < budget and not (terminated or truncated):
-        action, _ = agent.predict(observation_copy(obs), state=None, episode_start=episode_start,
-                                  deterministic=True)
+        action, state = agent.predict(observation_copy(obs), state=state,
+                                      episode_start=episode_start, deterministic=True)
         episode_start = False
         obs, _, terminated, truncated, info = env.step(action)
         record.add(info)

@@ -11,6 +11,8 @@ is inherited), receives only
 * each step's observation (a pickled copy),
 
 and returns each step's action (:mod:`.wire`: the parent never unpickles what a child sends).
+The state an agent's ``predict`` returns (a recurrent policy's memory) stays in the child, which
+hands it back to the next ``predict`` of the episode as the harness does in-process.
 So whatever an agent computes in its process -- the referrers
 of its observation, every object of its interpreter, the globals of the harness's modules --
 holds nothing of the environment.  This is a process boundary, not a sandbox: the child runs as
@@ -84,6 +86,7 @@ def serve(conn: Connection, resolver: Resolver) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     factories: dict[str, AgentFactory] = {}
     agent: Agent | None = None
+    state: Any = None  # the agent's recurrent state: threaded here, never sent to the parent
     while True:
         try:
             message = conn.recv()
@@ -102,17 +105,18 @@ def serve(conn: Connection, resolver: Resolver) -> None:
                 arguments = dict(public)
                 robot = arguments.pop("robot")
                 agent = factories[spec](robot, seed=seed, **arguments)
+                state = None
                 value: Any = None
             elif agent is None:
                 raise RuntimeError(f"{op} before any agent was built")
             elif op == "predict":  # the action, and the mobility found so far with it
-                proposed, _ = agent.predict(unpack(message[1], message[2]), state=None,
-                                            episode_start=message[3], deterministic=True)
+                proposed, state = agent.predict(unpack(message[1], message[2]), state=state,
+                                                episode_start=message[3], deterministic=True)
                 action = {k: np.asarray(v) for k, v in proposed.items()}
                 value = _mobility(agent)
             elif op == "reset":
                 agent.reset()
-                value = None
+                state = value = None
             elif op == "found_mobility":
                 value = _mobility(agent)
             else:
@@ -290,6 +294,8 @@ class IsolatedAgent:
 
     def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Action, Any]:
+        """The child's action; the agent's own state stays in the child (:func:`serve`), so
+        ``state`` comes back as given."""
         self._step += 1
         mobility, action = self._call(f"at step {self._step}",
                                       ("predict", *pack(observation), episode_start))
