@@ -36,6 +36,7 @@ from .weights import (  # re-exported: the model file's errors and check belong 
     check_model_file,
     load_pickled,
     load_weights_only,
+    scored_policies,
 )
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3
@@ -89,8 +90,9 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
 
 def load_model(path: str | Path, observation_space: spaces.Box, algo: str | None = None,
                allow_pickle: bool = False) -> ScoredModel:
-    """The SB3 model saved at ``path`` (PPO or SAC; ``algo`` from its record, else read from
-    its policy class), taking observations of ``observation_space`` (this package's own, from
+    """The SB3 model saved at ``path`` (of a policy class the harness plays faithfully,
+    :data:`~.weights.POLICY_CLASSES`; ``algo`` from its record, else read from its policy
+    class), taking observations of ``observation_space`` (this package's own, from
     the model's training record): weights-only (:func:`~.weights.load_weights_only`: nothing is
     unpickled, a file that would run code is refused with
     :class:`~.weights.UnsafeModelError`), or with ``allow_pickle`` by SB3's own ``load``, which
@@ -151,8 +153,8 @@ the torque limit, the same for all of them by default)."""
 def assumed_record(path: Path) -> dict[str, Any]:
     """The record of a model saved with no ``config.json`` and no rl-zoo3 run beside it:
     :func:`~kinexplore.agents.training.train_env.make_training_env`'s defaults (the
-    observation of :data:`DEFAULT_TRAINING_ENV`, no shield, PPO or SAC), with ``assumed``
-    saying so in one line."""
+    observation of :data:`DEFAULT_TRAINING_ENV`, no shield, a scored policy class), with
+    ``assumed`` saying so in one line."""
     import gymnasium as gym
 
     from .training.observation import dict_space_of
@@ -167,7 +169,7 @@ def assumed_record(path: Path) -> dict[str, Any]:
         f"make_training_env's defaults: the observation of {DEFAULT_TRAINING_ENV} made "
         f"without keyword arguments ({observation['n_candidates']} candidate structures, "
         f"efforts within {observation['max_effort']:g} N m), the Box(8) action, no shield, "
-        f"a PPO or SAC model")}
+        f"a {scored_policies()} model")}
 
 
 class LearnedAgentFactory:

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .optional import require_sb3
+from .optional import INSTALL_HINT, MissingTrainExtra, require_sb3
 
 if TYPE_CHECKING:  # stable-baselines3 and torch are the optional train extra
     import numpy as np
@@ -66,12 +66,35 @@ SERIALIZED = ":serialized:"
 ALLOW_PICKLE_OPTION = "--allow-pickle"
 """The command-line opt-in to unpickling (``allow_pickle=True`` in Python)."""
 
+ALGORITHMS: dict[str, str] = {
+    "ppo": "stable_baselines3.PPO",
+    "sac": "stable_baselines3.SAC",
+    "recurrentppo": "sb3_contrib.RecurrentPPO",
+}
+"""The algorithms whose models are scored, by the name a training record gives (``algo``), with
+the class that loads one when unpickling is allowed."""
 POLICY_CLASSES: dict[str, str] = {
     "stable_baselines3.common.policies.ActorCriticPolicy": "ppo",
     "stable_baselines3.sac.policies.SACPolicy": "sac",
+    "sb3_contrib.common.recurrent.policies.RecurrentActorCriticPolicy": "recurrentppo",
 }
-"""The policy classes a model may name (each SB3's ``MlpPolicy`` of an algorithm this package
-trains), by the algorithm that owns them."""
+"""The policy classes a model may name, by the algorithm that owns them: each algorithm's
+``MlpPolicy`` (RecurrentPPO's is ``MlpLstmPolicy``), whose ``predict`` the harness calls as
+SB3's ``evaluate_policy`` does, its recurrent state threaded through the episode.  A model of
+any other class, read weights-only or unpickled, is refused: the harness could not be sure to
+play it as it was trained."""
+
+
+def algorithm_name(algo: str) -> str:
+    """The class name of the algorithm ``algo`` (a key of :data:`ALGORITHMS`): ``PPO``,
+    ``RecurrentPPO``."""
+    return ALGORITHMS[algo].rpartition(".")[2]
+
+
+def scored_policies() -> str:
+    """The models the harness scores, in words: ``PPO, SAC or RecurrentPPO MlpPolicy``."""
+    *most, last = [algorithm_name(algo) for algo in dict.fromkeys(POLICY_CLASSES.values())]
+    return f"{', '.join(most)} or {last} MlpPolicy"
 
 _NUMPY_CORES = ("numpy._core", "numpy.core")  # numpy 2 and numpy 1 module names
 SB3_GLOBALS: frozenset[str] = frozenset({
@@ -95,7 +118,7 @@ SB3_GLOBALS: frozenset[str] = frozenset({
         "TrainFreq", "TrainFrequencyUnit")),
     "torch.device",
 })
-"""The globals (``module.name``) of everything SB3 itself serializes into a PPO or SAC zip:
+"""The globals (``module.name``) of everything SB3 itself serializes into a model's zip:
 numpy arrays, scalars and generators, deques, Gymnasium spaces, SB3's schedules, buffer and
 policy classes.  A serialized entry naming anything else (``os.system``, ``builtins.eval``,
 cloudpickle's code rebuilders, ...) is code, and the model is refused."""
@@ -167,9 +190,8 @@ def _refusal(path: Path, what: str, reason: str) -> UnsafeModelError:
                             f"{ALLOW_PICKLE_OPTION} unpickles a file you trust)")
 
 
-def read_data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
-    """The ``data`` member of the SB3 zip ``archive`` as JSON, every serialized entry checked
-    by :func:`pickle_globals` against :data:`SB3_GLOBALS` (and left unread)."""
+def _data_json(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
+    """The ``data`` member of the SB3 zip ``archive`` as JSON, nothing checked."""
     try:
         data = json.loads(archive.read(SB3_ZIP_MEMBER))
     except (ValueError, OSError, zipfile.BadZipFile) as err:
@@ -177,6 +199,47 @@ def read_data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
             from err
     if not isinstance(data, dict):
         raise ModelFileError(f"{path}: its '{SB3_ZIP_MEMBER}' member is not a JSON object")
+    return data
+
+
+def refuse_other_class(path: Path, data: dict[str, Any]) -> None:
+    """:class:`ModelFileError` if ``data``'s ``policy_class`` entry is a class reference
+    (:func:`_class_reference`, read without unpickling) to a class not of
+    :data:`POLICY_CLASSES`: said before anything else, read weights-only or unpickled (an entry
+    that is more than a class reference is left to the checks that follow)."""
+    entry = data.get("policy_class")
+    if not (isinstance(entry, dict) and SERIALIZED in entry):
+        return
+    try:
+        name = _class_reference(base64.b64decode(str(entry[SERIALIZED]), validate=True))
+    except (binascii.Error, ValueError):
+        return
+    if name is not None and name not in POLICY_CLASSES:
+        raise _unscored(path, name)
+
+
+_REFERENCE_OPS = frozenset({"GLOBAL", "STACK_GLOBAL", "MEMOIZE", "STOP", *_STRING_OPS,
+                            *_PUT_OPS, *_NEUTRAL_OPS})
+"""The opcodes of a pickle that names a global and does nothing else."""
+
+
+def _class_reference(blob: bytes) -> str | None:
+    """The global (``module.name``) the pickle ``blob`` is nothing but a reference to, as SB3
+    pickles a class; None if it does anything else (calls, builds) or is not a pickle."""
+    try:
+        ops = {op.name for op, _, _ in pickletools.genops(blob)}
+        names = pickle_globals(blob)
+    except (UnsafeModelError, ValueError, EOFError):
+        return None
+    return next(iter(names)) if len(names) == 1 and ops <= _REFERENCE_OPS else None
+
+
+def read_data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
+    """The ``data`` member of the SB3 zip ``archive`` as JSON, its policy class one of
+    :data:`POLICY_CLASSES` (:func:`refuse_other_class`) and every serialized entry checked by
+    :func:`pickle_globals` against :data:`SB3_GLOBALS` (and left unread)."""
+    data = _data_json(path, archive)
+    refuse_other_class(path, data)
     for key, value in data.items():
         if not (isinstance(value, dict) and SERIALIZED in value):
             continue
@@ -205,9 +268,21 @@ def policy_class_name(path: Path, data: dict[str, Any]) -> str:
     names = pickle_globals(base64.b64decode(str(entry[SERIALIZED])))
     known = names & POLICY_CLASSES.keys()
     if len(names) != 1 or not known:
-        raise ModelFileError(f"{path}: its policy class {', '.join(sorted(names)) or '?'} is "
-                             f"none of {', '.join(POLICY_CLASSES)} (PPO or SAC MlpPolicy)")
+        raise _unscored(path, ", ".join(sorted(names)) or "?")
     return known.pop()
+
+
+def check_policy_class(path: Path, policy: object) -> None:
+    """:class:`ModelFileError` unless ``policy`` (an unpickled model's) is of a class of
+    :data:`POLICY_CLASSES` itself: a subclass may predict otherwise than the harness calls it."""
+    name = f"{type(policy).__module__}.{type(policy).__qualname__}"
+    if name not in POLICY_CLASSES:
+        raise _unscored(path, name)
+
+
+def _unscored(path: Path, name: str) -> ModelFileError:
+    return ModelFileError(f"{path}: its policy class {name} is not one the harness is known to "
+                          f"play faithfully ({scored_policies()}: {', '.join(POLICY_CLASSES)})")
 
 
 def _not_tensors(path: Path, tensors: bytes, err: Exception) -> ModelFileError:
@@ -228,10 +303,20 @@ def _not_tensors(path: Path, tensors: bytes, err: Exception) -> ModelFileError:
                           f"(torch.load(weights_only=True) raised {type(err).__name__})")
 
 
-def _policy_class(name: str) -> type[BasePolicy]:
-    """The class of :data:`POLICY_CLASSES` named ``name``, imported from SB3 by this module."""
+def _imported(name: str) -> Any:
+    """The class ``module.name`` of :data:`POLICY_CLASSES` or :data:`ALGORITHMS`, imported by
+    this module (never by a file); :class:`MissingTrainExtra` if its package is missing."""
     module, _, attribute = name.rpartition(".")
-    cls: type[BasePolicy] = getattr(importlib.import_module(module), attribute)
+    try:
+        return getattr(importlib.import_module(module), attribute)
+    except ImportError as err:
+        raise MissingTrainExtra(f"a model of {name} needs {err.name or module} (the train "
+                                f"extra): {INSTALL_HINT}") from err
+
+
+def _policy_class(name: str) -> type[BasePolicy]:
+    """The class of :data:`POLICY_CLASSES` named ``name``."""
+    cls: type[BasePolicy] = _imported(name)
     return cls
 
 
@@ -247,7 +332,7 @@ class WeightsOnlyModel:
 
     policy: BasePolicy
     algo: str
-    """``"ppo"`` or ``"sac"``: the algorithm that trained it (from its policy class)."""
+    """The algorithm that trained it, a key of :data:`ALGORITHMS` (from its policy class)."""
 
     @property
     def observation_space(self) -> spaces.Space:
@@ -288,9 +373,9 @@ def load_weights_only(path: str | Path, observation_space: spaces.Box,
                       action_space: spaces.Box, algo: str | None = None) -> WeightsOnlyModel:
     """The policy saved at ``path`` (an SB3 zip), loaded without unpickling anything, on the
     given spaces (this package's own: the model's saved spaces are pickles and are only
-    checked by the shapes stated beside them).  ``algo`` (``"ppo"``/``"sac"``, from a training
-    record) must agree with the policy class.  :class:`UnsafeModelError` for a file that would
-    run code, :class:`ModelFileError` for any other unusable file."""
+    checked by the shapes stated beside them).  ``algo`` (a key of :data:`ALGORITHMS`, from a
+    training record) must agree with the policy class.  :class:`UnsafeModelError` for a file
+    that would run code, :class:`ModelFileError` for any other unusable file."""
     require_sb3()
     import torch
 
@@ -308,7 +393,7 @@ def load_weights_only(path: str | Path, observation_space: spaces.Box,
     owner = POLICY_CLASSES[class_name]
     if algo is not None and algo.lower() != owner:
         raise ModelFileError(f"{path}: its record says {algo}, its policy class is "
-                             f"{owner.upper()}'s")
+                             f"{algorithm_name(owner)}'s")
     check_shape(path, "observation", _saved_shape(data, "observation_space"), observation_space)
     check_shape(path, "action", _saved_shape(data, "action_space"), action_space)
     kwargs = data.get("policy_kwargs", {})
@@ -326,8 +411,8 @@ def load_weights_only(path: str | Path, observation_space: spaces.Box,
         policy.load_state_dict(state)
     except (TypeError, ValueError, RuntimeError, KeyError) as err:
         reason = str(err).strip().splitlines()[0]
-        raise ModelFileError(f"{path}: its tensors do not fit its {owner.upper()} policy "
-                             f"({reason})") from err
+        raise ModelFileError(f"{path}: its tensors do not fit its {algorithm_name(owner)} "
+                             f"policy ({reason})") from err
     policy.set_training_mode(False)
     return WeightsOnlyModel(policy, owner)
 
@@ -349,8 +434,8 @@ def resume_objects(path: str | Path, algo: type[BaseAlgorithm], observation_spac
         data = read_data(path, archive)
     class_name = policy_class_name(path, data)
     if POLICY_CLASSES[class_name] != algo.__name__.lower():
-        raise ModelFileError(f"{path}: a {POLICY_CLASSES[class_name].upper()} checkpoint, "
-                             f"not {algo.__name__}")
+        raise ModelFileError(f"{path}: a {algorithm_name(POLICY_CLASSES[class_name])} "
+                             f"checkpoint, not {algo.__name__}")
     check_shape(path, "observation", _saved_shape(data, "observation_space"), observation_space)
     check_shape(path, "action", _saved_shape(data, "action_space"), action_space)
     defaults = {name: parameter.default for name, parameter
@@ -366,22 +451,28 @@ def load_pickled(path: str | Path, observation_space: spaces.Box,
                  algo: str | None = None) -> BaseAlgorithm:
     """The opt-in (``allow_pickle=True``): SB3's own ``load``, which unpickles the file's
     serialized entries and so runs any code they hold; warns :class:`UnsafePickleWarning`.
-    ``algo`` from the model's record, else PPO and SAC are tried in turn; the model must take
-    observations of ``observation_space``'s shape."""
-    sb3 = require_sb3()
+    ``algo`` from the model's record, else every algorithm of :data:`ALGORITHMS` is tried in
+    turn; the model must take observations of ``observation_space``'s shape and have a policy
+    class of :data:`POLICY_CLASSES` (:func:`check_policy_class`)."""
+    require_sb3()
     path = check_model_file(path)
+    with zipfile.ZipFile(path) as archive:
+        refuse_other_class(path, _data_json(path, archive))
     warnings.warn(f"{path}: unpickling its serialized entries (allow_pickle=True, "
                   f"{ALLOW_PICKLE_OPTION}), which runs any code the file holds: only for a "
                   f"file you trust", UnsafePickleWarning, stacklevel=2)
-    names = [algo.upper()] if algo else [name.upper() for name in dict.fromkeys(
-        POLICY_CLASSES.values())]
+    if algo is not None and algo.lower() not in ALGORITHMS:
+        raise ModelFileError(f"{path}: its record says {algo}, none of {', '.join(ALGORITHMS)}")
+    names = [algo.lower()] if algo else list(ALGORITHMS)
     errors = []
     for name in names:
         try:
-            model: BaseAlgorithm = getattr(sb3, name).load(str(path), device="cpu")
+            model: BaseAlgorithm = _imported(ALGORITHMS[name]).load(str(path), device="cpu")
         except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
-            errors.append(f"{name}: {err}")
+            errors.append(f"{algorithm_name(name)}: {err}")
             continue
         check_shape(path, "observation", model.observation_space.shape, observation_space)
+        check_policy_class(path, model.policy)
         return model
-    raise ModelFileError(f"cannot load {path} as {' or '.join(names)}: {'; '.join(errors)}")
+    raise ModelFileError(f"cannot load {path} as "
+                         f"{' or '.join(map(algorithm_name, names))}: {'; '.join(errors)}")
