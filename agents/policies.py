@@ -24,6 +24,7 @@ from ..envs.wrappers import (
 )
 from ..identification.kinematics import DualArmRobot
 from .optional import require_sb3
+from .policy_classes import scored_policies
 from .shield import ShieldedAgent
 from .training.observation import rebuild_dict_space
 from .training.train_config import read_saved_config
@@ -36,7 +37,6 @@ from .weights import (  # re-exported: the model file's errors and check belong 
     check_model_file,
     load_pickled,
     load_weights_only,
-    scored_policies,
 )
 
 if TYPE_CHECKING:  # stable-baselines3 is the optional train extra, imported by require_sb3
@@ -91,8 +91,8 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
 def load_model(path: str | Path, observation_space: spaces.Box, algo: str | None = None,
                allow_pickle: bool = False) -> ScoredModel:
     """The SB3 model saved at ``path`` (of a policy class the harness plays faithfully,
-    :data:`~.weights.POLICY_CLASSES`; ``algo`` from its record, else read from its policy
-    class), taking observations of ``observation_space`` (this package's own, from
+    :data:`~.policy_classes.PLAYED_POLICY_CLASSES`; ``algo`` from its record, else read from
+    its policy class), taking observations of ``observation_space`` (this package's own, from
     the model's training record): weights-only (:func:`~.weights.load_weights_only`: nothing is
     unpickled, a file that would run code is refused with
     :class:`~.weights.UnsafeModelError`), or with ``allow_pickle`` by SB3's own ``load``, which

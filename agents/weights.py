@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import base64
 import binascii
-import importlib
 import inspect
 import io
 import json
@@ -35,7 +34,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .optional import INSTALL_HINT, MissingTrainExtra, require_sb3
+from .optional import require_sb3
+from .policy_classes import (
+    ALGORITHMS,
+    PLAYED_POLICY_CLASSES,
+    POLICY_CLASSES,
+    algorithm_name,
+    imported,
+    not_played,
+    qualified_name,
+)
 
 if TYPE_CHECKING:  # stable-baselines3 and torch are the optional train extra
     import numpy as np
@@ -65,36 +73,6 @@ SERIALIZED = ":serialized:"
 """The key of an SB3 ``data`` entry that holds a base64 cloudpickle instead of JSON."""
 ALLOW_PICKLE_OPTION = "--allow-pickle"
 """The command-line opt-in to unpickling (``allow_pickle=True`` in Python)."""
-
-ALGORITHMS: dict[str, str] = {
-    "ppo": "stable_baselines3.PPO",
-    "sac": "stable_baselines3.SAC",
-    "recurrentppo": "sb3_contrib.RecurrentPPO",
-}
-"""The algorithms whose models are scored, by the name a training record gives (``algo``), with
-the class that loads one when unpickling is allowed."""
-POLICY_CLASSES: dict[str, str] = {
-    "stable_baselines3.common.policies.ActorCriticPolicy": "ppo",
-    "stable_baselines3.sac.policies.SACPolicy": "sac",
-    "sb3_contrib.common.recurrent.policies.RecurrentActorCriticPolicy": "recurrentppo",
-}
-"""The policy classes a model may name, by the algorithm that owns them: each algorithm's
-``MlpPolicy`` (RecurrentPPO's is ``MlpLstmPolicy``), whose ``predict`` the harness calls as
-SB3's ``evaluate_policy`` does, its recurrent state threaded through the episode.  A model of
-any other class, read weights-only or unpickled, is refused: the harness could not be sure to
-play it as it was trained."""
-
-
-def algorithm_name(algo: str) -> str:
-    """The class name of the algorithm ``algo`` (a key of :data:`ALGORITHMS`): ``PPO``,
-    ``RecurrentPPO``."""
-    return ALGORITHMS[algo].rpartition(".")[2]
-
-
-def scored_policies() -> str:
-    """The models the harness scores, in words: ``PPO, SAC or RecurrentPPO MlpPolicy``."""
-    *most, last = [algorithm_name(algo) for algo in dict.fromkeys(POLICY_CLASSES.values())]
-    return f"{', '.join(most)} or {last} MlpPolicy"
 
 _NUMPY_CORES = ("numpy._core", "numpy.core")  # numpy 2 and numpy 1 module names
 SB3_GLOBALS: frozenset[str] = frozenset({
@@ -205,8 +183,8 @@ def _data_json(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
 def refuse_other_class(path: Path, data: dict[str, Any]) -> None:
     """:class:`ModelFileError` if ``data``'s ``policy_class`` entry is a class reference
     (:func:`_class_reference`, read without unpickling) to a class not of
-    :data:`POLICY_CLASSES`: said before anything else, read weights-only or unpickled (an entry
-    that is more than a class reference is left to the checks that follow)."""
+    :data:`PLAYED_POLICY_CLASSES`: said before anything else, read weights-only or unpickled
+    (an entry that is more than a class reference is left to the checks that follow)."""
     entry = data.get("policy_class")
     if not (isinstance(entry, dict) and SERIALIZED in entry):
         return
@@ -214,7 +192,7 @@ def refuse_other_class(path: Path, data: dict[str, Any]) -> None:
         name = _class_reference(base64.b64decode(str(entry[SERIALIZED]), validate=True))
     except (binascii.Error, ValueError):
         return
-    if name is not None and name not in POLICY_CLASSES:
+    if name is not None and name not in PLAYED_POLICY_CLASSES:
         raise _unscored(path, name)
 
 
@@ -235,8 +213,8 @@ def _class_reference(blob: bytes) -> str | None:
 
 
 def read_data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
-    """The ``data`` member of the SB3 zip ``archive`` as JSON, its policy class one of
-    :data:`POLICY_CLASSES` (:func:`refuse_other_class`) and every serialized entry checked by
+    """The ``data`` member of the SB3 zip ``archive`` as JSON, its policy class one the
+    harness plays (:func:`refuse_other_class`) and every serialized entry checked by
     :func:`pickle_globals` against :data:`SB3_GLOBALS` (and left unread)."""
     data = _data_json(path, archive)
     refuse_other_class(path, data)
@@ -259,7 +237,7 @@ def read_data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
 
 
 def policy_class_name(path: Path, data: dict[str, Any]) -> str:
-    """The whitelisted policy class (a key of :data:`POLICY_CLASSES`) that ``data``'s
+    """The policy class, rebuilt weights-only (a key of :data:`POLICY_CLASSES`), that ``data``'s
     ``policy_class`` entry names."""
     entry = data.get("policy_class")
     if not (isinstance(entry, dict) and SERIALIZED in entry):
@@ -274,15 +252,15 @@ def policy_class_name(path: Path, data: dict[str, Any]) -> str:
 
 def check_policy_class(path: Path, policy: object) -> None:
     """:class:`ModelFileError` unless ``policy`` (an unpickled model's) is of a class of
-    :data:`POLICY_CLASSES` itself: a subclass may predict otherwise than the harness calls it."""
-    name = f"{type(policy).__module__}.{type(policy).__qualname__}"
-    if name not in POLICY_CLASSES:
+    :data:`PLAYED_POLICY_CLASSES` itself: a subclass may predict otherwise than the harness
+    calls it."""
+    name = qualified_name(type(policy))
+    if name not in PLAYED_POLICY_CLASSES:
         raise _unscored(path, name)
 
 
 def _unscored(path: Path, name: str) -> ModelFileError:
-    return ModelFileError(f"{path}: its policy class {name} is not one the harness is known to "
-                          f"play faithfully ({scored_policies()}: {', '.join(POLICY_CLASSES)})")
+    return ModelFileError(f"{path}: {not_played(name)}")
 
 
 def _not_tensors(path: Path, tensors: bytes, err: Exception) -> ModelFileError:
@@ -303,20 +281,9 @@ def _not_tensors(path: Path, tensors: bytes, err: Exception) -> ModelFileError:
                           f"(torch.load(weights_only=True) raised {type(err).__name__})")
 
 
-def _imported(name: str) -> Any:
-    """The class ``module.name`` of :data:`POLICY_CLASSES` or :data:`ALGORITHMS`, imported by
-    this module (never by a file); :class:`MissingTrainExtra` if its package is missing."""
-    module, _, attribute = name.rpartition(".")
-    try:
-        return getattr(importlib.import_module(module), attribute)
-    except ImportError as err:
-        raise MissingTrainExtra(f"a model of {name} needs {err.name or module} (the train "
-                                f"extra): {INSTALL_HINT}") from err
-
-
 def _policy_class(name: str) -> type[BasePolicy]:
     """The class of :data:`POLICY_CLASSES` named ``name``."""
-    cls: type[BasePolicy] = _imported(name)
+    cls: type[BasePolicy] = imported(name)
     return cls
 
 
@@ -453,7 +420,7 @@ def load_pickled(path: str | Path, observation_space: spaces.Box,
     serialized entries and so runs any code they hold; warns :class:`UnsafePickleWarning`.
     ``algo`` from the model's record, else every algorithm of :data:`ALGORITHMS` is tried in
     turn; the model must take observations of ``observation_space``'s shape and have a policy
-    class of :data:`POLICY_CLASSES` (:func:`check_policy_class`)."""
+    class of :data:`PLAYED_POLICY_CLASSES` (:func:`check_policy_class`)."""
     require_sb3()
     path = check_model_file(path)
     with zipfile.ZipFile(path) as archive:
@@ -467,7 +434,7 @@ def load_pickled(path: str | Path, observation_space: spaces.Box,
     errors = []
     for name in names:
         try:
-            model: BaseAlgorithm = _imported(ALGORITHMS[name]).load(str(path), device="cpu")
+            model: BaseAlgorithm = imported(ALGORITHMS[name]).load(str(path), device="cpu")
         except Exception as err:  # noqa: BLE001 - SB3 raises assorted errors on a mismatch
             errors.append(f"{algorithm_name(name)}: {err}")
             continue

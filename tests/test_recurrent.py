@@ -152,6 +152,7 @@ def test_a_policy_class_the_harness_cannot_vouch_for_is_refused_in_one_line(tmp_
                      *opt_in]) == 2
         (line,) = capsys.readouterr().err.strip().splitlines()
         assert (f"{path}: its policy class sb3_contrib.tqc.policies.TQCPolicy is not one the "
-                "harness is known to play faithfully (PPO, SAC or RecurrentPPO MlpPolicy") in line
+                "harness is known to play faithfully (") in line
+        assert "sb3_contrib.common.recurrent.policies.RecurrentActorCriticPolicy" in line
     with pytest.raises(ModelFileError, match="builtins.object is not one"):
         check_policy_class(path, object())  # an unpickled model's policy, checked again
