@@ -24,6 +24,7 @@ from ..envs.wrappers import (
 )
 from ..identification.kinematics import DualArmRobot
 from .optional import require_sb3
+from .policy_classes import scored_policies
 from .shield import ShieldedAgent
 from .training.observation import rebuild_dict_space
 from .training.train_config import read_saved_config
@@ -61,7 +62,8 @@ class PolicyAgent:
         self.scaler = scaler
 
     def reset(self) -> None:
-        """Nothing to forget: the policies are feed-forward."""
+        """Nothing to forget here: a recurrent policy's memory is the ``state`` its caller
+        hands back to :meth:`predict`."""
 
     def found_mobility(self) -> int | None:
         """A policy does not search for the mobility on its own."""
@@ -69,10 +71,12 @@ class PolicyAgent:
 
     def predict(self, observation: Observation, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Action, Any]:
-        if episode_start is not None and bool(np.any(episode_start)):
-            self.reset()
+        """The policy's action and next ``state``; ``state`` and ``episode_start`` reach the
+        policy as SB3's ``evaluate_policy`` passes them for one environment (a recurrent
+        policy starts its memory afresh where ``episode_start`` is true)."""
+        starts = None if episode_start is None else np.array([bool(np.any(episode_start))])
         action, state = self.policy.predict(self.scaler(observation), state=state,
-                                            deterministic=deterministic)
+                                            episode_start=starts, deterministic=deterministic)
         return box_to_dict(np.asarray(action).reshape(-1)), state
 
 
@@ -86,7 +90,8 @@ def make_policy_agent(policy: Any, scaler: ObservationScaler, robot: DualArmRobo
 
 def load_model(path: str | Path, observation_space: spaces.Box, algo: str | None = None,
                allow_pickle: bool = False) -> ScoredModel:
-    """The SB3 model saved at ``path`` (PPO or SAC; ``algo`` from its record, else read from
+    """The SB3 model saved at ``path`` (of a policy class the harness plays faithfully,
+    :data:`~.policy_classes.PLAYED_POLICY_CLASSES`; ``algo`` from its record, else read from
     its policy class), taking observations of ``observation_space`` (this package's own, from
     the model's training record): weights-only (:func:`~.weights.load_weights_only`: nothing is
     unpickled, a file that would run code is refused with
@@ -148,8 +153,8 @@ the torque limit, the same for all of them by default)."""
 def assumed_record(path: Path) -> dict[str, Any]:
     """The record of a model saved with no ``config.json`` and no rl-zoo3 run beside it:
     :func:`~kinexplore.agents.training.train_env.make_training_env`'s defaults (the
-    observation of :data:`DEFAULT_TRAINING_ENV`, no shield, PPO or SAC), with ``assumed``
-    saying so in one line."""
+    observation of :data:`DEFAULT_TRAINING_ENV`, no shield, a scored policy class), with
+    ``assumed`` saying so in one line."""
     import gymnasium as gym
 
     from .training.observation import dict_space_of
@@ -164,7 +169,7 @@ def assumed_record(path: Path) -> dict[str, Any]:
         f"make_training_env's defaults: the observation of {DEFAULT_TRAINING_ENV} made "
         f"without keyword arguments ({observation['n_candidates']} candidate structures, "
         f"efforts within {observation['max_effort']:g} N m), the Box(8) action, no shield, "
-        f"a PPO or SAC model")}
+        f"a {scored_policies()} model")}
 
 
 class LearnedAgentFactory:
