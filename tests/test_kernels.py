@@ -170,3 +170,13 @@ def test_the_restarts_fit_refuses_mismatched_shapes(layout):
     with pytest.raises(ValueError, match="do not match"):
         kernels.fit_chains(chains, np.zeros((5, 3)), np.ones(3), np.zeros((1, PAD)),
                            np.zeros((1, 4, 2)), 3)
+
+
+def test_the_whitening_is_the_inverse_cholesky_factor(rng):
+    for _ in range(20):
+        m = rng.normal(size=(3, 3))
+        cov = m @ m.T + 1e-3 * np.eye(3)
+        np.testing.assert_allclose(kernels.whitening(cov), np.linalg.inv(np.linalg.cholesky(cov)),
+                                   rtol=1e-10, atol=1e-12)
+    with pytest.raises(np.linalg.LinAlgError):
+        kernels.whitening(-np.eye(3))

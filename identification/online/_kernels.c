@@ -244,6 +244,30 @@ static double relinearize_samples_c(const double *values, const flag *cst, const
     return chi0;
 }
 
+/* The inverse of the lower Cholesky factor of a 3 x 3 covariance (cov = L L^T, out = L^-1);
+ * 0 where cov is not positive definite. */
+static int whitening_c(const double *cov, double *out) {
+    double l00 = cov[0];
+    if (!(l00 > 0.0)) return 0;
+    l00 = sqrt(l00);
+    double l10 = cov[3] / l00, l20 = cov[6] / l00;
+    double l11 = cov[4] - l10 * l10;
+    if (!(l11 > 0.0)) return 0;
+    l11 = sqrt(l11);
+    double l21 = (cov[7] - l20 * l10) / l11;
+    double l22 = cov[8] - l20 * l20 - l21 * l21;
+    if (!(l22 > 0.0)) return 0;
+    l22 = sqrt(l22);
+    out[0] = 1.0 / l00;
+    out[1] = out[2] = out[5] = 0.0;
+    out[4] = 1.0 / l11;
+    out[8] = 1.0 / l22;
+    out[3] = -l10 * out[0] / l11;
+    out[7] = -l21 * out[4] / l22;
+    out[6] = -(l20 * out[0] + l21 * out[3]) / l22;
+    return 1;
+}
+
 /* Whitened residuals r (l, 3), dz/d(constant) a (l, 3, 7) and dz/d(joint) jq (l, 3, 2) of one
  * padded chain at values and joints q (l, 2) over the samples z (l, 3), with the diagonal
  * whitening whiten (3,). */
@@ -591,6 +615,21 @@ static PyObject *py_relinearize_samples(PyObject *self, PyObject *const *args,
     return PyFloat_FromDouble(chi0);
 }
 
+static PyObject *py_whitening(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const spec specs[] = {{"covariance", F64, 1, 0}, {"out", F64, 1, 1}};
+    if (arity(nargs, 2, "whitening") < 0) return NULL;
+    Py_buffer v[2];
+    if (take_all(args, specs, 2, v) < 0) return NULL;
+    const int64_t items[] = {9, 9};
+    if (sized(v, specs, items, 2) < 0) {
+        release_all(v, 2);
+        return NULL;
+    }
+    int ok = whitening_c(v[0].buf, v[1].buf);
+    release_all(v, 2);
+    return PyBool_FromLong(ok);
+}
+
 static PyObject *py_fit_chains(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     /* const, var_slot, p, revolute, z, whiten, values, q, cost, max_iter, ftol,
      * initial_damping, max_damping, tiny */
@@ -644,6 +683,7 @@ static PyMethodDef methods[] = {
     {"relinearize_samples", (PyCFunction)(void (*)(void))py_relinearize_samples,
      METH_FASTCALL, NULL},
     {"fit_chains", (PyCFunction)(void (*)(void))py_fit_chains, METH_FASTCALL, NULL},
+    {"whitening", (PyCFunction)(void (*)(void))py_whitening, METH_FASTCALL, NULL},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",

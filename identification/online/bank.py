@@ -92,6 +92,9 @@ class FilterBank:
         self.relinearizations = 0
         self._penalty_at = -1  # samples the cached BIC penalty was computed for
         self._penalty = np.zeros(n)
+        self._leader_memo: tuple[FloatArray | None, int, int] = (None, -1, 0)
+        self._distance_memo: tuple[FloatArray | None, FloatArray] = (None, np.zeros(n))
+        self._std_memo: dict[int, FloatArray] = {}  # constant_std per candidate
 
     @property
     def n_samples(self) -> int:
@@ -127,6 +130,7 @@ class FilterBank:
         kernels.fold_sample(self.lin, lay.const, lay.var_slot, lay.p, lay.revolute, last, prev,
                             z, self.w.view()[-1], RIDGE, self.info, self.grad, self.chi0, q)
         self.q.append(q)
+        self._std_memo.clear()
 
     def solve(self) -> tuple[FloatArray, FloatArray]:
         """Steps from the linearization points (n, 7) and the linearized chi-squares (n,)."""
@@ -149,23 +153,38 @@ class FilterBank:
         return chi2 + self._penalty
 
     def leader(self, chi2: FloatArray) -> int:
-        return int(np.argmin(self.bic(chi2)))
+        """The candidate with the least BIC at ``chi2`` (a :meth:`solve`'s, never changed in
+        place: the last answer is kept for the same array and samples)."""
+        held, n, top = self._leader_memo
+        if held is not chi2 or n != self.n_samples:
+            top = int(np.argmin(self.bic(chi2)))
+            self._leader_memo = (chi2, self.n_samples, top)
+        return top
 
     def constant_std(self, c: int) -> FloatArray:
         """Standard deviations of candidate c's constants (its ``param_names`` order) from
         its information and the prior (the sensor noise alone); inf where the matrix cannot be
         inverted."""
-        lay = self.layout
-        slots = lay.param_slots[c]
-        variances = np.empty(PAD)
-        if not kernels.constant_variances(self.info[c], lay.prior[c], variances):
-            return np.full(len(slots), np.inf)
-        return np.sqrt(variances[slots])
+        std = self._std_memo.get(c)
+        if std is None:
+            lay = self.layout
+            slots = lay.param_slots[c]
+            variances = np.empty(PAD)
+            if kernels.constant_variances(self.info[c], lay.prior[c], variances):
+                std = np.sqrt(variances[slots])
+            else:
+                std = np.full(len(slots), np.inf)
+            self._std_memo[c] = std  # until candidate c's information changes
+        return std.copy()
 
     def distances(self, step: FloatArray) -> FloatArray:
         """How far each candidate's estimate is from its linearization point (m, angles
         through the angle lever)."""
-        return np.max(np.abs(step) * self.layout.lever, axis=1)
+        held, far = self._distance_memo
+        if held is not step:  # a solve's step, never changed in place
+            far = np.max(np.abs(step) * self.layout.lever, axis=1)
+            self._distance_memo = (step, far)
+        return far
 
     # -- relinearization ----------------------------------------------------------------------
 
@@ -256,6 +275,7 @@ class FilterBank:
             self.q.append(np.zeros((len(self.candidates), 2)))
         self.q.view()[:, c, : model.p] = q
         self.relinearizations += 1
+        self._std_memo.pop(c, None)
 
     def save(self, c: int) -> tuple:
         """Candidate c's filter state, for :meth:`restore`."""
@@ -266,3 +286,4 @@ class FilterBank:
         """Put back candidate c's filter state from :meth:`save`."""
         self.lin[c], self.info[c], self.grad[c], self.chi0[c], qs = saved
         self.q.view()[:, c] = qs
+        self._std_memo.pop(c, None)

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 from ...constants import PARAM_SLOTS
 from ..scoring import is_confident
 from ..se2 import FloatArray
+from . import kernels
 from .bank import FilterBank
 from .claim import CONFIRM_GROWTH, Posterior, check_rivals, reported_std
 from .evidence import BreakawayPrior, JointLoads
@@ -128,8 +129,7 @@ class OnlineIdentifier:
         if covariance is None:
             whitening = self._diag_whiten
         else:
-            cov = np.asarray(covariance, dtype=float).reshape(3, 3)
-            whitening = np.linalg.inv(np.linalg.cholesky(cov))
+            whitening = kernels.whitening(np.asarray(covariance, dtype=float).reshape(3, 3))
         bank.keep(z, whitening)
         if not self._started:
             if bank.n_samples >= MIN_SAMPLES:

@@ -83,6 +83,16 @@ def relinearize_samples(values: FloatArray, const: np.ndarray, slots: np.ndarray
                                               info, grad))
 
 
+def whitening(covariance: FloatArray) -> FloatArray:
+    """The whitening matrix L^-1 (3, 3) of a pose's noise covariance (3, 3) = L L^T, L lower
+    triangular (the Cholesky factor); LinAlgError where the covariance is not positive
+    definite."""
+    out = np.empty((3, 3))
+    if not _kernels.whitening(np.ascontiguousarray(covariance, dtype=float), out):
+        raise np.linalg.LinAlgError("a pose's noise covariance must be positive definite")
+    return out
+
+
 @dataclass
 class ChainFit:
     """Result of :func:`fit_chains`: symbol values (b, 7), joint variables (b, l, 2) and each
