@@ -8,10 +8,9 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from ..constants import PARAM_SLOTS
 from ..identification.chain import DEFAULT_CANDIDATES, parse_structure
 from ..identification.kinematics import DualArmRobot
-from ..identification.online import OnlineIdentifier
+from ..identification.online import OnlineIdentifier, Posterior
 from ..identification.scoring import ERROR_CAP, estimate_error, within_tolerance
 from .config import coerce
 from .dynamics import HiddenDynamics, ObjectDynamics, draw_dynamics, draw_stops
@@ -25,7 +24,7 @@ from .robot import (
     default_robot,
     with_actuation,
 )
-from .sensors import Disturbance, SensorNoise
+from .sensors import Disturbance, SensorNoise, vision_reading
 from .spaces import ObservationBuilder, action_space, observation_space, parse_action
 from .start import StartConfigurationError, solve_start
 from .world import World, WorldConfig
@@ -35,10 +34,6 @@ if TYPE_CHECKING:  # pygame and the renderer load at the first render()
 
 RANDOM_ATTEMPTS = 20
 """Random linkages drawn per reset before giving up on finding one both arms can hold."""
-
-VISION_LENGTHS = (0.02, 0.3)
-"""Range (m) from which a vision reading of a length slot the object does not have is drawn:
-the random linkages' offsets and link lengths."""
 
 MODEL_ERROR = (1e-4, 2.5e-4)
 """Model-error floor (length m, angle rad) of the environment's identifier, added in quadrature
@@ -302,7 +297,8 @@ class LinkageEnv(gym.Env[Obs, Act]):
         self.world = World(self.robot, self.physics, self.linkage, arm_q, obj_q,
                            self.world_config, friction)
         self.identifier.reset(self._vision_reading())
-        self._error = ERROR_CAP
+        self._error = self._posterior_error = ERROR_CAP
+        self._error_of: Posterior | None = None
         self._pas = np.zeros(4, dtype=bool)
         self._identified = False
         self._drift = self._sim().closure_drift()
@@ -331,18 +327,7 @@ class LinkageEnv(gym.Env[Obs, Act]):
         """A coarse vision reading of every constant slot (see the class docstring)."""
         if self.vision_noise is None:
             return None
-        rng = self.np_random
-        truth = self._truth().params
-        reading = {}
-        for name in PARAM_SLOTS:
-            angle = name.startswith("theta")
-            std = self.vision_noise[1] if angle else self.vision_noise[0]
-            if name in truth:
-                value = truth[name]
-            else:
-                value = rng.uniform(-np.pi, np.pi) if angle else rng.uniform(*VISION_LENGTHS)
-            reading[name] = float(value + rng.normal(0.0, std))
-        return reading
+        return vision_reading(self.np_random, self._truth().params, self.vision_noise)
 
     def step(self, action: Act) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
         return self.conclude_step(*self._simulate(action))
@@ -412,8 +397,11 @@ class LinkageEnv(gym.Env[Obs, Act]):
 
     def _rewards(self, damaged: bool) -> dict[str, float]:
         posterior = self.identifier.posterior
-        truth = self._truth()
-        error = estimate_error(truth.structure, truth.x, posterior.structure, posterior.x())
+        if posterior is not self._error_of:  # a posterior's error is read once (the truth's)
+            truth = self._truth()
+            self._error_of, self._posterior_error = posterior, estimate_error(
+                truth.structure, truth.x, posterior.structure, posterior.x())
+        error = self._posterior_error
         w = self.weights
         identification = 0.0
         if self._identified:

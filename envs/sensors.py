@@ -6,7 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import PARAM_SLOTS
 from ..identification.se2 import FloatArray
+
+VISION_LENGTHS = (0.02, 0.3)
+"""Range (m) from which a vision reading of a length slot the object does not have is drawn:
+the random linkages' offsets and link lengths."""
 
 
 @dataclass(frozen=True)
@@ -51,3 +56,21 @@ NOISY_SENSORS = SensorNoise(position=3e-4, velocity=3e-3, effort=0.06)
 0.3 mrad, about the step of a 14-bit encoder, instead of 0.1 mrad).  The identifier's pose
 noise scales with the encoder's, so a constant needs about nine times as many equally
 exciting samples to reach the same std."""
+
+
+def vision_reading(rng: np.random.Generator, truth: dict[str, float],
+                   noise: tuple[float, float]) -> dict[str, float]:
+    """A coarse vision reading of every constant slot of :data:`PARAM_SLOTS`: the object's own
+    constants (``truth``, by name) and, for slots it does not have, a random value (an angle in
+    [-pi, pi), a length in :data:`VISION_LENGTHS`), each with Gaussian ``noise`` (length m,
+    angle rad) added."""
+    reading = {}
+    for name in PARAM_SLOTS:
+        angle = name.startswith("theta")
+        std = noise[1] if angle else noise[0]
+        if name in truth:
+            value = truth[name]
+        else:
+            value = rng.uniform(-np.pi, np.pi) if angle else rng.uniform(*VISION_LENGTHS)
+        reading[name] = float(value + rng.normal(0.0, std))
+    return reading

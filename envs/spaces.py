@@ -58,7 +58,7 @@ def parse_action(action: Any) -> tuple[np.ndarray, np.ndarray]:
     move = np.asarray(move, dtype=float).reshape(-1)
     if pas.size != N_JOINTS or move.size != N_JOINTS:
         raise ValueError(f"'pas' and 'move' need {N_JOINTS} values each")
-    if not (np.all(np.isfinite(pas)) and np.all(np.isfinite(move))):
+    if not (np.isfinite(pas).all() and np.isfinite(move).all()):
         raise ValueError(f"action contains NaN or inf: {action!r}")
     return pas > 0.5, np.clip(move, -1.0, 1.0)
 
@@ -91,7 +91,11 @@ class ObservationBuilder:
         boxes = [dict_box(space, k) for k in BOX_KEYS]
         self.low = np.concatenate([b.low for b in boxes]).astype(np.float32)
         self.high = np.concatenate([b.high for b in boxes]).astype(np.float32)
-        self.splits = np.cumsum([b.shape[0] for b in boxes])[:-1]
+        ends = np.cumsum([b.shape[0] for b in boxes])
+        where = dict(zip(BOX_KEYS, zip([0, *ends[:-1]], ends, strict=True), strict=True))
+        # each entry's slice of the flat array, in the space's own key order
+        self.slices = [(k, None if k == "pas" else slice(*map(int, where[k])))
+                       for k in space.spaces]
 
     def __call__(self, joint_pos: np.ndarray, joint_vel: np.ndarray, joint_effort: np.ndarray,
                  pas: np.ndarray, belief: tuple[np.ndarray, np.ndarray, np.ndarray, float]
@@ -102,9 +106,8 @@ class ObservationBuilder:
         wrapped = (np.asarray(joint_pos) + np.pi) % (2 * np.pi) - np.pi
         std = np.where(np.isfinite(std), std, MAX_STD)
         flat = np.concatenate([wrapped, joint_vel, joint_effort, probs, est, std, [residual]])
-        flat = np.nan_to_num(flat, nan=0.0).astype(np.float32)
+        flat = flat.astype(np.float32)
+        flat[np.isnan(flat)] = 0.0  # infinities are clipped to the bounds
         np.clip(flat, self.low, self.high, out=flat)
-        parts = np.split(flat, self.splits)
-        obs = dict(zip(BOX_KEYS, parts, strict=True))
-        obs["pas"] = np.asarray(pas, dtype=np.int8)
-        return {k: obs[k] for k in self.space.spaces}
+        pas = np.asarray(pas, dtype=np.int8)
+        return {k: flat[part] if part is not None else pas for k, part in self.slices}

@@ -71,12 +71,23 @@ def solve_start(
         start = preferred + rng.normal(0.0, 0.6, size=N_JOINTS)
         target = linkage.relative_pose(obj_q)
 
-        def residual(q: FloatArray, target: FloatArray = target) -> FloatArray:
-            return np.concatenate(
-                [_closure(pose, target, q)[0], POSTURE_WEIGHT * wrap_angle(q - preferred)])
+        last: dict[bytes, tuple[FloatArray, FloatArray]] = {}
 
-        def jacobian(q: FloatArray, target: FloatArray = target) -> FloatArray:
-            return np.vstack([_closure(pose, target, q)[1], posture_jac])
+        def closure(q: FloatArray, target: FloatArray = target,
+                    last: dict[bytes, tuple[FloatArray, FloatArray]] = last
+                    ) -> tuple[FloatArray, FloatArray]:
+            # the solver asks for the Jacobian where it has just asked for the residual
+            key = q.tobytes()
+            if key not in last:
+                last.clear()
+                last[key] = _closure(pose, target, q)
+            return last[key]
+
+        def residual(q: FloatArray) -> FloatArray:
+            return np.concatenate([closure(q)[0], POSTURE_WEIGHT * wrap_angle(q - preferred)])
+
+        def jacobian(q: FloatArray) -> FloatArray:
+            return np.vstack([closure(q)[1], posture_jac])
 
         sol = least_squares(residual, start, jac=jacobian, xtol=1e-15, ftol=1e-15, gtol=1e-15,
                             max_nfev=60)

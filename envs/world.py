@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 import pymunk
@@ -44,6 +45,9 @@ from .bodies import (
 )
 from .linkage import Linkage, link_frames
 from .robot import ArmPhysics
+
+IMPULSE = attrgetter("impulse")
+"""A constraint's impulse over the substep just solved (N s, or N m s for a rotary one)."""
 
 
 @dataclass(frozen=True)
@@ -367,8 +371,8 @@ class World:
         solved (each constraint's impulse over the substep): the reference the step's
         :attr:`peak` is checked against."""
         dt = self.config.dt
-        force = max(c.impulse for c in self._force_impulses) / dt
-        torque = max(c.impulse for c in self._torque_impulses) / dt
+        force = max(map(IMPULSE, self._force_impulses)) / dt
+        torque = max(map(IMPULSE, self._torque_impulses)) / dt
         return force, torque
 
     def is_finite(self) -> bool:
@@ -460,8 +464,8 @@ class World:
             if clutches:
                 slip(clutches, dt)
             done += 1
-            f = max(c.impulse for c in forces)
-            t = max(c.impulse for c in torques)
+            f = max(map(IMPULSE, forces))
+            t = max(map(IMPULSE, torques))
             peak_f = f if f > peak_f else peak_f
             peak_t = t if t > peak_t else peak_t
             if f > force_limit or t > torque_limit:
