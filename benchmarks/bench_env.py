@@ -20,12 +20,23 @@ repeated), each figure is the best of its turns, and the ratios to PushT are giv
 time (which other processes' load disturbs least) and in wall time; the load average at the
 start and the end is recorded.
 
+A second, profiled pass of each turn splits the step into its parts (:data:`PARTS`): the
+identifier's per-sample path and its rare events, the measurement, the reward, the
+observation, the info, the action's parsing and push, the health check, the world's Python
+around pymunk, pymunk itself, the resets, and the rest (Gymnasium's wrappers, the step's glue
+and the benchmark's action sampling).
+
+``--before DIR`` measures an earlier checkout in the same run: DIR holds that checkout as a
+folder named ``kinexplore`` (``git worktree add DIR/kinexplore <commit>``), and every turn
+measures it beside this one, each in its own process, so that the record holds the speed-up of
+this commit over that one on the same machine at the same load.
+
 PushT runs in its own virtual environment (gym-pusht needs pymunk < 7); pass its Python with
 ``--pusht-python`` (create it with ``benchmarks/make_pusht_venv.sh``).  Writes a JSON record to
 ``--out`` (stamped with the commit) and prints a table.  Usage::
 
     python benchmarks/bench_env.py --pusht-python ../venv-pusht/bin/python \
-        --out benchmarks/results/env_speed.json
+        --before ../before --out benchmarks/results/env_speed.json
 """
 
 from __future__ import annotations
@@ -50,16 +61,27 @@ from kinexplore.envs.world import World
 PUSHT = "gym_pusht/PushT-v0"
 
 
-def env_rates(env_id: str, steps: int, seed: int) -> dict[str, float]:
+PARTS = (("measure", "_measure"), ("reward", "_rewards"), ("observation", "_observe"),
+         ("info", "_info"), ("command", "command"), ("health check", "physics_failure"),
+         ("reset", "reset"))
+"""(name, LinkageEnv method) of the step's parts the profile clocks besides the identifier and
+the world; none of them calls another."""
+
+
+def env_rates(env_id: str, steps: int, seed: int, profile: bool = False) -> dict[str, float]:
     """Wall and CPU steps per second of the environment under random actions, and its CPU
     time split into the identifier (and its rare events), the world's step and pymunk's
-    substeps (s)."""
+    substeps (s); with ``profile``, also every part of :data:`PARTS` (s, keys ``part:NAME``)."""
+    from kinexplore.envs.linkage_env import LinkageEnv
+
     env = gym.make(env_id)
     env.action_space.seed(seed)
     env.reset(seed=seed)
     identifier = time_calls(env.unwrapped.identifier, "add")
     world, space = World.step, pymunk.Space.step
     world_timer, space_timer = time_calls(World, "step"), time_calls(pymunk.Space, "step")
+    saved = {method: getattr(LinkageEnv, method) for _, method in PARTS} if profile else {}
+    parts = {name: time_calls(LinkageEnv, method) for name, method in PARTS} if profile else {}
     try:
         with rare_event_clock() as rare:
             start, cpu = time.perf_counter(), time.process_time()
@@ -70,11 +92,38 @@ def env_rates(env_id: str, steps: int, seed: int) -> dict[str, float]:
             wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     finally:
         World.step, pymunk.Space.step = world, space  # type: ignore[method-assign]
+        for method, inner in saved.items():
+            setattr(LinkageEnv, method, inner)
         env.close()
     return {"wall": steps / wall, "cpu": steps / cpu, "cpu_s": cpu,
             "identifier_s": identifier.seconds, "rare_events_s": rare.seconds,
             "world_s": world_timer.seconds,
-            "pymunk_s": space_timer.seconds}
+            "pymunk_s": space_timer.seconds,
+            **{f"part:{name}": timer.seconds for name, timer in parts.items()}}
+
+
+def profile_ms(r: dict[str, float], steps: int) -> dict[str, float]:
+    """A profiled turn's parts in ms per step, the rest being what no part clocks."""
+    ms = {"identifier per sample": r["identifier_s"] - r["rare_events_s"],
+          "identifier rare events": r["rare_events_s"],
+          **{name: r[f"part:{name}"] for name, _ in PARTS},
+          "world Python": r["world_s"] - r["pymunk_s"], "pymunk": r["pymunk_s"]}
+    ms["rest (wrappers, glue, action sampling)"] = r["cpu_s"] - sum(ms.values())
+    return {k: 1e3 * v / steps for k, v in ms.items()}
+
+
+def rates_in_process(env_id: str, steps: int, seed: int, path: str | None,
+                     profile: bool) -> dict[str, float]:
+    """:func:`env_rates` in a fresh process, importing kinexplore from ``path`` if given."""
+    env = dict(os.environ)
+    if path is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(Path(path).resolve()),
+                                             env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    argv = [sys.executable, __file__, "--worker", env_id, "--steps", str(steps), "--seed",
+            str(seed), *(["--profile"] if profile else [])]
+    out = subprocess.run(argv, capture_output=True, text=True, check=True, env=env,
+                         cwd=Path(__file__).parent)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def pusht_rates(python: str, steps: int, seed: int) -> dict[str, float]:
@@ -92,6 +141,25 @@ def best(runs: list[dict[str, float]]) -> dict[str, float]:
     return chosen
 
 
+def profile_table(record: dict, ids: list[str]) -> list[str]:
+    """The profile of each id (ms per step), beside the earlier checkout's if measured."""
+    before = record.get("before", {}).get("envs", {})
+    lines = [""]
+    for env_id in ids:
+        now = record["envs"][env_id]
+        was = before.get(env_id)
+        title = f"profile of {env_id} (CPU ms per step)"
+        if was:
+            title += (f": this commit {1e3 / now['cpu_steps_per_s']:.3f} ms, "
+                      f"{record['before']['commit'][:7]} {1e3 / was['cpu_steps_per_s']:.3f} ms, "
+                      f"{now['speedup_over_before_cpu']:.2f}x the steps per second")
+        lines.append(title)
+        for part, ms in now["profile_ms_per_step"].items():
+            old = f"{was['profile_ms_per_step'][part]:8.3f}" if was else ""
+            lines.append(f"  {part:40s} {ms:8.3f} {old}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -100,28 +168,49 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3, help="best of this many turns")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--pusht-python", required=True)
     parser.add_argument("--out", default=None)
+    parser.add_argument("--before", metavar="DIR",
+                        help="a folder holding an earlier checkout as 'kinexplore', measured "
+                             "in the same turns")
+    parser.add_argument("--pusht-python", dest="pusht_python", required=False)
+    parser.add_argument("--worker", metavar="ID", help=argparse.SUPPRESS)
+    parser.add_argument("--profile", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:  # one measurement, printed as JSON (see rates_in_process)
+        print(json.dumps(env_rates(args.worker, args.steps, args.seed, args.profile)))
+        return
+    if not args.pusht_python:
+        parser.error("--pusht-python is required")
     ids = args.env or list(ENV_IDS)
     load_start = os.getloadavg()
-    turns: dict[str, list[dict[str, float]]] = {env_id: [] for env_id in [PUSHT, *ids]}
+    versions = {"after": None, **({"before": args.before} if args.before else {})}
+    turns: dict[str, list[dict[str, float]]] = {PUSHT: []}
+    profiles: dict[str, list[dict[str, float]]] = {}
     for _ in range(args.repeats):
         turns[PUSHT].append(pusht_rates(args.pusht_python, args.steps, args.seed))
         for env_id in ids:
-            turns[env_id].append(env_rates(env_id, args.steps, args.seed))
+            for version, path in versions.items():
+                key = f"{version}:{env_id}"
+                turns.setdefault(key, []).append(
+                    rates_in_process(env_id, args.steps, args.seed, path, profile=False))
+                profiles.setdefault(key, []).append(
+                    rates_in_process(env_id, args.steps, args.seed, path, profile=True))
     pusht = best(turns[PUSHT])
     source = stamp("gymnasium", "pymunk")
     record: dict = {**source, "steps": args.steps,
                     "repeats": args.repeats, "seed": args.seed,
                     "load_average_start_end": [load_start[0], os.getloadavg()[0]],
                     "pusht_steps_per_s": pusht, "envs": {}}
+    if args.before:
+        record["before"] = {"commit": subprocess.run(
+            ["git", "-C", str(Path(args.before) / "kinexplore"), "rev-parse", "HEAD"],
+            capture_output=True, text=True).stdout.strip() or "unknown", "envs": {}}
     head = (f"{'env':26s} {'steps/s':>8} {'CPU steps/s':>11} {'vs PushT (CPU)':>14} "
             f"{'(wall)':>7} {'identifier':>10} {'world':>6} {'pymunk':>6} "
             f"{'rare':>5} {'per sample free':>15} {'no identifier':>13} {'floor':>6}")
     lines = [head]
     for env_id in ids:
-        r = best(turns[env_id])
+        r = best(turns[f"after:{env_id}"])
         steps = args.steps
         no_identifier = steps / (r["cpu_s"] - r["identifier_s"])
         per_sample_free = steps / (r["cpu_s"] - r["identifier_s"] + r["rare_events_s"])
@@ -135,6 +224,15 @@ def main() -> None:
                "per_sample_free_speedup": per_sample_free / r["cpu"],
                "no_identifier_vs_pusht_cpu": no_identifier / pusht["cpu"],
                "floor_vs_pusht_cpu": floor / pusht["cpu"]}
+        fastest = max(profiles[f"after:{env_id}"], key=lambda p: p["cpu"])
+        row["profile_ms_per_step"] = profile_ms(fastest, steps)
+        if args.before:
+            was = best(turns[f"before:{env_id}"])
+            record["before"]["envs"][env_id] = {
+                "cpu_steps_per_s": was["cpu"], "vs_pusht_cpu": was["cpu"] / pusht["cpu"],
+                "profile_ms_per_step": profile_ms(max(profiles[f"before:{env_id}"],
+                                                      key=lambda p: p["cpu"]), steps)}
+            row["speedup_over_before_cpu"] = r["cpu"] / was["cpu"]
         record["envs"][env_id] = row
         share = {k: r[k] / r["cpu_s"]
                  for k in ("identifier_s", "rare_events_s", "world_s", "pymunk_s")}
@@ -146,6 +244,7 @@ def main() -> None:
                      f"{row['no_identifier_vs_pusht_cpu']:12.2f}x "
                      f"{row['floor_vs_pusht_cpu']:5.2f}x")
     lines.append(f"{PUSHT + ' (state)':26s} {pusht['wall']:8.0f} {pusht['cpu']:11.0f}")
+    lines += profile_table(record, ids)
     lines += [
         f"(random actions, {args.steps} steps per turn, best of {args.repeats} turns taken in "
         "turn with PushT; identifier, world, pymunk: shares of a step's CPU time in "
