@@ -30,8 +30,8 @@ strain effort: an object joint has met its limit or the chain has locked.
 environment's prior allows stiction the identifier does not claim it absent until the chain has
 held loads that would have broken it loose (:mod:`kinexplore.identification.online.evidence`).
 So where the environment's public prior has friction, while the structure stays uncertain each
-dwell ends with presses (``PRESS_PATTERNS``): every joint primary, the servos pushing against the
-locked chain up to the strain effort.
+dwell ends with presses (:class:`~.motion.Presses`): every joint primary, the servos pushing
+against the locked chain up to the strain effort.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ from ..identification.chain import chain_model
 from ..identification.kinematics import DualArmRobot
 from ..identification.scoring import IDENTIFIED_PROBABILITY, worst_std_ratio
 from .base import ObservedBelief
-from .motion import Backoff, pas_mask
+from .motion import Backoff, Presses, pas_mask
 
 PARTITIONS: tuple[tuple[int, ...], ...] = ((0,), (2,), (1,), (3,))
 """The one-joint partitions, in the order they are first tried: the shoulders, which swing
@@ -62,21 +62,6 @@ AMPLITUDE = 0.8
 
 REVISIT = 4
 """A partition is measured again once its last measurement is this many dwells old."""
-
-PRESS_PATTERNS: tuple[tuple[float, ...], ...] = (
-    (1, 1, 1, 1), (1, -1, -1, 1), (1, 1, -1, -1), (1, -1, 1, -1),
-    (-1, -1, -1, -1), (-1, 1, 1, -1), (-1, -1, 1, 1), (-1, 1, -1, 1))
-"""Signs of the four joints' moves in the presses, one after another: every joint primary, so
-that the chain cannot move and the servos load it -- each pattern in another direction of the
-internal wrench."""
-
-PRESS_STEPS = 5
-"""Steps of one press pattern: at ``PRESS_SPEED`` the servos' position error reaches the strain
-effort (6 N m at 300 N m/rad) in about four steps."""
-
-PRESS_SPEED = 0.3
-"""Normalized speed of a press (a fraction of the top joint speed)."""
-
 
 def information(belief: ObservedBelief | None) -> tuple[str | None, float]:
     """The settled structure (None while uncertain) and the precision of its worst-known
@@ -138,15 +123,14 @@ class CompliantExplorer:
         self.started = False
         self.phase = 0.0
         self.partition = PARTITIONS[0]
-        self.press = 0  # press steps left
-        self.presses = 0  # press patterns run
+        self.presses = Presses(self.backoff)  # the swing's back-off, shared
 
     def act(self, obs: dict, belief: ObservedBelief | None) -> dict[str, np.ndarray]:
-        if (self.pressing and self.left <= 0 and self.press == 0 and self.started
+        if (self.pressing and self.left <= 0 and not self.presses.active and self.started
                 and information(belief)[0] is None):
-            self.press = PRESS_STEPS * len(PRESS_PATTERNS)
-        if self.press > 0:
-            return self._pressed(obs)
+            self.presses.start()
+        if self.presses.active:
+            return self.presses.act(obs)
         if self.left <= 0:
             info = information(belief)
             if self.started:
@@ -162,16 +146,4 @@ class CompliantExplorer:
         self.phase += 2.0 * math.pi / PERIOD
         move = np.zeros(N_JOINTS)
         move[list(self.partition)] = AMPLITUDE * math.sin(self.phase)
-        return {"pas": pas, "move": move.astype(np.float32)}
-
-    def _pressed(self, obs: dict) -> dict[str, np.ndarray]:
-        """One step of the presses: every joint primary, in the current pattern, turning back
-        when strained."""
-        pas = np.ones(N_JOINTS, dtype=np.int8)
-        self.press -= 1
-        pattern = PRESS_PATTERNS[self.presses % len(PRESS_PATTERNS)]
-        if self.press % PRESS_STEPS == 0:
-            self.presses += 1
-        sign = self.backoff.update(obs, pas)
-        move = PRESS_SPEED * sign * np.asarray(pattern, dtype=float)
         return {"pas": pas, "move": move.astype(np.float32)}

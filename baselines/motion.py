@@ -14,6 +14,20 @@ from ..constants import N_JOINTS
 from ..identification.kinematics import DualArmRobot
 from ..identification.se2 import FloatArray
 
+PRESS_PATTERNS: tuple[tuple[float, ...], ...] = (
+    (1, 1, 1, 1), (1, -1, -1, 1), (1, 1, -1, -1), (1, -1, 1, -1),
+    (-1, -1, -1, -1), (-1, 1, 1, -1), (-1, -1, 1, 1), (-1, 1, -1, 1))
+"""Signs of the four joints' moves in the presses, one after another: every joint primary, so
+that the chain cannot move and the servos load it -- each pattern in another direction of the
+internal wrench."""
+
+PRESS_STEPS = 5
+"""Steps of one press pattern: at ``PRESS_SPEED`` the servos' position error reaches the strain
+effort (6 N m at 300 N m/rad) in about four steps."""
+
+PRESS_SPEED = 0.3
+"""Normalized speed of a press (a fraction of the top joint speed)."""
+
 MAX_SECONDARY_RATE = 0.8
 """rad/s: a compliant (secondary) arm joint swinging faster than this means the chain is near
 a singular pose, where the free arm's momentum whips the object's joints into their limits."""
@@ -73,3 +87,36 @@ class Backoff:
             self.sign = -self.sign
             self._wait = self.cooldown
         return self.sign
+
+
+class Presses:
+    """Presses of the locked chain: every joint primary, the servos pushing in each of
+    ``PRESS_PATTERNS`` in turn for ``PRESS_STEPS`` steps, turning back when strained
+    (``backoff``, which the caller's own motion may share).  A joint with stiction that no
+    motion loads looks absent; presses load every joint of the chain in eight directions of the
+    internal wrench, so that the identifier's judge sees loads that would have broken it loose
+    (:mod:`kinexplore.identification.online.evidence`)."""
+
+    def __init__(self, backoff: Backoff) -> None:
+        self.backoff = backoff
+        self.left = 0  # press steps left
+        self.patterns = 0  # press patterns run
+
+    @property
+    def active(self) -> bool:
+        return self.left > 0
+
+    def start(self) -> None:
+        """Run every pattern once from the next step."""
+        self.left = PRESS_STEPS * len(PRESS_PATTERNS)
+
+    def act(self, obs: dict) -> dict[str, np.ndarray]:
+        """One step of the presses."""
+        pas = np.ones(N_JOINTS, dtype=np.int8)
+        self.left -= 1
+        pattern = PRESS_PATTERNS[self.patterns % len(PRESS_PATTERNS)]
+        if self.left % PRESS_STEPS == 0:
+            self.patterns += 1
+        sign = self.backoff.update(obs, pas)
+        move = PRESS_SPEED * sign * np.asarray(pattern, dtype=float)
+        return {"pas": pas, "move": move.astype(np.float32)}
