@@ -24,9 +24,10 @@ Gymnasium (the root ``__init__`` imports ``envs``, whose own import loads nothin
 
 
 def module_files() -> dict[str, Path]:
-    """Every module of the package by dotted name (a package by its ``__init__``)."""
+    """Every module of the package by dotted name (a package by its ``__init__``; a compiled
+    extension by its ``.pyi`` stub, which imports nothing of ours)."""
     modules = {}
-    for path in sorted(ROOT.rglob("*.py")):
+    for path in sorted([*ROOT.rglob("*.py"), *ROOT.rglob("*.pyi")]):
         parts = path.relative_to(ROOT).with_suffix("").parts
         if parts[0] in SKIPPED or parts[0].startswith("."):
             continue

@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ...baselines.contract import Action, Observation
+from ...baselines.motion import Backoff, Presses
 from ...constants import N_JOINTS
 from ...envs.linkage_env import LinkageEnv
 from ...envs.robot import POSE_NOISE_FLOOR
@@ -46,6 +47,12 @@ stiction was dithered over its middle 1.7 cm and not identified in 500 steps, se
 the hard tier)."""
 
 
+PRESS_INTERVAL = 20
+"""Steps the oracle drives between two rounds of presses (:class:`~...baselines.motion.
+Presses`): on an object whose joints may stick, once its constants are known it presses the
+locked chain until the identifier's judge has seen loads that rule out a stuck joint."""
+
+
 class Oracle(SafeDrive):
     """The privileged model-predictive explorer: the measured limit of the benchmark.
 
@@ -82,6 +89,12 @@ class Oracle(SafeDrive):
     driving a joint that whips (``WHIP``) or coasts into a margin, re-plans; and every action
     is tried for ``FILTER_STEPS`` steps (itself, then brakes) in a copy of the world before it
     is sent, an overloading one replaced by the least loading brake of ``BRAKE_FACTORS``.
+    Where the tier's joints may stick (its public prior has friction), a joint that never
+    broke loose looks absent, and the identifier does not claim it absent until the chain has
+    held loads that would have broken it loose; so once the constants are known to the goal and
+    the identifier does not claim, the oracle presses the locked chain as ``info-seeking`` does
+    (:class:`~...baselines.motion.Presses`, every action still tried in a copy of the world),
+    every ``PRESS_INTERVAL`` steps until it does.
     Near the end (the identifier's worst std within ``GUARD_RATIO`` tolerances), each action
     is first tried in a copy of the whole environment with fresh sensor noise, and one that
     would end in a false identification is replaced.  The oracle reads the hidden dynamics but
@@ -139,6 +152,9 @@ class Oracle(SafeDrive):
         self._left = 0
         self._plan: Plan | None = None
         self._alternatives: list[Plan] = []
+        self._presses = Presses(Backoff(self.env.robot.actuation.strain_effort))
+        self._may_stick = self.env.prior.breakaway() is not None
+        self._since_press = 0
         self.rollout_steps = 0  # physics steps run in copies
         self.filtered = 0  # actions replaced by a brake after their trial
         self.guard_checks = 0
@@ -152,6 +168,15 @@ class Oracle(SafeDrive):
         if self._info is None:
             self._begin()
         self._absorb()
+        self._since_press += 1
+        if self._press_due():
+            self._presses.start()
+            self._since_press = 0
+        if self._presses.active:
+            world = self.env._sim()
+            self._plan = None  # a fresh plan from where the presses leave the chain
+            self._last_qo = world.object_joints()
+            return self._filtered(self._presses.act(observation), world), state
         if self._left <= 0 or self._plan is None:
             self._replan()
         self._left -= 1
@@ -172,6 +197,17 @@ class Oracle(SafeDrive):
                     self._plan = plan
                     return self._filtered(other, world), state
         return action, state
+
+    def _press_due(self) -> bool:
+        """Whether to press now: the tier's joints may stick (its public prior has friction:
+        a joint the object does not have may then be one that stuck), the constants are known to
+        the goal, the identifier does not claim, and ``PRESS_INTERVAL`` steps have passed since
+        the last presses."""
+        return (self._may_stick and not self._presses.active
+                and self._since_press >= PRESS_INTERVAL
+                and not self.env.identifier.posterior.confident
+                and (self.model.n_params == 0 or self._info is not None
+                     and float(np.max(self._ratios(self._info))) <= self._goal))
 
     # -- the truth and the information so far -------------------------------------------------
 

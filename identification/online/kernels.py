@@ -22,7 +22,7 @@ import numpy as np
 
 from ..padded import PaddedChains
 from ..se2 import FloatArray
-from . import _kernels  # type: ignore[attr-defined]
+from . import _kernels
 
 INITIAL_DAMPING = 1e-3
 """Levenberg-Marquardt's first damping in :func:`fit_chains`, relative to the normal matrix's
