@@ -6,7 +6,14 @@ import argparse
 import sys
 
 from ..agents.records import dump_json
-from ..agents.training.train_config import ALGOS, VEC_ENVS, load_config, recipe_names
+from ..agents.training.train_config import (
+    ALGOS,
+    AUTO,
+    PPO_ROLLOUT,
+    VEC_ENVS,
+    load_config,
+    recipe_names,
+)
 from .common import Subcommands
 
 LATEST = "latest"
@@ -32,12 +39,14 @@ def add_parser(sub: Subcommands) -> None:
                    "(kinexplore list names them; default kinexplore/Scissors-v0)")
     p.add_argument("--timesteps", type=int, metavar="N", help="total environment steps")
     p.add_argument("--seed", type=int, metavar="S", help="seed of the model and environments")
-    p.add_argument("--n-envs", type=int, metavar="K",
-                   help="parallel environments (more than one run in subprocesses unless "
-                   "--vec-env dummy)")
+    p.add_argument("--n-envs", type=env_count, metavar="K|auto",
+                   help=f"parallel environments (default {AUTO}: one per usable core; more "
+                   "than one run in subprocesses unless --vec-env says otherwise; PPO's "
+                   f"n_steps, unless the recipe sets it, is {PPO_ROLLOUT} over K)")
     p.add_argument("--vec-env", choices=VEC_ENVS,
-                   help="DummyVecEnv, SubprocVecEnv, or the native vector env (the envs in "
-                   "one process, their physics batched)")
+                   help=f"DummyVecEnv, SubprocVecEnv, or the native vector env (the envs in "
+                   f"one process, their physics batched); default {AUTO}: SubprocVecEnv for "
+                   "more than one env")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
     p.add_argument("--config", metavar="FILE|NAME",
                    help="JSON training recipe: a file, or the name of a shipped recipe "
@@ -94,9 +103,24 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def vec_env_choice(n_envs: int | None, vec_env: str | None) -> str | None:
-    """The vector env the command line asks for: ``--vec-env`` if given, else subprocesses
-    when ``--n-envs`` asks for more than one environment (None leaves the recipe's choice)."""
+def env_count(text: str) -> int | str:
+    """``--n-envs``: ``auto`` or a positive whole number."""
+    if text == AUTO:
+        return AUTO
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected {AUTO} or a positive whole number, got "
+                                         f"{text!r}")
+    return value
+
+
+def vec_env_choice(n_envs: int | str | None, vec_env: str | None) -> str | None:
+    """The vector env the command line asks for: ``--vec-env`` if given, else ``auto``
+    (subprocesses for more than one env) when ``--n-envs`` is ``auto`` or more than one (None
+    leaves the recipe's choice)."""
     if vec_env is not None:
         return vec_env
-    return "subproc" if n_envs is not None and n_envs > 1 else None
+    return AUTO if n_envs == AUTO or (isinstance(n_envs, int) and n_envs > 1) else None

@@ -75,7 +75,7 @@ def test_the_shipped_file_holds_the_linkage_recipes_ppo_settings():
     from kinexplore.agents.training.zoo import HYPERPARAMETERS, WRAPPER
 
     zoo = dict(yaml.safe_load(HYPERPARAMETERS.read_text())[ENV_ID])
-    recipe = load_config("linkage_ppo", {})
+    recipe = load_config("linkage_ppo", {"n_envs": zoo["n_envs"]})  # its rollout, on its envs
     assert recipe.algo == "ppo" and recipe.env == ENV_ID
     assert zoo.pop("env_wrapper") == [{WRAPPER: {"shield": recipe.shield}}]
     assert zoo.pop("policy") == "MlpPolicy"

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import builtins
 import json
+import os
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -47,6 +50,7 @@ def test_training_writes_model_config_logs_checkpoints(trained):
     assert (trained / "model.zip").is_file()
     saved = json.loads((trained / "config.json").read_text())
     assert saved["algo"] == "ppo" and saved["timesteps"] == 2048 and saved["n_envs"] == 2
+    assert saved["vec_env"] == "subproc"  # more than one env: subprocesses unless told
     assert saved["hyperparameters"]["n_steps"] == 256  # the file's value
     assert saved["hyperparameters"]["gamma"] == 0.99  # the default, recorded too
     assert any((trained / "tensorboard").rglob("events.out.tfevents.*"))
@@ -133,6 +137,25 @@ def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     from stable_baselines3 import PPO
 
     assert PPO.load(str(tmp_path / "model.zip")).num_timesteps >= 1536
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_subprocess_envs_start_with_one_blas_and_torch_thread(monkeypatch):
+    from kinexplore.agents.evaluation.parallel import BLAS_THREAD_VARIABLES
+    from kinexplore.agents.training.train import make_vec_env
+
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    venv = make_vec_env(load_config(None, {"env": SCISSORS, "n_envs": 2}))
+    try:
+        assert type(venv).__name__ == "SubprocVecEnv"
+        for process in venv.processes:
+            environ = Path(f"/proc/{process.pid}/environ").read_bytes().split(b"\0")
+            for name in BLAS_THREAD_VARIABLES:  # OMP_NUM_THREADS sets torch's threads too
+                assert f"{name}=1".encode() in environ
+    finally:
+        venv.close()
+    assert not set(BLAS_THREAD_VARIABLES) & set(os.environ)  # this process keeps its own
 
 
 def test_sb3_check_env_on_the_training_env():

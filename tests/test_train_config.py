@@ -10,10 +10,13 @@ from pathlib import Path
 
 import pytest
 
+from kinexplore.agents.evaluation.parallel import cpu_count
 from kinexplore.agents.training.train_config import (
+    AUTO,
     DEFAULT_HYPERPARAMETERS,
     HYPERPARAMETERS,
     POLICY_KWARGS,
+    PPO_ROLLOUT,
     ConfigError,
     TrainConfig,
     config_from_values,
@@ -42,9 +45,10 @@ def test_shipped_recipe_is_a_delta_with_the_full_recipes_effective_config():
     before = {**asdict(TrainConfig(**LINKAGE_PPO_IN_FULL)),
               "hyperparameters": {**DEFAULT_HYPERPARAMETERS["ppo"],
                                   **LINKAGE_PPO_IN_FULL["hyperparameters"]}}
-    config = load_config("linkage_ppo", {})
+    # on the full recipe's 4 envs in one process (the default now is every core, subprocesses)
+    config = load_config("linkage_ppo", {"n_envs": 4, "vec_env": "dummy"})
     assert config.to_json() == before
-    assert config == TrainConfig(**LINKAGE_PPO_IN_FULL)
+    assert config.resolved() == TrainConfig(**LINKAGE_PPO_IN_FULL)
     shipped = json.loads((RECIPES / "linkage_ppo.json").read_text())
     assert "_comment" in shipped
     base = TrainConfig.default_config()
@@ -66,8 +70,10 @@ def test_every_shipped_recipe_changes_only_what_differs_from_the_base():
 def test_empty_delta_is_the_base():
     config = config_from_values({}, {})
     assert config == TrainConfig(**TrainConfig.default_config())
-    assert config.to_json() == TrainConfig.default_config()
-    assert config.algo_kwargs() == DEFAULT_HYPERPARAMETERS["ppo"]
+    n_steps = -(-PPO_ROLLOUT // cpu_count())  # from the rollout, over one env per core
+    assert config.algo_kwargs() == {**DEFAULT_HYPERPARAMETERS["ppo"], "n_steps": n_steps}
+    base = TrainConfig.default_config()
+    assert config.to_json() == {**base, "hyperparameters": config.algo_kwargs()}
 
 
 def test_delta_merges_hyperparameters_and_policy_kwargs_key_by_key():
@@ -75,7 +81,7 @@ def test_delta_merges_hyperparameters_and_policy_kwargs_key_by_key():
         "gamma": 0.9, "policy_kwargs": {"log_std_init": -1.0}}}, {})
     kwargs = config.algo_kwargs()
     assert kwargs["gamma"] == 0.9
-    assert kwargs["n_steps"] == DEFAULT_HYPERPARAMETERS["ppo"]["n_steps"]  # kept from the base
+    assert kwargs["n_steps"] * config.env_count() >= PPO_ROLLOUT  # the base's rollout
     assert kwargs["policy_kwargs"] == {"net_arch": [64, 64], "log_std_init": -1.0}
     assert config.timesteps == 5000 and config.env == TrainConfig().env
     assert config.to_json()["hyperparameters"] == kwargs  # saved in full
@@ -154,9 +160,51 @@ def test_schema_keys_are_arguments_of_the_sb3_constructors_and_policies():
 def test_more_than_one_env_on_the_command_line_runs_in_subprocesses():
     from kinexplore.cli.train import vec_env_choice
 
-    assert vec_env_choice(2, None) == "subproc"
+    assert vec_env_choice(2, None) == AUTO and vec_env_choice(AUTO, None) == AUTO
     assert vec_env_choice(2, "dummy") == "dummy"
     assert vec_env_choice(1, None) is None and vec_env_choice(None, None) is None
+
+
+def test_by_default_a_run_has_one_env_per_core_in_subprocesses():
+    config = load_config(None, {})
+    assert (config.n_envs, config.vec_env) == (AUTO, AUTO)
+    assert load_config(None, {"n_envs": 1}).resolved().vec_env == "dummy"
+    two = config.resolved(cores=2)
+    assert (two.n_envs, two.vec_env) == (2, "subproc")
+    one = config.resolved(cores=1)
+    assert (one.n_envs, one.vec_env) == (1, "dummy")
+    assert config.resolved().n_envs == cpu_count()
+    native = load_config(None, {"vec_env": "native"}).resolved(cores=2)
+    assert (native.n_envs, native.vec_env) == (2, "native")
+
+
+@pytest.mark.parametrize("n_envs, n_steps", [(1, 2048), (2, 1024), (3, 683), (4, 512)])
+def test_ppo_keeps_the_rollout_over_the_envs_unless_a_recipe_sets_n_steps(n_envs, n_steps):
+    config = load_config(None, {"n_envs": n_envs}).resolved()
+    assert config.hyperparameters["n_steps"] == n_steps  # stated in the saved config
+    assert config.resolved() == config  # and trained again as it is
+    assert load_config(None, {"n_envs": AUTO}).resolved(cores=n_envs).hyperparameters == \
+        config.hyperparameters
+    set_ = config_from_values({"hyperparameters": {"n_steps": 64}}, {"n_envs": n_envs})
+    assert set_.resolved().hyperparameters["n_steps"] == 64  # per env: SB3's meaning
+    assert "n_steps" not in load_config(None, {"algo": "sac", "n_envs": n_envs}).algo_kwargs()
+
+
+@pytest.mark.parametrize("n_envs", [0, -1, "all", True, 1.5])
+def test_n_envs_is_auto_or_a_positive_whole_number(n_envs):
+    with pytest.raises(ConfigError, match="n_envs"):
+        load_config(None, {"n_envs": n_envs})
+
+
+def test_the_command_lines_n_envs_is_auto_or_a_positive_whole_number():
+    import argparse
+
+    from kinexplore.cli.train import env_count
+
+    assert env_count("auto") == AUTO and env_count("3") == 3
+    for text in ("0", "two", "-2"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            env_count(text)
 
 
 def test_every_registered_id_is_a_training_env_and_a_flat_one_trains_on_what_it_flattens():

@@ -11,7 +11,8 @@ in ``agents/training/configs``); a recipe's own ``seed`` is replaced by each tra
 other key is optional (defaults below).  Each run trains with the
 recipe and its training seed into ``OUT/NAME/seed_S``
 (:func:`~kinexplore.agents.training.train.train`), then plays ``episodes`` harness episodes from
-``eval_seed`` on and writes ``score.json`` there.
+``eval_seed`` on and writes ``score.json`` there.  A recipe's ``n_envs`` ``"auto"`` is the
+run's share of the cores (:func:`run_cores`): the machine's over the local workers at once.
 A run whose ``score.json`` exists is not run again, so an interrupted sweep (stopped, or its
 process killed) resumes where it stopped: a run whose model is a whole, readable model file is
 only scored, and one interrupted while training or while saving its model is trained again from
@@ -29,6 +30,7 @@ the recipe's own ``env_kwargs`` (the policy is scored on what it trained on), wi
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from dataclasses import dataclass
@@ -139,7 +141,9 @@ def run_sweep(sweep: Sweep, out: str | Path, *, workers: int = 1, backend: str =
                 raise UserError(f"{folder} holds a run of other settings; choose another --out "
                                "or remove it")
             runs[(name, seed)] = done
-    for job, score in zip(todo, run_jobs(train_and_score, todo, workers=workers,
+    at_once = min(workers, max(1, len(todo)))
+    score_run = functools.partial(train_and_score, cores=run_cores(at_once, backend))
+    for job, score in zip(todo, run_jobs(score_run, todo, workers=workers,
                                          backend=backend, address=address, progress=progress,
                                          desc="sweep", describe=lambda j: f"{j[0]} seed {j[2]}"),
                           strict=True):
@@ -166,16 +170,25 @@ def read_score(folder: Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def train_and_score(job: tuple) -> dict[str, Any]:
+def run_cores(workers: int, backend: str) -> int:
+    """The cores each run of a sweep trains on, its ``n_envs`` ``"auto"``: the machine's
+    shared among the local runs at once, a task's CPUs on Ray."""
+    from ..evaluation.parallel import RAY_TASK_CPUS, cpu_count
+
+    return RAY_TASK_CPUS if backend == "ray" else max(1, cpu_count() // workers)
+
+
+def train_and_score(job: tuple, cores: int | None = None) -> dict[str, Any]:
     """One sweep run (a job of :func:`run_sweep`): train unless the model exists, play the
-    held-out episodes, write and return the score."""
+    held-out episodes, write and return the score (``cores``: what ``n_envs`` ``"auto"``
+    stands for, by default every core)."""
     from ..evaluation.harness import evaluate
     from ..policies import ModelFileError, check_model_file, learned_agent_factory
     from .train import MODEL_NAME, train
 
     name, recipe, seed, folder, episodes, eval_seed, eval_env_kwargs = job
     folder = Path(folder)
-    config = config_from_values(recipe, {"seed": seed})
+    config = config_from_values(recipe, {"seed": seed}).resolved(cores)
     model = folder / MODEL_NAME
     try:
         check_model_file(model)

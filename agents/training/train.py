@@ -144,12 +144,14 @@ def run_record(config: TrainConfig) -> dict[str, Any]:
 
 
 def make_vec_env(config: TrainConfig) -> VecEnv:
-    """The training envs of ``config``: ``n_envs`` training envs in a DummyVecEnv or a
-    SubprocVecEnv, or the native vector env behind SB3's API (``vec_env="native"``), each env
-    seeded ``seed + i`` and its episodes recorded by SB3's monitor."""
+    """The training envs of ``config`` (:meth:`~TrainConfig.resolved`): ``n_envs`` training
+    envs in a DummyVecEnv or a SubprocVecEnv, or the native vector env behind SB3's API
+    (``vec_env="native"``), each env seeded ``seed + i`` and its episodes recorded by SB3's
+    monitor.  Each subprocess starts with one BLAS and one torch thread."""
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    config = config.resolved()
     if config.vec_env == "native":
         from .vec_env import NativeVecEnv
 
@@ -165,7 +167,7 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     # each worker ignores SIGINT (a Ctrl-C reaches the process group): this process stops the
     # run, saves it and closes the workers
     make = functools.partial(_make_ignoring_interrupts, make)
-    with single_threaded_children():  # the workers' numpy: one BLAS thread each
+    with single_threaded_children():  # the workers' numpy and torch: one thread each
         return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
                                 vec_env_cls=SubprocVecEnv)
 
@@ -217,6 +219,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
     evaluation log and best model are continued, see :func:`continue_log`) or ``force``
     replaces the run in it (:func:`prepare_run_folder`).  Interrupted (KeyboardInterrupt), it
     saves a checkpoint (:func:`save_checkpoint`) and raises :class:`TrainingInterrupted`.
+    The run uses ``config.resolved()``, which its saved ``config.json`` records.
     """
     require_sb3()
     import torch
@@ -224,6 +227,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
 
     from .eval_callback import HarnessEvalCallback
 
+    config = config.resolved()
     torch.set_num_threads(config.torch_threads)
     if resume is not None:
         check_model_file(resume)

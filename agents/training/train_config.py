@@ -5,20 +5,32 @@ model in full, exactly as used."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..evaluation.parallel import cpu_count
+
 if TYPE_CHECKING:
     from importlib.abc import Traversable
 
 ALGOS = ("ppo", "sac")
-VEC_ENVS = ("dummy", "subproc", "native")
+AUTO = "auto"
+"""``n_envs`` and ``vec_env`` chosen for the machine (:meth:`TrainConfig.resolved`)."""
+VEC_ENVS = (AUTO, "dummy", "subproc", "native")
+
+PPO_ROLLOUT = 2048
+"""PPO's rollout, in steps over all envs, when a recipe leaves ``n_steps`` out: ``n_steps`` per
+env is this over ``n_envs``, rounded up (512 on the 4 envs that trained the shipped model), so
+that the rollout and the updates it gives stay the same whatever the number of envs.  A recipe
+that sets ``n_steps`` sets it per env, SB3's meaning: its rollout grows with ``n_envs``."""
 
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
-    "ppo": {"learning_rate": 3e-4, "n_steps": 512, "batch_size": 256, "n_epochs": 10,
+    "ppo": {"learning_rate": 3e-4, "batch_size": 256, "n_epochs": 10,
             "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0,
             "policy_kwargs": {"net_arch": [64, 64]}},
     "sac": {"learning_rate": 3e-4, "buffer_size": 200_000, "learning_starts": 1000,
@@ -26,7 +38,7 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
 """The hyperparameters of the base config, per algorithm: what the package passes to the SB3
-constructor when a recipe leaves them out."""
+constructor when a recipe leaves them out (PPO's ``n_steps`` too, from :data:`PPO_ROLLOUT`)."""
 
 Kinds = tuple[type, ...]
 """The JSON types a config value may take (``float`` takes whole numbers too; ``bool`` is never
@@ -108,14 +120,18 @@ class TrainConfig:
     The policy is evaluated during training, and scored afterwards, on the environment it
     trains on: ``env`` with ``env_kwargs``, whose observation carries the one online
     identifier's posterior -- there is no second set of settings to drift apart.
+
+    ``n_envs`` ``"auto"`` is one env per usable core, and ``vec_env`` ``"auto"`` subprocesses
+    for more than one env (else the env in this process); :meth:`resolved` makes them concrete,
+    and the saved config holds what was used.
     """
 
     algo: str = "ppo"
     env: str = "kinexplore/Scissors-v0"
     timesteps: int = 100_000
     seed: int = 0
-    n_envs: int = 4
-    vec_env: str = "dummy"
+    n_envs: int | str = AUTO
+    vec_env: str = AUTO
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     information_weight: float = 0.0
     load_penalty_weight: float = 0.0
@@ -146,8 +162,10 @@ class TrainConfig:
             check_env_id(self.env)
         except ValueError as err:
             raise ConfigError(str(err)) from err
+        if self.n_envs != AUTO and (not _is_kind(self.n_envs, int) or self.n_envs < 1):
+            raise ConfigError(f"n_envs must be {AUTO!r} or at least 1, got {self.n_envs!r}")
         self.algo_kwargs()  # the hyperparameters' keys and kinds
-        for name in ("timesteps", "n_envs", "checkpoint_every", "eval_every", "torch_threads"):
+        for name in ("timesteps", "checkpoint_every", "eval_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         try:
@@ -171,11 +189,31 @@ class TrainConfig:
         return RewardShaping(self.information_weight, self.load_penalty_weight,
                              self.load_penalty_start, self.excursion_weight, self.shield)
 
+    def env_count(self, cores: int | None = None) -> int:
+        """The number of training envs: ``n_envs``, or for ``"auto"`` ``cores`` (by default
+        the cores this process may run on)."""
+        if self.n_envs != AUTO:
+            return int(self.n_envs)
+        return cores if cores is not None else cpu_count()
+
+    def resolved(self, cores: int | None = None) -> TrainConfig:
+        """This config with ``n_envs``, ``vec_env`` and the hyperparameters as a run uses them:
+        ``"auto"`` made concrete (``cores``: see :meth:`env_count`) and every hyperparameter
+        stated, so that the saved config trains the same run on any machine."""
+        n_envs = self.env_count(cores)
+        vec_env = self.vec_env if self.vec_env != AUTO else "subproc" if n_envs > 1 else "dummy"
+        concrete = dataclasses.replace(self, n_envs=n_envs, vec_env=vec_env)
+        return dataclasses.replace(concrete, hyperparameters=concrete.algo_kwargs())
+
     def algo_kwargs(self) -> dict[str, Any]:
         """The SB3 constructor's keyword arguments: the algorithm's defaults with
-        ``hyperparameters`` merged over them key by key (``policy_kwargs`` too)."""
-        return _merge(DEFAULT_HYPERPARAMETERS[self.algo], self.hyperparameters,
-                      HYPERPARAMETERS[self.algo], "hyperparameters.")
+        ``hyperparameters`` merged over them key by key (``policy_kwargs`` too); PPO's
+        ``n_steps``, if not set, from :data:`PPO_ROLLOUT` over the envs."""
+        kwargs = _merge(DEFAULT_HYPERPARAMETERS[self.algo], self.hyperparameters,
+                        HYPERPARAMETERS[self.algo], "hyperparameters.")
+        if self.algo == "ppo" and "n_steps" not in kwargs:
+            kwargs["n_steps"] = math.ceil(PPO_ROLLOUT / self.env_count())
+        return kwargs
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -217,6 +255,7 @@ def config_schema(algo: str) -> Schema:
     """The keys a recipe for ``algo`` knows, with their kinds: the fields of
     :class:`TrainConfig` (the kind of each default), ``hyperparameters`` nested."""
     schema: Schema = {name: (type(value),) for name, value in asdict(TrainConfig()).items()}
+    schema["n_envs"] = (int, str)  # a number or "auto"
     schema["hyperparameters"] = HYPERPARAMETERS[algo]
     return schema
 
