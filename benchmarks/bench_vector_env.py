@@ -51,7 +51,7 @@ PHYSICS_STEPS = 40
 """Control steps of each physics-only measurement (0.04 s each)."""
 
 TRAIN_ENVS = 4
-"""Envs of the training table (kinexplore train's default n_envs)."""
+"""Envs of the training table (the 4 that trained the shipped model)."""
 
 CLOCKS: dict[str, list[CallTimer]] = {"physics": [], "identifier": [], "rare_events": []}
 """The wall-time timers of each part of a step, filled by :func:`clocked`."""

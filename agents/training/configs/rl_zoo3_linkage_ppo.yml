@@ -1,5 +1,5 @@
 # rl-zoo3 hyperparameters: PPO on every kinexplore id through the package's own SB3 wrappers
-# (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's,
+# (the same observation and action as `kinexplore train`; the values are the linkage_ppo recipe's on 4 envs,
 # for every id alike: Linkage-v0's entry, which the others repeat as a YAML alias), and on every
 # flat id (Box spaces already, the same observation and action) with the same values and no
 # env_wrapper (LinkageFlat-v0's entry, which Linkage-v0's extends with the wrapper).
