@@ -155,20 +155,20 @@ def make_vec_env(config: TrainConfig) -> VecEnv:
     if config.vec_env == "native":
         from .vec_env import NativeVecEnv
 
-        native = NativeVecEnv.from_id(config.dict_env, config.n_envs, config.env_kwargs,
+        native = NativeVecEnv.from_id(config.dict_env, config.env_count(), config.env_kwargs,
                                       shaping=config.shaping())
         native.seed(config.seed)
         return VecMonitor(native)
     make = functools.partial(make_training_env, config.dict_env, config.env_kwargs,
                              shaping=config.shaping())
     if config.vec_env != "subproc":
-        return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
+        return sb3_make_vec_env(make, n_envs=config.env_count(), seed=config.seed,
                                 vec_env_cls=DummyVecEnv)
     # each worker ignores SIGINT (a Ctrl-C reaches the process group): this process stops the
     # run, saves it and closes the workers
     make = functools.partial(_make_ignoring_interrupts, make)
     with single_threaded_children():  # the workers' numpy and torch: one thread each
-        return sb3_make_vec_env(make, n_envs=config.n_envs, seed=config.seed,
+        return sb3_make_vec_env(make, n_envs=config.env_count(), seed=config.seed,
                                 vec_env_cls=SubprocVecEnv)
 
 
@@ -244,7 +244,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
         best = continue_log(out, done) if resume is not None else math.inf
         scaler = ObservationScaler(rebuild_dict_space(record["observation"]))
         callbacks = CallbackList([
-            CheckpointCallback(max(1, config.checkpoint_every // config.n_envs),
+            CheckpointCallback(max(1, config.checkpoint_every // config.env_count()),
                                str(out / CHECKPOINT_DIR), name_prefix=CHECKPOINT_PREFIX,
                                save_replay_buffer=config.algo == "sac"),
             HarnessEvalCallback(config.dict_env, scaler, config.eval_every, config.eval_episodes,

@@ -162,7 +162,9 @@ class TrainConfig:
             check_env_id(self.env)
         except ValueError as err:
             raise ConfigError(str(err)) from err
-        if self.n_envs != AUTO and (not _is_kind(self.n_envs, int) or self.n_envs < 1):
+        n_envs = self.n_envs
+        if n_envs != AUTO and (not isinstance(n_envs, int) or isinstance(n_envs, bool)
+                               or n_envs < 1):
             raise ConfigError(f"n_envs must be {AUTO!r} or at least 1, got {self.n_envs!r}")
         self.algo_kwargs()  # the hyperparameters' keys and kinds
         for name in ("timesteps", "checkpoint_every", "eval_every", "torch_threads"):
