@@ -1,6 +1,8 @@
 """The information bound of every test seed of every id with final records, beside the agents.
 
 Run: python benchmarks/bench_bound.py [--episodes 200]
+     python benchmarks/bench_bound.py --report   (the report again from the recorded bounds and
+                                                  the limit records as they are now)
 
 For every environment with records under ``results/limit/`` and each test seed from
 :data:`~kinexplore.constants.TEST_SEEDS_FROM`, the fewest steps any agent needs before the
@@ -76,7 +78,8 @@ def report(env_id: str, entry: dict) -> tuple[dict, list[str]]:
         gap = gaps.get(agent)
         agents.append({"agent": agent, "solved": len(ratios),
                        "median_over_bound": float(np.median([r for r, _ in ratios])),
-                       "gap_to_oracle": gap.ratio if gap is not None else None})
+                       "gap_to_oracle": (gap.ratio if gap is not None
+                                         and np.isfinite(gap.ratio) else None)})
     width = max([len(a["agent"]) for a in agents] + [5])
     lines.append(f"  {'agent':<{width}} {'solved':>6} {'steps/bound':>11} {'gap':>6}")
     for a in agents:
@@ -99,19 +102,29 @@ def report(env_id: str, entry: dict) -> tuple[dict, list[str]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=RECORD_EPISODES)
+    parser.add_argument("--report", action="store_true",
+                        help="keep the recorded bounds; report them against today's records")
     args = parser.parse_args()
     seeds = range(TEST_SEEDS_FROM, TEST_SEEDS_FROM + args.episodes)
-    record = {**stamp("gymnasium", "pymunk"), "split": seed_split(seeds)}
-    ids, lines = {}, []
-    for env_id in limit_ids():
-        entry = bound_seeds(env_id, seeds)
+    extra: dict = {}
+    if args.report:  # the bounds and their stamp as recorded, the report of now
+        saved = json.loads(RECORD.with_suffix(".json").read_text())
+        record, ids = saved["stamp"], saved["ids"]
+        extra["report_stamp"] = stamp("gymnasium", "pymunk")
+    else:
+        record = {**stamp("gymnasium", "pymunk"), "split": seed_split(seeds)}
+        ids = {env_id: bound_seeds(env_id, seeds) for env_id in limit_ids()}
+    lines = []
+    for env_id, entry in ids.items():
         entry["report"], text = report(env_id, entry)
-        ids[env_id] = entry
         lines += [*text, ""]
-    text = "\n".join([stamp_line(record), *lines]).rstrip()
+    heading = [stamp_line(record)]
+    if extra:
+        heading.append(f"report: {stamp_line(extra['report_stamp'])}")
+    text = "\n".join([*heading, *lines]).rstrip()
     RECORD.parent.mkdir(exist_ok=True)
     RECORD.with_suffix(".json").write_text(
-        json.dumps({"stamp": record, "ids": ids}, indent=1) + "\n")
+        json.dumps({"stamp": record, **extra, "ids": ids}, indent=1) + "\n")
     RECORD.with_suffix(".txt").write_text(text + "\n")
     print(text)
 
