@@ -1,11 +1,19 @@
 import contextlib
 import pickle
+import signal
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 from kinexplore.identification import chain_model
+
+
+def interruptible() -> None:
+    """A child process's ``preexec_fn``: SIGINT back to its default, so that the child's Python
+    installs its KeyboardInterrupt handler even where the tests run with SIGINT ignored (a
+    shell's background job inherits it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def sample_chain(structure, x, n, rng, noise=1e-3, angle_range=1.2, slide_range=0.2):

@@ -16,6 +16,8 @@ import pytest
 from kinexplore.agents.evaluation.episode_log import EPISODES_LOG
 from kinexplore.cli.common import INTERRUPTED_EXIT
 
+from conftest import interruptible
+
 EPISODES = 40
 """Episodes of the run: random exploration on Scissors-v0 plays one in about 0.1 s, so the run
 is still going when the signal comes after the first few."""
@@ -66,7 +68,7 @@ def interrupt(out: Path, signum: int, *extra: str) -> tuple[subprocess.Completed
     """Start the command, send ``signum`` once the log holds :data:`SIGNAL_AFTER` episodes;
     the finished process and the child processes it had then."""
     proc = subprocess.Popen(command(out, *extra), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.monotonic() + WAIT_S
     while logged(out) < SIGNAL_AFTER:
         assert proc.poll() is None, proc.communicate()

@@ -23,6 +23,8 @@ from kinexplore.agents.training.train import (  # noqa: E402
 )
 from kinexplore.cli.common import INTERRUPTED_EXIT  # noqa: E402
 
+from conftest import interruptible
+
 ROLLOUT = 128
 """PPO steps per rollout (one environment), the unit of the counts below."""
 TINY = {"n_envs": 1, "eval_every": 1000 * ROLLOUT, "eval_episodes": 1,
@@ -55,7 +57,7 @@ def test_an_interrupted_run_saves_a_checkpoint_and_resumes_its_count(tmp_path):
     recipe.write_text(json.dumps(TINY))
     out = tmp_path / "run"
     proc = subprocess.Popen(command(out, recipe, LONG), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.monotonic() + WAIT_S
     while not list((out / CHECKPOINT_DIR).glob("*.zip")):  # the first rollout is trained
         assert proc.poll() is None, proc.communicate()
