@@ -12,14 +12,15 @@ vector u with u_i = 1, Cauchy-Schwarz gives [(sum_l J_l + L)^-1]_ii >= 1 / (sum_
 u'L u), so a claim needs sum_l u'J_l u >= 1 / tau_i^2 - u'L u.
 
 A sample is kept at most once a step, the reset keeps the first, and no claim comes before
-``MIN_SAMPLES`` are kept.  The sample of step s is taken where the arms can be after s steps:
-on the closed chain's configurations (the object's joints within their stops, both arms
-holding it) within s times a step's travel (the commanded top speed times the control period,
-times :data:`SPEED_ALLOWANCE`) of the start in every arm joint.  With m_s(u) the largest
-u'J u there (times :data:`INFORMATION_MARGIN`), the information after S steps is at most
-sum_{s<=S} m_s(u), and the bound is the first S at which that reaches 1 / tau_i^2 - u'L u, for
-the worst constant.  Every u gives a valid bound; the u tried are the c-optimal designs of the
-configurations within a few radii (linear programmes), and the largest bound is kept.
+``MIN_SAMPLES`` are kept.  The sample of any step may be anywhere on the closed chain's
+configurations (the object's joints within their stops, both arms holding it): how far the
+arms can travel in s steps is not assumed (:data:`SPEED_ALLOWANCE`), since a servo catching up
+its lag or a joint the chain drags can outrun its command.  With m(u) the largest u'J u there
+(times :data:`INFORMATION_MARGIN`), the information after S steps is at most S m(u), and the
+bound is the first S at which that reaches 1 / tau_i^2 - u'L u, for the worst constant.
+Every u gives a valid bound; the u tried are the c-optimal designs of the configurations
+(linear programmes; of those within each radius of :data:`DESIGN_STEPS` where travel is
+bounded), and the largest bound is kept.
 
 The probability threshold adds nothing: at ``MIN_SAMPLES`` samples every richer rival's
 complexity penalty already exceeds the 2 ln(99) the threshold needs.  The friction tiers'
@@ -47,12 +48,14 @@ from ...identification.se2 import FloatArray, wrap_angle
 if TYPE_CHECKING:
     from ...envs.linkage_env import LinkageEnv
 
-SPEED_ALLOWANCE = 2.0
+SPEED_ALLOWANCE = math.inf
 """How many times a step's commanded travel (top speed times control period) an arm joint may
-have moved from the start per step elapsed.  A joint may outrun its command for a step (a servo
-catching up its lag, a secondary joint the chain drags), but over the episode each joint has
-stayed within 0.81 of that travel per step on every tier and agent measured (random, random
-behind the shield, info-gain on Linkage-v0 and LinkageHard-v1, test seeds 1,000,000-1,000,002)."""
+have moved from the start per step elapsed: unbounded, so that the bound assumes nothing of the
+arms' speed.  Measured, the joints stayed within 0.81 of that travel per step (random, random
+behind the shield, info-gain on Linkage-v0 and LinkageHard-v1, test seeds 1,000,000-1,000,002),
+and a bound that took 2 would be higher on some seeds (328 steps against 278 on the hard tier's
+largest), but a joint can outrun its command for a step (a servo catching up its lag, a
+secondary joint the chain drags), and a measurement is no proof."""
 
 INFORMATION_MARGIN = 1.25
 """Factor on the largest information of a sample: the identifier evaluates a sample's
@@ -232,10 +235,13 @@ def step_bound(robot: DualArmRobot, linkage: Linkage, start: FloatArray, encoder
             constant_steps[name] = None
             continue
         worst: int | None = 0
+        tried = set()
         for radius in DESIGN_STEPS:
-            near = factors[: np.searchsorted(reach, radius, side="right")]
-            if not len(near):
+            count = int(np.searchsorted(reach, radius, side="right"))
+            if not count or count in tried:  # no configuration, or the same ones again
                 continue
+            tried.add(count)
+            near = factors[:count]
             u = _design(near, i, rng)
             information = np.sum((factors @ u) ** 2, axis=1)
             found = _first_step(information, reach, 1.0 / tau2[i] - float(u @ (prior * u)))
