@@ -60,23 +60,9 @@ class PaddedChains:
     has_var: np.ndarray
 
     @cached_property
-    def chain_rows(self) -> np.ndarray:
-        """(b, 2): each joint variable's chain, to gather its column of the derivatives."""
-        return np.repeat(np.arange(len(self.has_var))[:, None], 2, axis=1)
-
-    @cached_property
     def revolute(self) -> np.ndarray:
         """(b, 2): joint variables that are angles (the even slots)."""
         return self.has_var & (self.var_slot % 2 == 0)
-
-    @cached_property
-    def absent(self) -> np.ndarray:
-        """(b, 2, 2): 1 on the diagonal where a chain lacks that joint variable, which keeps the
-        per-sample block B^T B regular."""
-        out = np.zeros((len(self.has_var), 2, 2))
-        out[:, 0, 0] = ~self.has_var[:, 0]
-        out[:, 1, 1] = ~self.has_var[:, 1]
-        return out
 
     def take(self, rows: np.ndarray) -> PaddedChains:
         """The chains at ``rows`` (an index array; repeats allowed)."""

@@ -262,14 +262,11 @@ class FilterBank:
             newton = 1
         joints = np.zeros((len(z), 2))
         joints[:, : model.p] = q
-        info, grad = np.empty((PAD, PAD)), np.empty(PAD)
-        chi0 = kernels.relinearize_samples(values, lay.const[c], lay.var_slot[c], int(model.p),
-                                           z, self.w.view(), joints, newton, RIDGE, info, grad)
+        self.chi0[c] = kernels.relinearize_samples(
+            values, lay.const[c], lay.var_slot[c], int(model.p), z, self.w.view(), joints,
+            newton, RIDGE, self.info[c], self.grad[c])  # rebuilt in place
         q = joints[:, : model.p]
         self.lin[c] = values
-        self.info[c] = info
-        self.grad[c] = grad
-        self.chi0[c] = chi0
         self.lin_samples[c] = len(z)
         while len(self.q) < len(z):  # the first fit: make room for every sample's joints
             self.q.append(np.zeros((len(self.candidates), 2)))
