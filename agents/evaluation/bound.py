@@ -51,11 +51,9 @@ if TYPE_CHECKING:
 SPEED_ALLOWANCE = math.inf
 """How many times a step's commanded travel (top speed times control period) an arm joint may
 have moved from the start per step elapsed: unbounded, so that the bound assumes nothing of the
-arms' speed.  Measured, the joints stayed within 0.81 of that travel per step (random, random
-behind the shield, info-gain on Linkage-v0 and LinkageHard-v1, test seeds 1,000,000-1,000,002),
-and a bound that took 2 would be higher on some seeds (328 steps against 272 on the hard tier's
-largest), but a joint can outrun its command for a step (a servo catching up its lag, a
-secondary joint the chain drags), and a measurement is no proof."""
+arms' speed: a joint can outrun its command for a step (a servo catching up its lag, a
+secondary joint the chain drags), and no measurement of how far it can is a proof.  A finite
+allowance would raise the bound where the start is far from the most informative poses."""
 
 INFORMATION_MARGIN = 1.25
 """Factor on the largest information of a sample: the identifier evaluates a sample's
