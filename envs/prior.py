@@ -12,9 +12,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..identification.online.evidence import BreakawayPrior
-from .dynamics import HiddenDynamics
-from .linkage import DEG, PRESETS, Linkage, LinkageRanges
+from .dynamics import HiddenDynamics, Stops
+from .linkage import DEG, PRESETS, REVOLUTE_RANGE, SLIDE_RANGE, Linkage, LinkageRanges
 from .sensors import Disturbance, SensorNoise
+from .start import START_JITTER
+
+
+def stop_clearance(stops: Stops | None) -> tuple[float, float]:
+    """The least distance from a joint's start to either of its stops (rad for a revolute
+    joint, m for a sliding one) where the stops are drawn from ``stops`` (None: the fixed
+    ``REVOLUTE_RANGE`` and half ``SLIDE_RANGE`` either side of the nominal value).  A start
+    lies within ``START_JITTER`` of its half-travel of the nominal value, so a motion that
+    keeps each joint this near its start never meets a stop."""
+    revolute, slide = ((stops.revolute[0], stops.slide[0] / 2) if stops is not None
+                       else (REVOLUTE_RANGE, SLIDE_RANGE / 2))
+    return (1.0 - START_JITTER) * revolute, (1.0 - START_JITTER) * slide
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,11 @@ class PublicPrior:
             return (self.damage_force, self.damage_force), (self.damage_torque,
                                                             self.damage_torque)
         return fragility.force, fragility.torque
+
+    def stop_clearance(self) -> tuple[float, float]:
+        """The least distance from a joint's start to either of its stops that the prior
+        allows (:func:`stop_clearance` of its stops)."""
+        return stop_clearance(self.dynamics.stops)
 
     def breakaway(self) -> BreakawayPrior | None:
         """The prior on the joints' breakaway loads, for the identifier (None without

@@ -30,6 +30,13 @@ CLOSURE_TOLERANCE = 1e-9
 POSTURE_WEIGHT = 1e-3
 """Weight (m/rad) of the pull towards the preferred posture in the least-squares problem."""
 
+START_JITTER = 0.15
+"""Spread of the object's start joints about their nominal values, as a fraction of each
+joint's travel between its stops (uniform over that fraction, centred): a start is at most
+``START_JITTER`` of its half-travel off centre, so each stop is at least ``1 - START_JITTER``
+of the half-travel away (what :meth:`~kinexplore.envs.prior.PublicPrior.stop_clearance`
+publishes)."""
+
 
 class StartConfigurationError(RuntimeError):
     """No configuration of the arms can hold this object."""
@@ -50,7 +57,7 @@ def solve_start(
     linkage: Linkage,
     rng: np.random.Generator,
     attempts: int = 40,
-    jitter: float = 0.15,
+    jitter: float = START_JITTER,
 ) -> tuple[FloatArray, FloatArray]:
     """Arm joints (4,) and object joints (p,) of a start configuration of ``linkage``.
 

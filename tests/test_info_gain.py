@@ -116,3 +116,110 @@ def test_info_gain_identifies_the_paper_examples_safely(env_id):
     env.close()
     assert ep.success and not ep.damaged and not ep.false_identification
     assert ep.steps < 100
+
+
+@pytest.mark.parametrize("env_id", ["kinexplore/Linkage-v0", "kinexplore/LinkageFragile-v0",
+                                    "kinexplore/LinkageHard-v1"])
+def test_no_drawn_object_starts_nearer_a_stop_than_the_prior_allows(env_id):
+    """The prior's stop clearance is a true bound: every drawn object's joints start at least
+    that far from both their stops (the truth is read by the test, never by an agent)."""
+    env = gym.make(env_id)
+    revolute, slide = env.unwrapped.prior.stop_clearance()
+    nearest = {True: math.inf, False: math.inf}
+    for seed in range(40):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        start = base._sim().object_joints()
+        angle = chain_model(base.linkage.structure).angle_joints
+        for q, (low, high), kind in zip(start, base.linkage.joint_limits, angle, strict=True):
+            nearest[bool(kind)] = min(nearest[bool(kind)], q - low, high - q)
+    env.close()
+    assert nearest[True] >= revolute and nearest[False] >= slide
+    # and it is not loose by much: the nearest start seen is within a few times the bound
+    assert nearest[True] < 4 * revolute and nearest[False] < 4 * slide
+
+
+def test_the_prior_has_stops_nearer_on_the_tiers_than_on_linkage():
+    from kinexplore.envs.linkage import REVOLUTE_RANGE
+    from kinexplore.envs.start import START_JITTER
+
+    plain = gym.make("kinexplore/Linkage-v0").unwrapped.prior.stop_clearance()
+    hard = gym.make("kinexplore/LinkageHard-v1").unwrapped.prior.stop_clearance()
+    assert plain[0] == pytest.approx((1 - START_JITTER) * REVOLUTE_RANGE)
+    assert hard[0] < plain[0] and hard[1] < plain[1]
+
+
+def test_beyond_the_known_range_an_object_joint_only_creeps():
+    """Every step of a rollout that carries an object joint past the range known to be free
+    of stops moves it no faster than the creep, however fast the rest of the chain goes."""
+    from kinexplore.baselines.info_gain.prediction import MIN_CREEP, SLOWING_TOLERANCE
+
+    env, obs, robot, truth = _held_scissors()
+    predictor = ClosurePredictor(robot)
+    q = np.asarray(obs["joint_pos"], dtype=float)
+    q_obj = predictor.object_joints(truth.structure, truth.x, predictor.pose(q), None)
+    free = predictor.rollout(truth.structure, truth.x, q, q_obj, (1, 3), np.array([1.0, -1.0]),
+                             6)
+    assert free is not None and free[2] == 1.0
+    known = (q_obj - 1e-3, q_obj + 1e-3)
+    creep = 0.1  # rad/s
+    slow = predictor.rollout(truth.structure, truth.x, q, q_obj, (1, 3), np.array([1.0, -1.0]),
+                             6, known=known, creep=creep)
+    assert slow is not None and MIN_CREEP <= slow[2] < free[2]
+    steps = np.abs(np.diff(np.vstack([q_obj, slow[1]]), axis=0))
+    assert float(steps.max()) <= creep * robot.actuation.control_period * (1 + SLOWING_TOLERANCE)
+    too_slow = predictor.rollout(truth.structure, truth.x, q, q_obj, (1, 3),
+                                 np.array([1.0, -1.0]), 6, known=known, creep=1e-4)
+    assert too_slow is None and predictor.why == "rate"
+    env.close()
+
+
+def test_presses_are_due_only_where_joints_may_stick_and_the_constants_are_known():
+    from kinexplore.baselines.base import ObservedBelief
+    from kinexplore.baselines.info_gain.hidden import PRESS_INTERVAL, HiddenModel
+    from kinexplore.identification.scoring import STD_FRACTION
+
+    names = chain_model("R").param_names
+    tol = tolerances(chain_model("R"))
+    known = {n: 0.5 * STD_FRACTION * t for n, t in zip(names, tol, strict=True)}
+    vague = {n: 2.0 * t for n, t in zip(names, tol, strict=True)}
+    params = dict.fromkeys(names, 0.1)
+    friction = gym.make("kinexplore/LinkageFriction-v1").unwrapped.prior
+    plain = gym.make("kinexplore/Linkage-v0").unwrapped.prior
+    unsure = ObservedBelief("R", 0.6, params, known)
+    assert not HiddenModel(plain).press_due(unsure, True)
+    model = HiddenModel(friction)
+    assert not model.press_due(ObservedBelief("R", 0.6, params, vague), True)
+    assert not model.press_due(ObservedBelief("R", 0.999, params, known), True)
+    assert not model.press_due(unsure, False)
+    assert model.press_due(unsure, True)
+    assert not any(model.press_due(unsure, True) for _ in range(PRESS_INTERVAL - 1))
+    assert model.press_due(unsure, True)
+
+
+def test_a_rollout_is_slowed_for_its_fastest_step_not_its_first():
+    """The speed factor keeps every predicted step's secondary joint rate under the brake's
+    (the closure's speed-up along the whole horizon)."""
+    from kinexplore.baselines.info_gain.prediction import (
+        SECONDARY_RATE_FRACTION,
+        SLOWING_TOLERANCE,
+    )
+    from kinexplore.baselines.motion import MAX_SECONDARY_RATE
+
+    env, obs, robot, truth = _held_scissors()
+    predictor = ClosurePredictor(robot)
+    q = np.asarray(obs["joint_pos"], dtype=float)
+    q_obj = predictor.object_joints(truth.structure, truth.x, predictor.pose(q), None)
+    top = SECONDARY_RATE_FRACTION * MAX_SECONDARY_RATE * robot.actuation.control_period
+    checked = 0
+    for pas in ((0, 1), (0, 2), (1, 3), (2, 3)):
+        for signs in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
+            out = predictor.rollout(truth.structure, truth.x, q, q_obj, pas, np.array(signs), 6)
+            if out is None:
+                continue
+            sas = [j for j in range(4) if j not in pas]
+            steps = np.abs(np.diff(np.vstack([q, out[0]]), axis=0))[:, sas]
+            assert float(steps.max()) <= top * (1 + SLOWING_TOLERANCE)
+            checked += 1
+    assert checked >= 4
+    env.close()

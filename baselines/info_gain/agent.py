@@ -15,11 +15,13 @@ from ...identification.chain import DEFAULT_CANDIDATES, chain_model
 from ...identification.initial import initial_joints
 from ...identification.kinematics import DualArmRobot
 from ...identification.online import moved
+from ...identification.online.samples import MIN_SAMPLES
 from ...identification.scoring import IDENTIFIED_PROBABILITY
 from ...identification.se2 import FloatArray
 from ..base import ObservedBelief, ScriptedAgent, make_action
 from ..contract import Action, Observation
-from ..motion import govern, pas_mask
+from ..motion import Backoff, Presses, govern, pas_mask
+from .hidden import HiddenModel
 from .prediction import (
     ClosurePredictor,
     _partitions,
@@ -27,7 +29,7 @@ from .prediction import (
     whitened_blocks,
     worst_ratio_and_logdet,
 )
-from .risk import RiskGovernor
+from .risk import MIN_SPEED, SPEED_DROP, RiskGovernor
 
 HORIZON = 6
 """Steps an action is predicted over and held for before the next plan."""
@@ -91,6 +93,13 @@ EARLY_MOVE = (1.0, -1.0)
 """Directions of ``EARLY_PAS`` (the elbows turn opposite ways, so the hands move apart and
 together without turning the object as a whole)."""
 
+EARLY_LEASH = 0.5
+"""Fraction of the prior's stop clearance (:class:`~.hidden.HiddenModel`) the relative pose may
+move from its start before the first belief: past it ``EARLY_PAS`` turns back.  A slide moves
+the pose by its own travel and a lone revolute joint turns it by its own angle, so the leash
+keeps such a chain clear of its stops before any joint can be tracked; half the clearance
+leaves room for the ramped reversal's overshoot."""
+
 
 class InfoGainAgent(ScriptedAgent):
     """Model-predictive exploration by expected information gain per step under a learned
@@ -106,6 +115,17 @@ class InfoGainAgent(ScriptedAgent):
 
     def reset(self) -> None:
         super().reset()
+        self.hidden = HiddenModel(self.prior)
+        self.presses = Presses(Backoff(self.robot.actuation.strain_effort))
+        self.pressed = False  # the last action was a press
+        self.relaxing = False  # the plan is a relaxing move after a strain
+        self.strayed = False  # an object joint ran past its known range faster than a creep
+        self.early_sign = 1.0  # direction of EARLY_MOVE, turned back at the leash
+        self.early_reach = 0.0  # the relative pose's last distance from its start, in leashes
+        # the belief's structure and the object joints' range known to be free of stops, and
+        # its zone about the start (low, high), as of the last plan
+        self.known: tuple[str, tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]] | \
+            None = None
         self.risk = RiskGovernor(self.robot.actuation.strain_effort,
                                  self.robot.actuation.max_speed)
         self.poses: list[FloatArray] = []  # the relative poses kept
@@ -123,8 +143,6 @@ class InfoGainAgent(ScriptedAgent):
         # learned stops by structure: (joint, value, direction +1 or -1, step it expires)
         self.stops: dict[str, list[tuple[int, float, float, int]]] = {}
         self.history: list[tuple[str, FloatArray]] = []  # (structure, object joints) per step
-        # by structure: the least and greatest value each object joint has been seen at
-        self.visited: dict[str, tuple[FloatArray, FloatArray]] = {}
 
     def observe(self, obs: Observation) -> None:
         q = np.asarray(obs["joint_pos"], dtype=float)
@@ -137,7 +155,17 @@ class InfoGainAgent(ScriptedAgent):
         belief = self.belief(obs)
         pas_now = np.asarray(obs["pas"], dtype=np.int8)
         self._track(obs, belief)
-        response = self.risk.update(obs, pas_now, self.move * pas_now) if self.steps else ""
+        still = self.steps >= MIN_SAMPLES and not self._jointed()
+        if not self.presses.active and self.hidden.press_due(belief, self._in_zone(), still):
+            self.presses.start()
+        if self.presses.active and self.strayed:
+            self.presses.left = 0  # the presses move the chain: none may run it past its range
+        if self.presses.active:  # the presses back off on their own; plan afresh after them
+            self.plan, self.move, self.pressed = None, np.zeros(N_JOINTS), True
+            return self.presses.act(obs)
+        pressed, self.pressed = self.pressed, False
+        response = (self.risk.update(obs, pas_now, self.move * pas_now)
+                    if self.steps and not pressed else "")
         if response == "fast" and self.age > TRANSIENT_STEPS:
             response = "stall"  # past the hand-over transient, a strain is the object's doing
         self.age += 1
@@ -149,9 +177,14 @@ class InfoGainAgent(ScriptedAgent):
             self.plan = self._relax(obs, pas_now)
             self.move = np.zeros(N_JOINTS)
             self.left = RELAX_STEPS
+            self.relaxing = True
         if belief is not None:
             self.mobility = len(belief.structure) + 1
+        if self.strayed and not self.relaxing:
+            self.left = 0  # the chain ran past its known range faster than a creep: plan again
+            self.risk.speed = max(MIN_SPEED, self.risk.speed * SPEED_DROP)
         if self.left <= 0 or self.plan is None:
+            self.relaxing = False
             before = self.plan
             self.plan = self.choose(obs, belief)
             self.left = HORIZON if belief is not None else 1  # probing: decide every step
@@ -180,7 +213,8 @@ class InfoGainAgent(ScriptedAgent):
         q_arm = np.asarray(obs["joint_pos"], dtype=float)
         z = self.predictor.pose(q_arm)
         q_obj = self.predictor.object_joints(structure, x, z, None)
-        past = self._past_information(structure, x)
+        seen = self._seen(structure, x)
+        past = self._past_information(structure, x, seen)
         worst0, logdet0 = worst_ratio_and_logdet(structure, past)
         k = max(1, chain_model(structure).n_params)
         uncertain = 1.0 - belief.probability if belief.probability < IDENTIFIED_PROBABILITY \
@@ -188,13 +222,16 @@ class InfoGainAgent(ScriptedAgent):
         best, best_score = None, -math.inf
         m = len(structure) + 1
         stops = [s[:3] for s in self.stops.get(structure, []) if s[3] > self.steps]
+        visited = (seen.min(axis=0), seen.max(axis=0)) if len(seen) else None
+        known = self.hidden.known(structure, seen[0], visited)
+        self.known = (structure, known, self.hidden.known(structure, seen[0], None))
         for pas in _partitions(m):
             for signs in itertools.product((-1.0, 1.0), repeat=m):
                 if self.barred.get((pas, signs), -1) > self.steps:
                     continue
                 rates = np.array(signs) * self.risk.speed
                 out = self.predictor.rollout(structure, x, q_arm, q_obj, pas, rates, HORIZON,
-                                             stops, self.visited.get(structure))
+                                             stops, visited, known, self.hidden.creep)
                 if out is None:
                     continue
                 arms, objs, factor = out
@@ -211,8 +248,9 @@ class InfoGainAgent(ScriptedAgent):
                 if score > best_score:
                     best, best_score = (pas, np.array(signs) * factor), score
                     self.expected = (worst0, worst if k else 0.0)
-        if best is None:
-            return self._single(obs)
+        if best is None:  # nothing planned keeps clear: a loose move, slowly
+            pas, moves = self._single(obs)
+            return pas, RELAX_SPEED * moves
         return best
 
     def _relax(self, obs: Observation,
@@ -225,6 +263,7 @@ class InfoGainAgent(ScriptedAgent):
 
     def _track(self, obs: Observation, belief: ObservedBelief | None) -> None:
         """Keep the object's joint variables under the top structure, step by step."""
+        self.strayed = False
         if belief is None or not belief.structure:
             self.history.clear()
             return
@@ -233,26 +272,46 @@ class InfoGainAgent(ScriptedAgent):
         z = self.predictor.pose(np.asarray(obs["joint_pos"], dtype=float))
         guess = self.history[-1][1] if self.history else None
         q = self.predictor.object_joints(belief.structure, belief.x(), z, guess)
+        if guess is not None and self.known is not None and self.known[0] == belief.structure:
+            low, high = self.known[1]
+            beyond = (q < low) | (q > high)
+            self.strayed = self.hidden.outran(belief.structure, q - guess, beyond,
+                                              self.predictor.period)
         self.history.append((belief.structure, q))
-        low, high = self.visited.get(belief.structure, (q, q))
-        self.visited[belief.structure] = (np.minimum(low, q), np.maximum(high, q))
         del self.history[:-STOP_WINDOW - 1]
 
     def _learn_stop(self) -> bool:
         """After a strain: record a stop for every object joint that was moving into it
-        (True if there was one)."""
+        (True if there was one).  A joint's two stops are at least twice the prior's
+        clearance apart, so a stop learned the other way within that of the new one was
+        wrong (a strain read as a stop) and is forgotten: no joint is boxed in."""
         if len(self.history) <= STOP_WINDOW:
             return False
         structure, now = self.history[-1]
         moved = _wrap_joints(structure, now - self.history[0][1])
         found = False
         stops = [s for s in self.stops.get(structure, []) if s[3] > self.steps]
+        angle = chain_model(structure).angle_joints
         for j in np.flatnonzero(np.abs(moved) > STOP_MOTION):
-            stops.append((int(j), float(now[j]), float(np.sign(moved[j])),
-                          self.steps + STOP_MEMORY))
+            direction = float(np.sign(moved[j]))
+            travel = 2.0 * self.hidden.clearance[0 if angle[j] else 1]
+            stops = [s for s in stops if s[0] != j or s[2] == direction
+                     or abs(s[1] - float(now[j])) >= travel]
+            stops.append((int(j), float(now[j]), direction, self.steps + STOP_MEMORY))
             found = True
         self.stops[structure] = stops
         return found
+
+    def _in_zone(self) -> bool:
+        """Whether the tracked object joints lie in the zone about the start (as of the last
+        plan), where no press can carry them into a stop."""
+        if self.known is None or not self.known[0]:  # nothing planned yet, or no joints
+            return True
+        if not self.history or self.history[-1][0] != self.known[0]:
+            return False
+        low, high = self.known[2]
+        joints = self.history[-1][1]
+        return bool(np.all((joints >= low) & (joints <= high)))
 
     @staticmethod
     def _gain(worst0: float, logdet0: float, worst: float, logdet: float, k: int) -> float:
@@ -269,9 +328,13 @@ class InfoGainAgent(ScriptedAgent):
         over-constrained), the next one after each strain."""
         if not self.fallback and not self._jointed():
             return PROBE_PAS, np.array([1.0])
-        early = (EARLY_PAS, EARLY_MOVE)
-        if not self.fallback and self.barred.get(early, -1) <= self.steps:
-            return EARLY_PAS, EARLY_SPEED * np.array(EARLY_MOVE)
+        early = [(EARLY_PAS, tuple(sign * v for v in EARLY_MOVE)) for sign in (1.0, -1.0)]
+        if not self.fallback and all(self.barred.get(e, -1) <= self.steps for e in early):
+            reach = self._reach()
+            if reach > 1.0 and reach > self.early_reach:
+                self.early_sign = -self.early_sign
+            self.early_reach = reach
+            return EARLY_PAS, EARLY_SPEED * self.early_sign * np.array(EARLY_MOVE)
         self.fallback = True
         key = ((self.single,), (1.0,))
         if self.barred.get(key, -1) > self.steps:
@@ -283,12 +346,30 @@ class InfoGainAgent(ScriptedAgent):
         joints): by more than ``JOINTED_MOTION`` (m; angles through the angle lever)."""
         return bool(self.poses) and moved(self.poses[-1], self.poses[0], JOINTED_MOTION)
 
-    def _past_information(self, structure: str, x: FloatArray) -> FloatArray:
+    def _reach(self) -> float:
+        """How far the relative pose is from its start, in units of ``EARLY_LEASH`` of the stop
+        clearance (translation against a slide's, rotation against a revolute joint's)."""
+        if not self.poses:
+            return 0.0
+        d = self.poses[-1] - self.poses[0]
+        turn = abs(float((d[2] + math.pi) % (2 * math.pi) - math.pi))
+        revolute, slide = self.hidden.clearance
+        return max(float(np.hypot(d[0], d[1])) / slide, turn / revolute) / EARLY_LEASH
+
+    def _seen(self, structure: str, x: FloatArray) -> FloatArray:
+        """The object's joint variables (l, p) at every relative pose kept, under the belief
+        (the first is the start)."""
         model = chain_model(structure)
-        k = model.n_params
+        if not model.p:
+            return np.zeros((len(self.poses), 0))
+        return np.nan_to_num(initial_joints(model, x, np.array(self.poses)))
+
+    def _past_information(self, structure: str, x: FloatArray,
+                          seen: FloatArray) -> FloatArray:
+        """The reduced information of the poses kept about the belief's constants, at the joint
+        variables ``seen`` there."""
+        k = chain_model(structure).n_params
         if not self.poses or k == 0:
             return np.zeros((k, k))
-        z = np.array(self.poses)
-        q = np.nan_to_num(initial_joints(model, x, z)) if model.p else np.zeros((len(z), 0))
-        a, b = whitened_blocks(structure, x, q, np.array(self.whiten))
+        a, b = whitened_blocks(structure, x, seen, np.array(self.whiten))
         return reduced_information(a, b)

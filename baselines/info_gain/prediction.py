@@ -33,6 +33,18 @@ may otherwise turn several times faster than the arms' own top speed, 0.5 rad/s)
 during development on Glasses-v0 seeds 5000-5019: uncapped, 2 of 20 episodes damaged; at 1.0,
 none (median 89 steps); at 0.5, none (median 125.5 steps)."""
 
+SLOWING_ROUNDS = 3
+"""Rollouts at most to settle a speed factor: the closure's gain varies along the path, so a
+motion slowed by the factor of the full-speed one can still be a few per cent too fast at its
+fastest step; each round slows it by what is left."""
+
+SLOWING_TOLERANCE = 1e-3
+"""Relative excess over the limits that ends the slowing rounds."""
+
+MIN_CREEP = 0.05
+"""Least speed factor of an action slowed by the creep beyond the stop-free range alone (a
+slower creep brings too little to be worth a plan)."""
+
 SLIDE_LEVER = 0.2
 """m/rad: the lever that converts a slide's travel to an equivalent turn for ``OBJECT_RATE``."""
 
@@ -94,37 +106,69 @@ class ClosurePredictor:
     def rollout(self, structure: str, x: FloatArray, q_arm: FloatArray, q_obj: FloatArray,
                 pas: tuple[int, ...], rates: FloatArray, steps: int,
                 stops: Sequence[tuple[int, float, float]] = (),
-                visited: tuple[FloatArray, FloatArray] | None = None
+                visited: tuple[FloatArray, FloatArray] | None = None,
+                known: tuple[FloatArray, FloatArray] | None = None, creep: float = 0.0
                 ) -> tuple[FloatArray, FloatArray, float] | None:
         """Arm joints (steps, 4), object joints (steps, p) and the speed factor (<= 1) as the
-        primary joints move by ``rates`` (normalized) times that factor, which keeps every
-        secondary joint's predicted rate under the brake's and, beyond the ``visited`` range
-        (low, high) of the object's joints, every object joint under ``OBJECT_RATE``; None
-        where the closure cannot be solved, an arm nears its singular posture or an object
-        joint a learned stop."""
-        first = self._roll(structure, x, q_arm, q_obj, pas, rates, 1, stops)
-        if first is None:
+        primary joints move by ``rates`` (normalized) times that factor, which keeps, at every
+        step, each secondary joint's predicted rate under the brake's, each object joint beyond
+        the ``visited`` range (low, high) under ``OBJECT_RATE`` and each one beyond the
+        ``known`` stop-free range under ``creep`` (rad/s; m/s over ``SLIDE_LEVER``); None
+        where the closure cannot be solved, an arm nears its singular posture, an object joint
+        a learned stop, or the factor falls under ``MIN_SPEED`` (``MIN_CREEP`` where only the
+        creep slows it)."""
+        out = self._roll(structure, x, q_arm, q_obj, pas, rates, steps, stops)
+        if out is None:
             return None
-        sas = [j for j in range(N_JOINTS) if j not in pas]
-        top_rate = SECONDARY_RATE_FRACTION * MAX_SECONDARY_RATE * self.period
-        fastest = float(np.max(np.abs(first[0][0, sas] - q_arm[sas]))) if sas else 0.0
-        factor = 1.0 if fastest <= top_rate else top_rate / fastest
-        model = chain_model(structure)
-        if model.p and visited is not None:
-            # beyond the range the object's joints have been seen to travel (where their unknown
-            # stops lie) no object joint faster than OBJECT_RATE (rad/s; m/s over SLIDE_LEVER)
-            lever = np.where(model.angle_joints, 1.0, 1.0 / SLIDE_LEVER)
-            rate = np.abs(_wrap_joints(structure, first[1][0] - q_obj)) * lever
-            reach = q_obj + (first[1][0] - q_obj) * steps * factor
-            leaving = (reach < visited[0]) | (reach > visited[1])
-            moved = float(np.max(rate * leaving))
-            if moved > OBJECT_RATE * self.period:
-                factor = min(factor, OBJECT_RATE * self.period / moved)
-        if factor < MIN_SPEED:
+        factor, creeping = self._factor(structure, q_arm, q_obj, *out, pas, visited, known,
+                                        creep)
+        if factor < (MIN_CREEP if creeping else MIN_SPEED):
             self.why = "rate"
             return None
-        out = self._roll(structure, x, q_arm, q_obj, pas, rates * factor, steps, stops)
-        return None if out is None else (out[0], out[1], factor)
+        scale = 1.0  # the factor the rollout `out` was made at
+        for _ in range(SLOWING_ROUNDS):  # a slower motion meets the closure's gains elsewhere
+            if factor >= scale * (1.0 - SLOWING_TOLERANCE):
+                break
+            scale = factor * (1.0 - SLOWING_TOLERANCE)  # aim just under, to settle in fewer rounds
+            out = self._roll(structure, x, q_arm, q_obj, pas, rates * scale, steps, stops)
+            if out is None:
+                return None
+            factor = scale * self._factor(structure, q_arm, q_obj, *out, pas, visited, known,
+                                          creep)[0]
+        return out[0], out[1], scale
+
+    def _factor(self, structure: str, q_arm: FloatArray, q_obj: FloatArray, arms: FloatArray,
+                objs: FloatArray, pas: tuple[int, ...],
+                visited: tuple[FloatArray, FloatArray] | None,
+                known: tuple[FloatArray, FloatArray] | None, creep: float) -> tuple[float, bool]:
+        """The speed factor (<= 1) that keeps, over every step of a rollout at full rates, each
+        secondary joint under the brake's rate and each object joint beyond the ``visited``
+        range under ``OBJECT_RATE`` and beyond the ``known`` range under ``creep``, and whether
+        the creep alone sets it.  The closure's speed-up grows along a path as the chain nears
+        a singular pose; taken over the whole horizon, no step of the slowed motion outruns
+        the limits (a slower motion covers less of the same path)."""
+        sas = [j for j in range(N_JOINTS) if j not in pas]
+        top_rate = SECONDARY_RATE_FRACTION * MAX_SECONDARY_RATE * self.period
+        arm_steps = np.abs(np.diff(np.vstack([q_arm, arms]), axis=0))
+        fastest = float(np.max(arm_steps[:, sas])) if sas else 0.0
+        factor = 1.0 if fastest <= top_rate else top_rate / fastest
+        model = chain_model(structure)
+        if not model.p:
+            return factor, False
+        lever = np.where(model.angle_joints, 1.0, 1.0 / SLIDE_LEVER)
+        rate = np.abs(_wrap_joints(structure, np.diff(np.vstack([q_obj, objs]), axis=0))) * lever
+        for limits, top, creeping in ((visited, OBJECT_RATE, False), (known, creep, True)):
+            if limits is None:
+                continue
+            # beyond these limits no object joint faster than top (rad/s; m/s over SLIDE_LEVER)
+            moved = float(np.max(rate * ((objs < limits[0]) | (objs > limits[1]))))
+            if moved > top * self.period:
+                slowed = top * self.period / moved
+                if slowed < factor:
+                    if creeping and slowed < MIN_SPEED:
+                        return slowed, True
+                    factor = slowed
+        return factor, False
 
     def _roll(self, structure: str, x: FloatArray, q_arm: FloatArray, q_obj: FloatArray,
               pas: tuple[int, ...], rates: FloatArray, steps: int,

@@ -1,0 +1,106 @@
+"""What the info-gain explorer infers of the object's hidden dynamics from the public prior and
+its own observations: where the stops cannot be yet, and when the joints may be stuck (see
+:mod:`kinexplore.baselines.info_gain`).
+
+**Stops.**  The prior bounds how near a joint can start to one of its stops
+(:meth:`~kinexplore.envs.prior.PublicPrior.stop_clearance`: the least half-travel it allows,
+less the start's jitter).  A motion that keeps every object joint within that clearance of its
+start never meets a stop, so the planner treats the clearance's edges as stops.  The start is
+read under the belief: the object's joint variables that close the chain at the first relative
+pose the agent saw, for the structure and constants it now leads with.
+
+**Breakaway.**  Where the prior has friction, a joint that never broke loose looks absent, and
+the identifier does not claim it absent until the chain has held loads that would have broken it
+loose (:mod:`kinexplore.identification.online.evidence`).  So once the belief's constants are
+known to the identification test's std and its structure is still short of the identification
+probability, the agent presses the locked chain (:class:`~kinexplore.baselines.motion.Presses`),
+every ``PRESS_INTERVAL`` steps until the identifier claims: the presses load every joint of the
+chain in eight directions up to the arms' strain effort, which breaks a stuck joint loose (the
+prior's largest breakaway is far below it) or shows that there is none.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...envs.dynamics import Stops
+from ...envs.prior import PublicPrior, stop_clearance
+from ...identification.chain import chain_model
+from ...identification.scoring import IDENTIFIED_PROBABILITY, STD_FRACTION, worst_std_ratio
+from ...identification.se2 import FloatArray
+from ..base import ObservedBelief
+from .prediction import SLIDE_LEVER
+
+CREEP_RATE = 0.1
+"""rad/s (a slide: m/s over the predictor's ``SLIDE_LEVER``): the fastest an action may carry an
+object joint beyond the range known to be free of stops (the zone and where the joint has
+been).  A stop met this slowly is loaded by the servos' error building over steps, which the
+risk governor sees, instead of by an impact within one substep."""
+
+STRAY_FACTOR = 2.0
+"""An object joint that crosses out of its known range faster than this many creeps has
+strayed from its prediction (twice: the tracking's own noise is well under one creep a step)."""
+
+PRESS_INTERVAL = 20
+"""Steps between two rounds of presses while the constants are known and the structure is not
+claimed (the oracle's interval: :data:`kinexplore.agents.oracle.planner.PRESS_INTERVAL`)."""
+
+
+class HiddenModel:
+    """The stop-free zone about the start and the press schedule (module docstring).
+
+    ``prior`` is the environment's public prior; without one the agent assumes the tiers'
+    documented stops (:class:`~kinexplore.envs.dynamics.Stops`), the nearest a prior puts them,
+    and no friction.
+    """
+
+    def __init__(self, prior: PublicPrior | None) -> None:
+        self.clearance = (prior.stop_clearance() if prior is not None
+                          else stop_clearance(Stops()))
+        self.may_stick = prior is not None and prior.breakaway() is not None
+        self.since_press = PRESS_INTERVAL
+        self.creep = CREEP_RATE
+
+    def known(self, structure: str, start: FloatArray,
+              visited: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
+        """The range (low, high) of each object joint known to be free of stops: the zone about
+        ``start`` and the ``visited`` range."""
+        angle = chain_model(structure).angle_joints
+        reach = np.where(angle, self.clearance[0], self.clearance[1])
+        low, high = start - reach, start + reach
+        if visited is not None:
+            low, high = np.minimum(low, visited[0]), np.maximum(high, visited[1])
+        return low, high
+
+    def outran(self, structure: str, step: FloatArray, beyond: np.ndarray,
+               period: float) -> bool:
+        """Whether an object joint that ended the last step (moving by ``step``, (p,)) beyond
+        its known range (``beyond``, (p,) flags) moved faster than ``STRAY_FACTOR`` creeps."""
+        model = chain_model(structure)
+        lever = np.where(model.angle_joints, 1.0, 1.0 / SLIDE_LEVER)
+        step = np.where(model.angle_joints, (step + np.pi) % (2 * np.pi) - np.pi, step)
+        fast = np.abs(step) * lever > STRAY_FACTOR * self.creep * period
+        return bool(np.any(fast & beyond))
+
+    def press_due(self, belief: ObservedBelief | None, in_zone: bool,
+                  still: bool = False) -> bool:
+        """Whether to press at this step (counted by the call): the joints may stick, the
+        object's joints are ``in_zone`` (no press can then carry one into a stop),
+        ``PRESS_INTERVAL`` steps have passed since the last presses, and either the belief's
+        constants are known to the test's std while its structure is not claimed, or there is
+        no belief although the chain is ``still`` (the relative pose has not moved over the
+        identifier's first fit: every structure explains a chain none of whose joints broke
+        loose, so the structure probabilities stay even until loads tell them apart)."""
+        self.since_press += 1
+        if not self.may_stick or not in_zone or self.since_press < PRESS_INTERVAL:
+            return False
+        if belief is None:  # every structure alike: nothing has moved (a rigid or stuck chain)
+            self.since_press = 0 if still else self.since_press
+            return still
+        if belief.probability >= IDENTIFIED_PROBABILITY:
+            return False
+        names = chain_model(belief.structure).param_names
+        if worst_std_ratio(belief.structure, [belief.std[n] for n in names]) > STD_FRACTION:
+            return False
+        self.since_press = 0
+        return True
