@@ -187,8 +187,8 @@ def test_presses_are_due_only_where_joints_may_stick_and_the_constants_are_known
     friction = gym.make("kinexplore/LinkageFriction-v1").unwrapped.prior
     plain = gym.make("kinexplore/Linkage-v0").unwrapped.prior
     unsure = ObservedBelief("R", 0.6, params, known)
-    assert not HiddenModel(plain).press_due(unsure, True)
-    model = HiddenModel(friction)
+    assert not HiddenModel(plain, 6.0).press_due(unsure, True)
+    model = HiddenModel(friction, 6.0)
     assert not model.press_due(ObservedBelief("R", 0.6, params, vague), True)
     assert not model.press_due(ObservedBelief("R", 0.999, params, known), True)
     assert not model.press_due(unsure, False)
@@ -223,3 +223,48 @@ def test_a_rollout_is_slowed_for_its_fastest_step_not_its_first():
             checked += 1
     assert checked >= 4
     env.close()
+
+
+def test_presses_turn_back_sooner_where_the_weakest_object_could_break():
+    from kinexplore.baselines.info_gain.hidden import PRESS_TORQUE_GAIN, HiddenModel
+
+    strain = default_robot().actuation.strain_effort
+    hard = gym.make("kinexplore/LinkageHard-v1").unwrapped.prior
+    friction = gym.make("kinexplore/LinkageFriction-v1").unwrapped.prior
+    assert HiddenModel(friction, strain).press_effort == strain
+    weak = HiddenModel(hard, strain).press_effort
+    assert weak == pytest.approx(hard.damage_range[1][0] / PRESS_TORQUE_GAIN) and weak < strain
+
+
+def test_presses_run_where_nothing_has_moved_and_every_structure_is_alike():
+    from kinexplore.baselines.info_gain.hidden import HiddenModel
+
+    friction = gym.make("kinexplore/LinkageFriction-v1").unwrapped.prior
+    assert not HiddenModel(friction, 6.0).press_due(None, True, still=False)
+    assert HiddenModel(friction, 6.0).press_due(None, True, still=True)
+
+
+def test_the_known_range_stops_short_of_the_farthest_a_joint_was_seen():
+    from kinexplore.baselines.info_gain.hidden import VISITED_MARGIN, HiddenModel
+
+    model = HiddenModel(gym.make("kinexplore/LinkageHard-v1").unwrapped.prior, 6.0)
+    revolute, slide = model.clearance
+    start = np.array([0.0, 0.1])
+    low, high = model.known("RP", start, None)
+    assert np.allclose(high - start, [revolute, slide]) and np.allclose(start - low, high - start)
+    seen = (start - 0.5 * np.array([revolute, slide]), start + 3.0 * np.array([revolute, slide]))
+    low2, high2 = model.known("RP", start, seen)
+    assert np.allclose(low2, low)  # the zone reaches further than what was seen below
+    assert np.allclose(high2, seen[1] - VISITED_MARGIN * np.array([revolute, slide]))
+
+
+def test_info_gain_presses_a_rigid_object_that_never_moved_and_identifies_it():
+    """On the hard tier a rigid object gives every structure the same probability until loads
+    rule stuck joints out (a development seed); info-gain comes to rest, presses, and is
+    right, without breaking the object."""
+    env = gym.make("kinexplore/LinkageHard-v1")
+    agent = make_agent(SCRIPTED_AGENTS["info-gain"], env, 30086)
+    ep = play_episode(env, agent, "info-gain", "kinexplore/LinkageHard-v1", 30086)
+    env.close()
+    assert ep.true_structure == "" and agent.presses.patterns > 0
+    assert ep.success and not ep.damaged

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...envs.dynamics import Stops
+from ...envs.dynamics import Fragility, Stops
 from ...envs.prior import PublicPrior, stop_clearance
 from ...identification.chain import chain_model
 from ...identification.scoring import IDENTIFIED_PROBABILITY, STD_FRACTION, worst_std_ratio
@@ -37,9 +37,22 @@ object joint beyond the range known to be free of stops (the zone and where the 
 been).  A stop met this slowly is loaded by the servos' error building over steps, which the
 risk governor sees, instead of by an impact within one substep."""
 
+VISITED_MARGIN = 0.25
+"""Fraction of the clearance by which the range a joint has been seen at is cut at each end
+before it counts as free of stops: a joint that crept to a stop has been seen right at it, and
+a fast move to the end of its seen range would meet the stop at speed (a slide did, at 0.3 m/s,
+on the fragile tier's development seed 30045).  Within the cut it creeps again."""
+
 STRAY_FACTOR = 2.0
 """An object joint that crosses out of its known range faster than this many creeps has
 strayed from its prediction (twice: the tracking's own noise is well under one creep a step)."""
+
+PRESS_TORQUE_GAIN = 2.5
+"""N m of load on the object per N m of the largest arm effort in a press: the presses turn back
+at the least damage torque the prior allows over this.  On the hard tier's development seeds
+30060-30071 the object's peak torque in a press was at most 1.03 N m per N m of arm effort
+(median 0.25), and 2.1 where a press broke a rigid object of 12 N m (seed 30077), which sets
+the gain with a margin."""
 
 PRESS_INTERVAL = 20
 """Steps between two rounds of presses while the constants are known and the structure is not
@@ -50,13 +63,19 @@ class HiddenModel:
     """The stop-free zone about the start and the press schedule (module docstring).
 
     ``prior`` is the environment's public prior; without one the agent assumes the tiers'
-    documented stops (:class:`~kinexplore.envs.dynamics.Stops`), the nearest a prior puts them,
-    and no friction.
+    documented stops and fragility (:class:`~kinexplore.envs.dynamics.Stops`,
+    :class:`~kinexplore.envs.dynamics.Fragility`), the nearest and weakest a prior has them,
+    and no friction.  ``press_effort`` (N m) is the arm effort at which a press turns back:
+    the robot's ``strain_effort``, or less where the prior's least damage torque over
+    ``PRESS_TORQUE_GAIN`` is less.
     """
 
-    def __init__(self, prior: PublicPrior | None) -> None:
+    def __init__(self, prior: PublicPrior | None, strain_effort: float) -> None:
         self.clearance = (prior.stop_clearance() if prior is not None
                           else stop_clearance(Stops()))
+        least_torque = (prior.damage_range[1][0] if prior is not None
+                        else Fragility().torque[0])
+        self.press_effort = min(strain_effort, least_torque / PRESS_TORQUE_GAIN)
         self.may_stick = prior is not None and prior.breakaway() is not None
         self.since_press = PRESS_INTERVAL
         self.creep = CREEP_RATE
@@ -64,12 +83,14 @@ class HiddenModel:
     def known(self, structure: str, start: FloatArray,
               visited: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
         """The range (low, high) of each object joint known to be free of stops: the zone about
-        ``start`` and the ``visited`` range."""
+        ``start`` and the ``visited`` range, less ``VISITED_MARGIN`` at its ends."""
         angle = chain_model(structure).angle_joints
         reach = np.where(angle, self.clearance[0], self.clearance[1])
         low, high = start - reach, start + reach
-        if visited is not None:
-            low, high = np.minimum(low, visited[0]), np.maximum(high, visited[1])
+        if visited is not None:  # short of the farthest seen, which may be a stop met before
+            margin = VISITED_MARGIN * reach
+            low = np.minimum(low, visited[0] + margin)
+            high = np.maximum(high, visited[1] - margin)
         return low, high
 
     def outran(self, structure: str, step: FloatArray, beyond: np.ndarray,
