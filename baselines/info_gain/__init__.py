@@ -47,16 +47,46 @@ when they fall behind (a stop, stiction, a closure the belief got wrong) it is a
 agent learns a stop for each object joint that was moving into it (or bars that partition and
 direction), relaxes the strain with the most strained joint alone moving away from its effort,
 and plans again.  The speed scale and the headroom recover while motion stays free.  The
-damage threshold is never used.
+object's own damage threshold is never known; only the prior's least one is used (below).
+
+**Hidden dynamics** (:class:`~.hidden.HiddenModel`), inferred from the public prior and the
+agent's own observations, never from the draw:
+
+- *Stops.*  The prior bounds how near a joint can start to a stop (its least half-travel less
+  the start's jitter, :meth:`~kinexplore.envs.prior.PublicPrior.stop_clearance`).  Within that
+  clearance of the start, and within the range the joint has been seen at (cut short of its
+  ends), the joints move as fast as the rest allows; beyond it an action may carry an object
+  joint no faster than a creep (``CREEP_RATE``), so that a stop is met slowly, the servos'
+  error building over steps where the risk governor sees it.  The start and the seen range are
+  read under the current belief, from every pose kept.  A joint that runs out of the known
+  range faster than a creep has strayed from its prediction: the agent slows and plans again.
+  A stop learned the other way within twice the clearance of a new one is forgotten, so no
+  joint is boxed in; where no action keeps clear, a loose move at the relaxing speed.
+- *Breakaway.*  Where the prior has friction, a joint that never broke loose looks absent,
+  and the identifier's judge does not claim it absent until the chain has held loads that
+  would have broken it loose.  So once the belief's constants are known to the test's std and
+  its structure is not claimed, the agent comes to rest and presses the locked chain
+  (:class:`~kinexplore.baselines.motion.Presses`) every ``PRESS_INTERVAL`` steps, its joints
+  inside the zone (no press may carry one into a stop); and it presses where nothing has moved
+  at all after the identifier's first fit, when every structure is alike (a rigid object or a
+  stuck chain).
+- *Strength.*  A press turns back at the robot's strain effort, or sooner where the prior's
+  least damage torque over ``PRESS_TORQUE_GAIN`` (N m on the object per N m of arm effort,
+  measured) is less.
+- *The closure's speed-up.*  The speed factor of an action is set by its fastest predicted
+  step over the whole horizon, not its first, so no step of a plan outruns the brake's or the
+  creep's rate (the slowing is settled in a few rollouts, ``SLOWING_ROUNDS``).
 
 The agent is :class:`~kinexplore.baselines.info_gain.agent.InfoGainAgent`; its prediction is
-in :mod:`~kinexplore.baselines.info_gain.prediction` and its risk bound in
-:mod:`~kinexplore.baselines.info_gain.risk`.
+in :mod:`~kinexplore.baselines.info_gain.prediction`, its risk bound in
+:mod:`~kinexplore.baselines.info_gain.risk` and its model of the hidden dynamics in
+:mod:`~kinexplore.baselines.info_gain.hidden`.
 """
 
 from .agent import InfoGainAgent
 from .prediction import ClosurePredictor, PlanarChain, whitened_blocks, worst_ratio_and_logdet
+from .hidden import HiddenModel
 from .risk import RiskGovernor
 
-__all__ = ["ClosurePredictor", "InfoGainAgent", "PlanarChain", "RiskGovernor",
+__all__ = ["ClosurePredictor", "HiddenModel", "InfoGainAgent", "PlanarChain", "RiskGovernor",
            "whitened_blocks", "worst_ratio_and_logdet"]
