@@ -84,8 +84,8 @@ in :mod:`~kinexplore.baselines.info_gain.prediction`, its risk bound in
 """
 
 from .agent import InfoGainAgent
-from .prediction import ClosurePredictor, PlanarChain, whitened_blocks, worst_ratio_and_logdet
 from .hidden import HiddenModel
+from .prediction import ClosurePredictor, PlanarChain, whitened_blocks, worst_ratio_and_logdet
 from .risk import RiskGovernor
 
 __all__ = ["ClosurePredictor", "HiddenModel", "InfoGainAgent", "PlanarChain", "RiskGovernor",
