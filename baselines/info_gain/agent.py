@@ -17,11 +17,11 @@ from ...identification.kinematics import DualArmRobot
 from ...identification.online import moved
 from ...identification.online.samples import MIN_SAMPLES
 from ...identification.scoring import IDENTIFIED_PROBABILITY
-from ...identification.se2 import FloatArray
+from ...identification.se2 import FloatArray, wrap_angle
 from ..base import ObservedBelief, ScriptedAgent, make_action
 from ..contract import Action, Observation
-from ..motion import Backoff, Presses, govern, pas_mask
-from .hidden import HiddenModel
+from ..motion import govern, pas_mask
+from .hidden import CREEP_RATE, HiddenModel
 from .prediction import (
     ClosurePredictor,
     _partitions,
@@ -93,16 +93,6 @@ EARLY_MOVE = (1.0, -1.0)
 """Directions of ``EARLY_PAS`` (the elbows turn opposite ways, so the hands move apart and
 together without turning the object as a whole)."""
 
-PRESS_COOLDOWN = 2
-"""Steps after a press turns back before it may turn again, where a full press could break the
-prior's weakest object (:attr:`~.hidden.HiddenModel.press_effort` under the strain effort): a
-press pattern lasts five steps and the next may load the chain another way at once, so the
-back-off must be ready again within a pattern (at 0.3 of the top speed the servos' error falls
-by about 1.8 N m a step once turned, so two steps bring the effort back under the threshold).
-Elsewhere the presses keep :class:`~kinexplore.baselines.motion.Backoff`'s own cooldown, whose
-longer pushes past the turn are what convinced the identifier's judge on the friction tier's
-development seeds (30 of 30 identified, against 24 with this cooldown)."""
-
 EARLY_LEASH = 0.5
 """Fraction of the prior's stop clearance (:class:`~.hidden.HiddenModel`) the relative pose may
 move from its start before the first belief: past it ``EARLY_PAS`` turns back.  A slide moves
@@ -126,11 +116,7 @@ class InfoGainAgent(ScriptedAgent):
     def reset(self) -> None:
         super().reset()
         self.hidden = HiddenModel(self.prior, self.robot.actuation.strain_effort)
-        strain = self.robot.actuation.strain_effort
-        if self.hidden.press_effort < strain:  # a press could break the weakest object
-            self.presses = Presses(Backoff(self.hidden.press_effort, cooldown=PRESS_COOLDOWN))
-        else:
-            self.presses = Presses(Backoff(strain))
+        self.presses = self.hidden.presses()
         self.pressed = False  # the last action was a press
         self.settling = False  # the chain is being brought to rest for the presses
         self.relaxing = False  # the plan is a relaxing move after a strain
@@ -256,7 +242,7 @@ class InfoGainAgent(ScriptedAgent):
                     continue
                 rates = np.array(signs) * self.risk.speed
                 out = self.predictor.rollout(structure, x, q_arm, q_obj, pas, rates, HORIZON,
-                                             stops, visited, known, self.hidden.creep)
+                                             stops, visited, known, CREEP_RATE)
                 if out is None:
                     continue
                 arms, objs, factor = out
@@ -377,7 +363,7 @@ class InfoGainAgent(ScriptedAgent):
         if not self.poses:
             return 0.0
         d = self.poses[-1] - self.poses[0]
-        turn = abs(float((d[2] + math.pi) % (2 * math.pi) - math.pi))
+        turn = abs(float(wrap_angle(d[2])))
         revolute, slide = self.hidden.clearance
         return max(float(np.hypot(d[0], d[1])) / slide, turn / revolute) / EARLY_LEASH
 

@@ -5,7 +5,8 @@ its own observations: where the stops cannot be yet, and when the joints may be 
 **Stops.**  The prior bounds how near a joint can start to one of its stops
 (:meth:`~kinexplore.envs.prior.PublicPrior.stop_clearance`: the least half-travel it allows,
 less the start's jitter).  A motion that keeps every object joint within that clearance of its
-start never meets a stop, so the planner treats the clearance's edges as stops.  The start is
+start never meets a stop; inside that zone and the range a joint has been seen at (less a
+margin at its ends) the planner moves freely, beyond it only at ``CREEP_RATE``.  The start is
 read under the belief: the object's joint variables that close the chain at the first relative
 pose the agent saw, for the structure and constants it now leads with.
 
@@ -15,8 +16,9 @@ loose (:mod:`kinexplore.identification.online.evidence`).  So once the belief's 
 known to the identification test's std and its structure is still short of the identification
 probability, the agent presses the locked chain (:class:`~kinexplore.baselines.motion.Presses`),
 every ``PRESS_INTERVAL`` steps until the identifier claims: the presses load every joint of the
-chain in eight directions up to the arms' strain effort, which breaks a stuck joint loose (the
-prior's largest breakaway is far below it) or shows that there is none.
+chain in eight directions up to the press effort, which breaks a stuck joint loose (the prior's
+largest breakaway is far below it) or shows that there is none.  The press effort is the arms'
+strain effort, or less where the prior's weakest object could break under a full press.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from ...identification.chain import chain_model
 from ...identification.scoring import IDENTIFIED_PROBABILITY, STD_FRACTION, worst_std_ratio
 from ...identification.se2 import FloatArray
 from ..base import ObservedBelief
-from .prediction import SLIDE_LEVER
+from ..motion import Backoff, Presses
+from .prediction import SLIDE_LEVER, _wrap_joints
 
 CREEP_RATE = 0.1
 """rad/s (a slide: m/s over the predictor's ``SLIDE_LEVER``): the fastest an action may carry an
@@ -54,6 +57,16 @@ at the least damage torque the prior allows over this.  On the hard tier's devel
 (median 0.25), and 2.1 where a press broke a rigid object of 12 N m (seed 30077), which sets
 the gain with a margin."""
 
+PRESS_COOLDOWN = 2
+"""Steps after a press turns back before it may turn again, where a full press could break the
+prior's weakest object (``press_effort`` under the strain effort): a press pattern lasts five
+steps and the next may load the chain another way at once, so the back-off must be ready again
+within a pattern (at 0.3 of the top speed the servos' error falls by about 1.8 N m a step once
+turned, so two steps bring the effort back under the threshold).  Elsewhere the presses keep
+:class:`~kinexplore.baselines.motion.Backoff`'s own cooldown, whose longer pushes past the turn
+are what convinced the identifier's judge on the friction tier's development seeds (30 of 30
+identified, against 24 with this cooldown)."""
+
 PRESS_INTERVAL = 20
 """Steps between two rounds of presses while the constants are known and the structure is not
 claimed (the oracle's interval: :data:`kinexplore.agents.oracle.planner.PRESS_INTERVAL`)."""
@@ -75,10 +88,17 @@ class HiddenModel:
                           else stop_clearance(Stops()))
         least_torque = (prior.damage_range[1][0] if prior is not None
                         else Fragility().torque[0])
+        self.strain_effort = strain_effort
         self.press_effort = min(strain_effort, least_torque / PRESS_TORQUE_GAIN)
         self.may_stick = prior is not None and prior.breakaway() is not None
         self.since_press = PRESS_INTERVAL
-        self.creep = CREEP_RATE
+
+    def presses(self) -> Presses:
+        """The presses, turning back at ``press_effort``: within ``PRESS_COOLDOWN`` steps where
+        that is under the strain effort, else after the back-off's own cooldown."""
+        if self.press_effort < self.strain_effort:  # a press could break the weakest object
+            return Presses(Backoff(self.press_effort, cooldown=PRESS_COOLDOWN))
+        return Presses(Backoff(self.strain_effort))
 
     def known(self, structure: str, start: FloatArray,
               visited: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
@@ -97,10 +117,8 @@ class HiddenModel:
                period: float) -> bool:
         """Whether an object joint that ended the last step (moving by ``step``, (p,)) beyond
         its known range (``beyond``, (p,) flags) moved faster than ``STRAY_FACTOR`` creeps."""
-        model = chain_model(structure)
-        lever = np.where(model.angle_joints, 1.0, 1.0 / SLIDE_LEVER)
-        step = np.where(model.angle_joints, (step + np.pi) % (2 * np.pi) - np.pi, step)
-        fast = np.abs(step) * lever > STRAY_FACTOR * self.creep * period
+        lever = np.where(chain_model(structure).angle_joints, 1.0, 1.0 / SLIDE_LEVER)
+        fast = np.abs(_wrap_joints(structure, step)) * lever > STRAY_FACTOR * CREEP_RATE * period
         return bool(np.any(fast & beyond))
 
     def press_due(self, belief: ObservedBelief | None, in_zone: bool,
@@ -116,7 +134,8 @@ class HiddenModel:
         if not self.may_stick or not in_zone or self.since_press < PRESS_INTERVAL:
             return False
         if belief is None:  # every structure alike: nothing has moved (a rigid or stuck chain)
-            self.since_press = 0 if still else self.since_press
+            if still:
+                self.since_press = 0
             return still
         if belief.probability >= IDENTIFIED_PROBABILITY:
             return False
